@@ -1,0 +1,41 @@
+# Two commands on a fresh machine: `make demo` and `make test`. Each sets up .venv itself.
+PYTHON ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed-stamp
+# torch first, pinned to the CPU wheel on this machine's disk: any other torch request downloads gigabytes.
+TORCH := torch==2.13.0
+
+.PHONY: install demo test test-fast lint tables calibrate clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet $(TORCH)
+	$(BIN)/python -m pip install --quiet -e ".[plot,train,dev]"
+	touch $(STAMP)
+
+install: $(STAMP)
+
+demo: install  ## regenerate the paper's 3-DOF results into results/ and print the claims table
+	$(BIN)/maglev reproduce --out results
+
+test: install  ## the whole suite, on both cores
+	$(BIN)/python -m pytest -n 2 --durations=15
+
+test-fast: install
+	$(BIN)/python -m pytest -n 2 -m "not slow"
+
+lint: install
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+
+tables: install  ## re-make data/image_l_corner.csv with magpylib (minutes)
+	$(BIN)/python -m pip install --quiet -e ".[tables]"
+	$(BIN)/python data/scripts/make_image_force_table.py
+
+calibrate: install  ## re-fit data/presets/cai1995_3dof.json against the paper's 3-DOF claims
+	$(BIN)/python agents/calibrate_3dof.py
+
+clean:
+	rm -rf $(VENV) results build dist *.egg-info

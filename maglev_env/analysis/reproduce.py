@@ -1,0 +1,151 @@
+"""``maglev reproduce``: the paper's figures that the models cover, and the claims table.
+
+Writes into the output folder: PNG figures in the style of Figs. 2-7, ``claims.json`` (each claim's
+``id``, ``claim``, ``expected``, ``observed``, ``pass``, with the preset, version and git revision) and
+``claims.md`` (the same as a Markdown table). Files are written atomically.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from maglev_env import __version__
+from maglev_env.analysis import claims_3dof
+from maglev_env.analysis.plots import _pyplot, plot_stability_map, plot_time_histories, save_atomic
+from maglev_env.diagnostics.linearize import linearize
+from maglev_env.forces.registry import read_preset, resolve_force_model
+from maglev_env.physics.vehicle_3dof import DEFAULT_PRESET_3DOF, build_vehicle_3dof
+from maglev_env.state import DOF_3DOF
+from maglev_env.units import MM
+
+
+def _git_revision() -> str:
+    try:
+        out = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"],
+            capture_output=True,
+            text=True,
+            check=True,
+            cwd=Path(__file__).parent,
+        )
+        return out.stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+def write_text_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text)
+    tmp.replace(path)
+
+
+def plot_fig3(model, path: Path, offsets_mm: np.ndarray) -> Path:
+    """Fig. 3: largest real part of the eigenvalues vs the vehicle's lateral offset, h = 7 mm, four g0."""
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for g0 in claims_3dof.DIVERGENCE_GAPS_MM:
+        params = claims_3dof.operating_point(h0=7 * MM, g0=g0 * MM)
+        vehicle = build_vehicle_3dof([params] * len(offsets_mm), model)
+        x = np.zeros((len(offsets_mm), 6))
+        x[:, 1] = offsets_mm * MM
+        a, _ = linearize(vehicle, x)
+        growth = np.linalg.eigvals(a).real.max(axis=1)
+        ax.plot(offsets_mm, growth, label=f"g0 = {g0:.0f} mm")
+    ax.axhline(0.0, color="k", lw=0.8)
+    ax.set_xlabel("lateral offset y of the vehicle (mm)")
+    ax.set_ylabel("max Re(s) (1/s)")
+    ax.set_title("Fig. 3: divergence at h = 7 mm (zeta = 0)")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    out = save_atomic(fig, path)
+    plt.close(fig)
+    return out
+
+
+def claims_markdown(claims: list[dict[str, Any]], header: str) -> str:
+    lines = [header, "", "| id | claim | expected | observed | pass |", "|---|---|---|---|---|"]
+    for c in claims:
+        mark = "yes" if c["pass"] else ("**no**" if c["required"] else "no (informational)")
+        lines.append(f"| {c['id']} | {c['claim']} | {c['expected']} | {c['observed']} | {mark} |")
+    passed = sum(c["pass"] for c in claims if c["required"])
+    total = sum(c["required"] for c in claims)
+    lines += ["", f"{passed} of {total} required claims pass."]
+    return "\n".join(lines) + "\n"
+
+
+def reproduce(
+    out: Path, *, preset: str = DEFAULT_PRESET_3DOF, quick: bool = False, progress: bool = True
+) -> dict[str, Any]:
+    """Regenerate the figures and claims into ``out``; returns the ``claims.json`` document."""
+    from tqdm import tqdm
+
+    out.mkdir(parents=True, exist_ok=True)
+    started = time.time()
+    model = resolve_force_model(preset)
+    steps = tqdm(total=5, desc="reproduce", unit="task", disable=not progress)
+
+    steps.set_postfix_str("Fig. 2 flutter band")
+    a1, smap = claims_3dof.check_a1(model, step_mm=0.5 if quick else 0.25)
+    plot_stability_map(smap, out / "fig2_flutter_band.png", "Fig. 2: 3-DOF eigenvalues vs h0 (g0 = 12.7 mm, zeta = 0)")
+    steps.update()
+
+    steps.set_postfix_str("Figs. 3, 5, 7 eigen-analysis")
+    linear = a1 + claims_3dof.check_a3(model) + claims_3dof.check_a4(model)
+    plot_fig3(model, out / "fig3_divergence.png", np.linspace(-3, 3, 31 if quick else 121))
+    steps.update()
+
+    steps.set_postfix_str("Figs. 4-7 RK4 time histories")
+    runs = claims_3dof.figure_runs(model)
+    steps.update()
+    titles = {
+        "fig4": "Fig. 4: g0 = 12.7 mm, zeta = 0",
+        "fig5": "Fig. 5: h0 = 25 mm, g0 = 12.7 mm",
+        "fig6": "Fig. 6: h0 = 7 mm, zeta = 0",
+        "fig7": "Fig. 7: h0 = 7 mm, g0 = 25 mm",
+    }
+    for name, runs_of_fig in runs.items():
+        plot_time_histories(
+            runs_of_fig.t,
+            [(label, runs_of_fig.q[:, i]) for i, label in enumerate(runs_of_fig.labels)],
+            DOF_3DOF,
+            out / f"{name}_time_histories.png",
+            titles[name],
+        )
+    steps.set_postfix_str("nonlinear claims")
+    nonlinear = claims_3dof.nonlinear_claims(model, runs)
+    steps.update()
+
+    claims = [c.to_dict() for c in linear + nonlinear]
+    document = read_preset(preset) if isinstance(preset, str) else {"name": model.name}
+    summary = {
+        "claims": claims,
+        "preset": {"name": document.get("name"), "model": document.get("model"), "terms": model.terms.to_dict()},
+        "version": __version__,
+        "git_revision": _git_revision(),
+        "date": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        "quick": quick,
+        "seed": None,
+        "seed_note": "deterministic: no random draws",
+        "figures": sorted(p.name for p in out.glob("*.png")),
+        "elapsed_s": round(time.time() - started, 1),
+    }
+    write_text_atomic(out / "claims.json", json.dumps(summary, indent=2) + "\n")
+    header = (
+        f"# 3-DOF claims of Zhu, Cai, Chen et al. (1995), preset `{model.name}`\n\n"
+        f"maglev_env {__version__} ({summary['git_revision']}), {summary['date']}."
+    )
+    markdown = claims_markdown(claims, header)
+    write_text_atomic(out / "claims.md", markdown)
+    steps.update()
+    steps.close()
+    if progress:
+        print(markdown)
+        print(f"figures and claims written to {out}/")
+    return summary

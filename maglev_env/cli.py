@@ -1,0 +1,315 @@
+"""The ``maglev`` command line: stability, simulate, map, reproduce.
+
+Gaps are in millimetres and angles in degrees here (the paper's units); everything is converted to SI at
+this boundary (:mod:`maglev_env.units`). Bad arguments exit with status 2 and a one-line message naming
+the argument. Contracts (names of flags and JSON fields) are relied on by other tools: keep them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from maglev_env import __version__
+from maglev_env.params import Vehicle3DOFParams
+from maglev_env.state import is_rotation
+from maglev_env.units import DEG, MM
+
+MODELS = ("3dof",)
+"""Vehicle models on the command line (``5dof`` arrives with issue 3)."""
+
+
+class CliError(Exception):
+    """A bad argument: ``(argument, message)``; reported by argparse with exit status 2."""
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from exc
+    if not np.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def _add_operating_point(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--model", choices=MODELS, default="3dof", help="vehicle model (default 3dof)")
+    parser.add_argument("--h0", type=_positive_float, default=25.0, help="levitation gap h0, mm (default 25)")
+    parser.add_argument("--g0", type=_positive_float, default=12.7, help="guidance gap g0, mm (default 12.7)")
+    parser.add_argument("--zeta", type=_positive_float, default=0.0, help="structural damping ratio (default 0)")
+    parser.add_argument("--speed", type=_positive_float, default=36.0, help="speed v, m/s (default 36)")
+    parser.add_argument("--mass", type=_positive_float, default=None, help="vehicle mass, kg (default: lift = weight)")
+    parser.add_argument("--preset", default=None, help="force preset name or .json path (default: the model's)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+
+
+def _params(args: argparse.Namespace, **overrides: float) -> Vehicle3DOFParams:
+    values: dict[str, Any] = {
+        "h0": args.h0 * MM,
+        "g0": args.g0 * MM,
+        "zeta": args.zeta,
+        "speed": args.speed,
+        "mass": args.mass,
+    }
+    values.update(overrides)
+    try:
+        return Vehicle3DOFParams(**values)
+    except ValueError as exc:
+        name = str(exc).split(" ", 1)[0]
+        flag = {"speed": "--speed", "h0": "--h0", "g0": "--g0", "zeta": "--zeta", "mass": "--mass"}.get(name, "--g0")
+        raise CliError(flag, str(exc)) from exc
+
+
+def _vehicle(args: argparse.Namespace, params: Any):
+    from maglev_env.physics.vehicle_3dof import DEFAULT_PRESET_3DOF, build_vehicle_3dof
+
+    try:
+        return build_vehicle_3dof(params, args.preset or DEFAULT_PRESET_3DOF)
+    except ValueError as exc:
+        raise CliError("--preset", str(exc)) from exc
+
+
+def _emit(document: dict[str, Any]) -> None:
+    print(json.dumps(document, indent=2))
+
+
+def cmd_stability(args: argparse.Namespace) -> int:
+    from maglev_env.diagnostics.stability import analyse
+
+    vehicle = _vehicle(args, _params(args))
+    report = analyse(vehicle)[0]
+    if args.json:
+        document = report.to_dict()
+        document.update(_context(args, vehicle))
+        _emit(document)
+    else:
+        print(_context_line(args, vehicle))
+        print(report.table())
+    return 0
+
+
+def _context(args: argparse.Namespace, vehicle: Any) -> dict[str, Any]:
+    return {
+        "model": args.model,
+        "preset": vehicle.force_model.name,
+        "operating_point": {"h0_mm": args.h0, "g0_mm": args.g0, "zeta": args.zeta, "speed_m_s": args.speed},
+        "mass_kg": float(vehicle.mass[0, 0]),
+        "version": __version__,
+    }
+
+
+def _context_line(args: argparse.Namespace, vehicle: Any) -> str:
+    return (
+        f"{args.model}  h0 = {args.h0:g} mm  g0 = {args.g0:g} mm  zeta = {args.zeta:g}  v = {args.speed:g} m/s  "
+        f"preset = {vehicle.force_model.name}  mass = {vehicle.mass[0, 0]:.4g} kg"
+    )
+
+
+def parse_perturbation(text: str, dof_names: Sequence[str]) -> dict[str, float]:
+    """``"slip=1,roll=0.5"`` (mm, degrees) -> SI displacements by coordinate name."""
+    out: dict[str, float] = {}
+    if not text.strip():
+        return out
+    for item in text.split(","):
+        name, sep, value = item.partition("=")
+        name = name.strip()
+        if not sep or name not in dof_names:
+            raise CliError("--perturb", f"expected NAME=VALUE items with NAME in {list(dof_names)}, got {item!r}")
+        try:
+            number = float(value)
+        except ValueError as exc:
+            raise CliError("--perturb", f"{name}: expected a number, got {value!r}") from exc
+        if not np.isfinite(number):
+            raise CliError("--perturb", f"{name}: expected a finite number, got {value!r}")
+        out[name] = number * (DEG if is_rotation(name) else MM)
+    return out
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    from maglev_env.analysis.plots import plot_time_histories
+    from maglev_env.analysis.response import dof_response, overall_trend
+    from maglev_env.diagnostics.equilibrium import find_equilibrium
+    from maglev_env.diagnostics.stability import analyse
+    from maglev_env.physics.integrators import simulate
+
+    if not (args.t_end > 0):
+        raise CliError("--t-end", f"must be a positive time in seconds, got {args.t_end!r}")
+    if not (0 < args.dt <= args.t_end):
+        raise CliError("--dt", f"must be in (0, t_end], got {args.dt!r}")
+    vehicle = _vehicle(args, _params(args))
+    perturbation = parse_perturbation(args.perturb, vehicle.dof_names)
+    x_eq = find_equilibrium(vehicle)
+    x0 = x_eq.copy()
+    for name, value in perturbation.items():
+        x0[0, vehicle.dof_names.index(name)] += value
+    try:
+        trajectory = simulate(vehicle, x0, args.t_end, args.dt, progress=not args.json and sys.stderr.isatty())
+    except ValueError as exc:
+        raise CliError("--dt", str(exc)) from exc
+    t, q = trajectory.t, trajectory.x[:, 0, : vehicle.nq] - x_eq[0, : vehicle.nq]
+    event_time = float(trajectory.event_time[0])
+    responses = {dof: dof_response(t, q[:, i], event_time=event_time) for i, dof in enumerate(vehicle.dof_names)}
+    moving = [r.trend for r in responses.values() if max(r.peak_first_second, r.peak_last_second) > 1e-12]
+    report = analyse(vehicle)[0]
+    document = {
+        "dofs": {dof: r.to_dict(dof) for dof, r in responses.items()},
+        "trend": overall_trend(moving),
+        "classification": report.classification,
+        "spectral_abscissa": report.spectral_abscissa,
+        "event": trajectory.event_names()[0],
+        "event_time_s": None if np.isnan(trajectory.event_time[0]) else float(trajectory.event_time[0]),
+        "perturb": args.perturb,
+        "t_end_s": args.t_end,
+        "dt_s": args.dt,
+    }
+    document.update(_context(args, vehicle))
+    if args.plot:
+        title = f"{args.model}: h0 = {args.h0:g} mm, g0 = {args.g0:g} mm, zeta = {args.zeta:g}"
+        plot_time_histories(t, [(args.perturb or "equilibrium", q)], vehicle.dof_names, args.plot, title)
+        document["plot"] = str(args.plot)
+    if args.json:
+        _emit(document)
+    else:
+        print(_context_line(args, vehicle))
+        print(f"perturbation: {args.perturb or 'none'}   t_end = {args.t_end:g} s   trend: {document['trend']}")
+        print(f"{'dof':<6} {'peak 0-1 s':>12} {'peak last 1 s':>14} {'growth 1/s':>11}  trend")
+        for dof, r in responses.items():
+            d = r.to_dict(dof)
+            unit = "deg" if is_rotation(dof) else "mm"
+            print(
+                f"{dof:<6} {d['peak_first_second']:>9.4g} {unit:<3}{d['peak_last_second']:>11.4g} {unit:<3}"
+                f"{d['growth_rate']:>+10.4f}  {d['trend']}"
+            )
+        if document["event"] != "none":
+            print(f"run stopped at t = {document['event_time_s']:.3f} s: {document['event']}")
+        print(f"linear: {report.classification}, spectral abscissa {report.spectral_abscissa:+.4f} 1/s")
+    return 0
+
+
+SWEEP_UNITS = {"h0": MM, "g0": MM, "leg_length": MM, "sheet_thickness": MM}
+
+
+def parse_sweep(text: str) -> tuple[str, np.ndarray]:
+    """``"h0=5:40:0.5"`` -> ("h0", SI values); gaps in mm, speed ("v" or "speed") in m/s."""
+    name, sep, spec = text.partition("=")
+    name = {"v": "speed"}.get(name.strip(), name.strip())
+    parts = spec.split(":")
+    if not sep or len(parts) != 3:
+        raise CliError("--sweep", f"expected NAME=START:STOP:STEP (e.g. h0=5:40:0.5), got {text!r}")
+    try:
+        start, stop, step = (float(p) for p in parts)
+    except ValueError as exc:
+        raise CliError("--sweep", f"START, STOP and STEP must be numbers, got {spec!r}") from exc
+    if not (np.isfinite([start, stop, step]).all() and step > 0 and stop >= start):
+        raise CliError("--sweep", f"need finite START <= STOP and STEP > 0, got {spec!r}")
+    count = int(np.floor((stop - start) / step + 1e-9)) + 1
+    if count > 100_000:
+        raise CliError("--sweep", f"{count} points is too many (at most 100000)")
+    return name, (start + step * np.arange(count)) * SWEEP_UNITS.get(name, 1.0)
+
+
+def cmd_map(args: argparse.Namespace) -> int:
+    from maglev_env.analysis.plots import axis_label, plot_stability_map
+    from maglev_env.diagnostics.sweeps import stability_map
+    from maglev_env.physics.vehicle_3dof import DEFAULT_PRESET_3DOF
+
+    name, values = parse_sweep(args.sweep)
+    base = _params(args)
+    try:
+        smap = stability_map(base, name, values, args.preset or DEFAULT_PRESET_3DOF)
+    except ValueError as exc:
+        raise CliError("--sweep", str(exc)) from exc
+    scale, _ = axis_label(name)
+    document = {
+        "model": args.model,
+        "sweep": name,
+        "values": (smap.values / scale).tolist(),
+        "unit": "mm" if scale == MM else ("m/s" if name == "speed" else "-"),
+        "classification": [str(c) for c in smap.classification],
+        "spectral_abscissa": smap.spectral_abscissa.tolist(),
+        "eigenvalues": smap.to_dict()["eigenvalues"],
+        "version": __version__,
+    }
+    if args.out:
+        plot_stability_map(smap, args.out, f"{args.model}: eigenvalues vs {name}")
+        document["plot"] = str(args.out)
+    if args.json:
+        _emit(document)
+    else:
+        kinds = smap.classification
+        print(
+            f"{len(values)} operating points; " + ", ".join(f"{k}: {int((kinds == k).sum())}" for k in np.unique(kinds))
+        )
+        for kind in ("flutter", "divergence"):
+            mask = kinds == kind
+            if mask.any():
+                v = smap.values[mask] / scale
+                print(f"{kind}: {name} from {v.min():g} to {v.max():g}")
+        if args.out:
+            print(f"wrote {args.out}")
+    return 0
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    from maglev_env.analysis.reproduce import reproduce
+
+    summary = reproduce(Path(args.out), quick=args.quick, progress=not args.json)
+    if args.json:
+        _emit(summary)
+    return 0 if all(c["pass"] for c in summary["claims"] if c.get("required", True)) or args.no_fail else 1
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="maglev", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--version", action="version", version=f"maglev_env {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("stability", help="eigen-analysis of one operating point")
+    _add_operating_point(p)
+    p.set_defaults(func=cmd_stability)
+
+    p = sub.add_parser("simulate", help="nonlinear RK4 time history from a perturbation")
+    _add_operating_point(p)
+    p.add_argument("--perturb", default="slip=1,roll=0.5", help="initial offsets NAME=VALUE,... (mm, degrees)")
+    p.add_argument("--t-end", type=_positive_float, default=5.0, help="duration, s (default 5)")
+    p.add_argument("--dt", type=_positive_float, default=1e-3, help="RK4 step, s (default 0.001)")
+    p.add_argument("--plot", type=Path, default=None, help="write the time histories to this PNG")
+    p.set_defaults(func=cmd_simulate)
+
+    p = sub.add_parser("map", help="eigenvalues against a swept parameter (paper Figs. 2-3)")
+    _add_operating_point(p)
+    p.add_argument("--sweep", required=True, help="NAME=START:STOP:STEP, e.g. h0=5:40:0.5 (gaps in mm)")
+    p.add_argument("--out", type=Path, default=None, help="write the plot to this PNG")
+    p.set_defaults(func=cmd_map)
+
+    p = sub.add_parser("reproduce", help="regenerate the paper's figures and the claims table")
+    p.add_argument("--out", default="results", help="output folder (default results/)")
+    p.add_argument("--quick", action="store_true", help="coarser sweeps (for smoke tests)")
+    p.add_argument("--json", action="store_true", help="print the claims as JSON")
+    p.add_argument("--no-fail", action="store_true", help="exit 0 even if a required claim fails")
+    p.set_defaults(func=cmd_reproduce)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except CliError as exc:
+        flag, message = exc.args
+        parser.error(f"argument {flag}: {message}")
+    except ValueError as exc:
+        parser.error(str(exc))
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

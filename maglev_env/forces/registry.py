@@ -1,0 +1,137 @@
+"""Force models by name, and presets (data files) that configure them.
+
+``FORCE_MODELS`` maps a model name to a factory; an unknown name raises ``ValueError`` listing the valid
+ones. A *preset* is a JSON file in ``data/presets/`` naming a model and its parameters, with the provenance
+and calibration that produced it; :func:`load_preset` reads one by name or path.
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+from collections.abc import Callable
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from maglev_env.forces.model import EDSForceModel, MotionTerms
+from maglev_env.forces.static_map import ForceTable, SplineForceMap, point_dipole_l_corner
+from maglev_env.units import MM
+
+IMAGE_TABLE = "image_l_corner.csv"
+"""The magpylib L-corner image table in ``data/`` (made by ``data/scripts/make_image_force_table.py``)."""
+DIPOLE_GRID_H = np.arange(1.0, 80.0 + 1e-9, 0.5) * MM
+DIPOLE_GRID_G = np.arange(1.0, 60.0 + 1e-9, 0.5) * MM
+
+
+def data_file(name: str) -> Path:
+    """Path of a file shipped in ``data/`` (shipped in the wheel as ``maglev_env/_data`` through a symlink)."""
+    path = Path(str(resources.files("maglev_env").joinpath("_data", name)))
+    if not path.is_file():
+        raise ValueError(f"data file {name!r} is not installed (looked in {path.parent})")
+    return path
+
+
+@functools.lru_cache(maxsize=8)
+def _spline_map_from_csv(path: str) -> SplineForceMap:
+    return SplineForceMap(ForceTable.from_csv(path))
+
+
+@functools.lru_cache(maxsize=1)
+def _dipole_map() -> SplineForceMap:
+    table = ForceTable.from_function(point_dipole_l_corner, DIPOLE_GRID_H, DIPOLE_GRID_G, source="point dipole")
+    return SplineForceMap(table)
+
+
+def image_model(*, terms: MotionTerms | None = None, speed_law: str = "thin_sheet_dipole") -> EDSForceModel:
+    """Distributed magnet in a perfectly conducting L-corner (magpylib images) x thin-sheet speed factor."""
+    return EDSForceModel("image", _spline_map_from_csv(str(data_file(IMAGE_TABLE))), speed_law=speed_law, terms=terms)
+
+
+def dipole_model(*, terms: MotionTerms | None = None, speed_law: str = "thin_sheet_dipole") -> EDSForceModel:
+    """Point dipole in the L-corner (closed form, physics note 4.3) x thin-sheet speed factor."""
+    return EDSForceModel("dipole", _dipole_map(), speed_law=speed_law, terms=terms)
+
+
+def tabulated_model(
+    *,
+    table: str | Path,
+    terms: MotionTerms | None = None,
+    speed_law: str = "none",
+    drag_model: str | None = None,
+) -> EDSForceModel:
+    """A force map read from a CSV (``h_m, g_m, lift_N, guidance_N[, drag_N]``), e.g. measured data.
+
+    A relative ``table`` path is looked up in the working directory first, then in ``data/``. By default the
+    table is taken as measured at the operating speed (``speed_law="none"``) and its ``drag_N`` column, if
+    any, is used for drag.
+    """
+    path = Path(table)
+    if not path.is_file() and not path.is_absolute():
+        path = data_file(str(table))
+    spline = _spline_map_from_csv(str(path.resolve()))
+    if drag_model is None:
+        drag_model = "table" if spline.has_drag else "thin_sheet"
+    return EDSForceModel(f"tabulated:{path.name}", spline, speed_law=speed_law, drag_model=drag_model, terms=terms)
+
+
+FORCE_MODELS: dict[str, Callable[..., EDSForceModel]] = {
+    "image": image_model,
+    "dipole": dipole_model,
+    "tabulated": tabulated_model,
+}
+
+
+def make_force_model(name: str, **options: Any) -> EDSForceModel:
+    """Build a registered force model by name (see :data:`FORCE_MODELS`)."""
+    if name not in FORCE_MODELS:
+        raise ValueError(f"unknown force model {name!r}; valid: {sorted(FORCE_MODELS)}")
+    return FORCE_MODELS[name](**options)
+
+
+PRESET_KEYS = {"name", "description", "model", "options", "terms", "provenance", "calibration"}
+
+
+def preset_names() -> list[str]:
+    """Names of the presets shipped in ``data/presets/``."""
+    folder = resources.files("maglev_env").joinpath("_data", "presets")
+    return sorted(p.name[: -len(".json")] for p in folder.iterdir() if p.name.endswith(".json"))
+
+
+def read_preset(name_or_path: str | Path) -> dict[str, Any]:
+    """The preset's JSON document, by shipped name or by path."""
+    path = Path(name_or_path)
+    if path.suffix != ".json":
+        names = preset_names()
+        if str(name_or_path) not in names:
+            raise ValueError(f"unknown force preset {str(name_or_path)!r}; valid: {names} or a path to a .json")
+        path = data_file(f"presets/{name_or_path}.json")
+    if not path.is_file():
+        raise ValueError(f"force preset file {str(path)!r} does not exist")
+    document = json.loads(path.read_text())
+    unknown = sorted(set(document) - PRESET_KEYS)
+    if unknown or "model" not in document:
+        raise ValueError(f"preset {path.name!r}: unknown keys {unknown} or no 'model'; allowed: {sorted(PRESET_KEYS)}")
+    return document
+
+
+def preset_from_document(document: dict[str, Any]) -> EDSForceModel:
+    """Build the force model a preset document describes."""
+    terms = MotionTerms.from_dict(document.get("terms", {}))
+    model = make_force_model(document["model"], terms=terms, **document.get("options", {}))
+    model.name = document.get("name", model.name)
+    return model
+
+
+def load_preset(name_or_path: str | Path) -> EDSForceModel:
+    """The force model of a shipped preset (by name) or of a preset JSON file (by path)."""
+    return preset_from_document(read_preset(name_or_path))
+
+
+def resolve_force_model(spec: str | Path | EDSForceModel) -> EDSForceModel:
+    """Accept a force model, a preset name or a preset path."""
+    if isinstance(spec, EDSForceModel):
+        return spec
+    return load_preset(spec)

@@ -1,0 +1,244 @@
+"""Static force maps F_L(h, g), F_G(g, h) on a rectilinear (h, g) grid, as bicubic splines.
+
+One code path serves every static map: the magpylib L-corner image table shipped in ``data/``, a user's
+measured table (the paper's "experimentally measured magnetic lift and guidance forces"), and the
+closed-form point dipole (tabulated on the same grid, so tests can check the spline machinery against an
+exact function). Interpolation and derivatives are scipy's ``RectBivariateSpline``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+from scipy.interpolate import CubicSpline, RectBivariateSpline
+
+from maglev_env.forces.base import Array
+from maglev_env.units import MM, MU0
+
+REQUIRED_COLUMNS = ("h_m", "g_m", "lift_N", "guidance_N")
+OPTIONAL_COLUMNS = ("drag_N",)
+
+
+class StaticForces(NamedTuple):
+    """Static forces and their gap derivatives, each shaped like the gaps."""
+
+    lift: Array
+    guidance: Array
+    lift_dh: Array
+    lift_dg: Array
+    guidance_dh: Array
+    guidance_dg: Array
+
+
+class LiftPotential(NamedTuple):
+    """U(h, g) = integral of F_L from h to infinity (J), and its derivatives up to second order."""
+
+    u: Array
+    u_h: Array
+    u_g: Array
+    u_hh: Array
+    u_hg: Array
+    u_gg: Array
+
+
+@dataclass(frozen=True)
+class ForceTable:
+    """Forces on one magnet on a rectilinear grid: ``lift[i, j]`` at ``(h[i], g[j])`` (SI units).
+
+    ``drag`` is optional (measured tables may carry it); ``speed`` is the speed the table holds forces for
+    (``None``: perfect-conductor, high-speed limit, to be scaled by a thin-sheet speed factor).
+    """
+
+    h: Array
+    g: Array
+    lift: Array
+    guidance: Array
+    drag: Array | None = None
+    speed: float | None = None
+    source: str = ""
+    metadata: dict[str, str] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        for name in ("h", "g"):
+            axis = np.asarray(getattr(self, name), dtype=float)
+            if axis.ndim != 1 or axis.size < 4:
+                raise ValueError(f"ForceTable.{name} must be a 1-D grid of at least 4 points, got shape {axis.shape}")
+            if not np.all(np.isfinite(axis)) or np.any(np.diff(axis) <= 0.0):
+                raise ValueError(f"ForceTable.{name} must be finite and strictly increasing")
+            if axis[0] <= 0.0:
+                raise ValueError(f"ForceTable.{name} must hold positive gaps (m), got minimum {axis[0]!r}")
+        shape = (np.size(self.h), np.size(self.g))
+        for name in ("lift", "guidance", "drag"):
+            values = getattr(self, name)
+            if values is None:
+                continue
+            values = np.asarray(values, dtype=float)
+            if values.shape != shape:
+                raise ValueError(f"ForceTable.{name} has shape {values.shape}, expected (len(h), len(g)) = {shape}")
+            if not np.all(np.isfinite(values)):
+                raise ValueError(f"ForceTable.{name} holds NaN or infinite values")
+
+    @classmethod
+    def from_csv(cls, path: str | Path, *, speed: float | None = None) -> ForceTable:
+        """Read a long-format CSV with columns ``h_m, g_m, lift_N, guidance_N[, drag_N]``.
+
+        Lines starting with ``#`` are provenance comments (kept in ``metadata``). Rows may come in any order
+        but must fill a full rectilinear grid: every (h, g) pair exactly once.
+        """
+        path = Path(path)
+        if not path.is_file():
+            raise ValueError(f"force table {str(path)!r} does not exist")
+        lines = path.read_text().splitlines()
+        comments = [line[1:].strip() for line in lines if line.startswith("#")]
+        body = [line for line in lines if line.strip() and not line.startswith("#")]
+        if len(body) < 2:
+            raise ValueError(f"force table {path.name!r} has no header line and data rows")
+        data = np.genfromtxt(body, delimiter=",", names=True, dtype=float)
+        names = data.dtype.names or ()
+        missing = [c for c in REQUIRED_COLUMNS if c not in names]
+        if missing:
+            raise ValueError(
+                f"force table {path.name!r} lacks columns {missing}; required: {list(REQUIRED_COLUMNS)}, "
+                f"optional: {list(OPTIONAL_COLUMNS)}; found: {list(names)}"
+            )
+        h_axis, h_index = np.unique(data["h_m"], return_inverse=True)
+        g_axis, g_index = np.unique(data["g_m"], return_inverse=True)
+        if data.size != h_axis.size * g_axis.size or np.unique(h_index * g_axis.size + g_index).size != data.size:
+            raise ValueError(
+                f"force table {path.name!r} is not a full grid: {data.size} rows for "
+                f"{h_axis.size} h values x {g_axis.size} g values"
+            )
+
+        def grid(column: str) -> Array:
+            out = np.empty((h_axis.size, g_axis.size))
+            out[h_index, g_index] = data[column]
+            return out
+
+        metadata = {}
+        for line in comments:
+            key, sep, value = line.partition(":")
+            if sep:
+                metadata[key.strip()] = value.strip()
+        return cls(
+            h=h_axis,
+            g=g_axis,
+            lift=grid("lift_N"),
+            guidance=grid("guidance_N"),
+            drag=grid("drag_N") if "drag_N" in names else None,
+            speed=speed,
+            source=str(path.name),
+            metadata=metadata,
+        )
+
+    @classmethod
+    def from_function(
+        cls, function: Callable[[Array, Array], tuple[Array, Array]], h: Array, g: Array, *, source: str = ""
+    ) -> ForceTable:
+        """Tabulate ``function(h, g) -> (lift, guidance)`` on the grid ``h x g``."""
+        hh, gg = np.meshgrid(np.asarray(h, float), np.asarray(g, float), indexing="ij")
+        lift, guidance = function(hh, gg)
+        return cls(h=np.asarray(h, float), g=np.asarray(g, float), lift=lift, guidance=guidance, source=source)
+
+
+class SplineForceMap:
+    """Bicubic-spline interpolation of a :class:`ForceTable`, with gap derivatives and the lift potential.
+
+    Gaps outside the table are clamped to its edge (scipy's behaviour); the vehicles detect contact and
+    leaving the table themselves (:meth:`valid_gaps`).
+    """
+
+    def __init__(self, table: ForceTable) -> None:
+        self.table = table
+        self._lift = RectBivariateSpline(table.h, table.g, table.lift, kx=3, ky=3)
+        self._guidance = RectBivariateSpline(table.h, table.g, table.guidance, kx=3, ky=3)
+        self._drag = None if table.drag is None else RectBivariateSpline(table.h, table.g, table.drag, kx=3, ky=3)
+        self._potential = RectBivariateSpline(table.h, table.g, _lift_potential_grid(table), kx=3, ky=3)
+
+    def valid_gaps(self) -> tuple[tuple[float, float], tuple[float, float]]:
+        return (float(self.table.h[0]), float(self.table.h[-1])), (float(self.table.g[0]), float(self.table.g[-1]))
+
+    @property
+    def has_drag(self) -> bool:
+        return self._drag is not None
+
+    def evaluate(self, h: Array, g: Array) -> StaticForces:
+        """Lift, guidance and their first derivatives at gaps ``h, g`` (any matching shape)."""
+        shape = np.shape(h)
+        hf, gf = np.ravel(h), np.ravel(g)
+        values = (
+            self._lift.ev(hf, gf),
+            self._guidance.ev(hf, gf),
+            self._lift.ev(hf, gf, dx=1),
+            self._lift.ev(hf, gf, dy=1),
+            self._guidance.ev(hf, gf, dx=1),
+            self._guidance.ev(hf, gf, dy=1),
+        )
+        return StaticForces(*(v.reshape(shape) for v in values))
+
+    def drag(self, h: Array, g: Array) -> Array:
+        """Tabulated drag (N); only for tables that carry a ``drag_N`` column."""
+        if self._drag is None:
+            raise ValueError(f"force table {self.table.source!r} has no drag_N column")
+        return self._drag.ev(np.ravel(h), np.ravel(g)).reshape(np.shape(h))
+
+    def lift_potential(self, h: Array, g: Array) -> LiftPotential:
+        """U(h, g) = int_h^inf F_L(h', g) dh' and its derivatives (for the edge term, physics note 4.4)."""
+        shape = np.shape(h)
+        hf, gf = np.ravel(h), np.ravel(g)
+        s = self._potential
+        values = (
+            s.ev(hf, gf),
+            s.ev(hf, gf, dx=1),
+            s.ev(hf, gf, dy=1),
+            s.ev(hf, gf, dx=2),
+            s.ev(hf, gf, dx=1, dy=1),
+            s.ev(hf, gf, dy=2),
+        )
+        return LiftPotential(*(v.reshape(shape) for v in values))
+
+
+def _lift_potential_grid(table: ForceTable) -> Array:
+    """int_h^inf F_L dh' on the grid: the spline antiderivative up to the last row, plus a z^-4 tail.
+
+    Beyond the table the lift of a magnet over a plane falls as the point dipole's, (h + t/2)^-4, whose
+    integral from h_max is F_L(h_max) (h_max + t/2) / 3 (t = 6.35 mm, the magnet thickness).
+    """
+    spline = CubicSpline(table.h, table.lift, axis=0)
+    antiderivative = spline.antiderivative()
+    to_end = antiderivative(table.h[-1]) - antiderivative(table.h)
+    tail = table.lift[-1] * (table.h[-1] + 0.5 * 6.35 * MM) / 3.0
+    return to_end + tail[np.newaxis, :]
+
+
+def point_dipole_l_corner(
+    h: Array,
+    g: Array,
+    *,
+    remanence: float = 1.2,
+    magnet_size: tuple[float, float, float] = (50.8 * MM, 25.4 * MM, 6.35 * MM),
+) -> tuple[Array, Array]:
+    """Lift and guidance of a point dipole in a perfectly conducting L-corner (physics note 4.3).
+
+    The magnet is a vertical dipole ``m = B_r V / mu0`` at its centre, ``z_c = h + t/2`` above the floor
+    and ``y_c = g + w/2`` from the wall. Images: floor ``(y_c, -z_c), -m``; wall ``(-y_c, z_c), +m``;
+    corner ``(-y_c, -z_c), -m``. With A = mu0 m^2 / (64 pi) the interaction energy is
+    U = 2A / z^3 + A / y^3 + A (2 z^2 - y^2) / rho^5, rho^2 = y^2 + z^2, and
+    F_L = -dU/dz_c, F_G = -dU/dy_c.
+    """
+    length, width, thickness = magnet_size
+    moment = remanence * length * width * thickness / MU0
+    amplitude = MU0 * moment**2 / (64.0 * math.pi)
+    z = np.asarray(h, float) + 0.5 * thickness
+    y = np.asarray(g, float) + 0.5 * width
+    rho2 = y**2 + z**2
+    rho5 = rho2**2.5
+    rho7 = rho2**3.5
+    corner = 2.0 * z**2 - y**2
+    du_dz = -6.0 * amplitude / z**4 + amplitude * (4.0 * z / rho5 - 5.0 * corner * z / rho7)
+    du_dy = -3.0 * amplitude / y**4 + amplitude * (-2.0 * y / rho5 - 5.0 * corner * y / rho7)
+    return -du_dz, -du_dy

@@ -1,0 +1,130 @@
+"""Primary physical parameters of the vehicles, frozen and validated, in SI units.
+
+Each dataclass holds only *primary* quantities (what a designer chooses or a handbook gives). Geometry that
+the paper derives from them (W, H, a, b of Sec. "Simulation for three-DOF model") is computed by properties,
+never stored, so an override of ``g0`` or ``leg_length`` can never leave a stale ``b`` behind. Variants are
+made with :func:`dataclasses.replace`; invalid values raise :class:`ValueError` naming the field and the
+allowed range.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+from maglev_env.units import MM, STANDARD_GRAVITY
+
+GUIDEWAY_SPAN_OFFSET = 152.4 * MM
+"""The constant in the paper's ``W = 152.4 + S - 2 g0`` (mm): the inner faces of the two vertical legs are
+``152.4 mm + S`` apart (3 S for the paper's S = 76.2 mm)."""
+
+
+def _check(name: str, value: object, low: float, high: float = math.inf, *, low_open: bool = True) -> None:
+    """Raise ``ValueError`` unless ``value`` is a finite real number in the interval."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{name} must be a real number, got {value!r}")
+    if not math.isfinite(value):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    below = value <= low if low_open else value < low
+    if below or value > high:
+        left = "(" if low_open else "["
+        raise ValueError(f"{name} = {value!r} is out of range; allowed: {left}{low:g}, {high:g}]")
+
+
+@dataclass(frozen=True, kw_only=True)
+class CommonParams:
+    """Quantities shared by the 3-DOF and 5-DOF vehicles (SI units)."""
+
+    speed: float = 36.0
+    """Vehicle speed v along the guideway (m/s); the paper's rotating wheel runs at 36 m/s."""
+    zeta: float = 0.0
+    """Structural damping ratio per degree of freedom (-); the paper's "assumed damping ratios"."""
+    magnet_length: float = 50.8 * MM
+    """Permanent-magnet size along the direction of travel x (m)."""
+    magnet_width: float = 25.4 * MM
+    """Permanent-magnet size across the guideway, y (m)."""
+    magnet_thickness: float = 6.35 * MM
+    """Permanent-magnet size in the vertical, z (m)."""
+    sheet_conductivity: float = 3.5e7
+    """Electrical conductivity sigma of the aluminium guideway sheet (S/m); ~1100-grade Al (assumption:
+    the paper does not give the alloy)."""
+    sheet_thickness: float = 6.35 * MM
+    """Thickness d of the guideway sheet (m); 1/4 in (assumption: not in the paper)."""
+    mass: float | None = None
+    """Vehicle mass (kg). ``None``: set by the equilibrium, lift = weight at the given gaps (the paper:
+    "the vertical equilibrium air gap is dependent on the vehicle total mass")."""
+    gravity: float = STANDARD_GRAVITY
+    """Gravitational acceleration (m/s^2)."""
+
+    def __post_init__(self) -> None:
+        _check("speed", self.speed, 0.0)
+        _check("zeta", self.zeta, 0.0, 2.0, low_open=False)
+        _check("magnet_length", self.magnet_length, 0.0)
+        _check("magnet_width", self.magnet_width, 0.0)
+        _check("magnet_thickness", self.magnet_thickness, 0.0)
+        _check("sheet_conductivity", self.sheet_conductivity, 0.0)
+        _check("sheet_thickness", self.sheet_thickness, 0.0)
+        if self.mass is not None:
+            _check("mass", self.mass, 0.0)
+        _check("gravity", self.gravity, 0.0)
+
+    def replace(self, **changes: object) -> CommonParams:
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)
+
+
+@dataclass(frozen=True, kw_only=True)
+class Vehicle3DOFParams(CommonParams):
+    """The paper's 3-DOF vehicle (heave, slip, roll) with two magnets on a double-L guideway (Fig. 1).
+
+    Gaps are per magnet: ``h`` from the magnet's bottom face to the horizontal leg, ``g`` from the magnet's
+    outer face to the vertical leg beside it.
+    """
+
+    h0: float = 25.0 * MM
+    """Equilibrium levitation height h1 = h2 = h0 (m)."""
+    g0: float = 12.7 * MM
+    """Equilibrium guidance gap g1 = g2 = g0 (m)."""
+    leg_length: float = 76.2 * MM
+    """Length S = L1 = L2 of the guideway legs (m)."""
+    inertia_factor: float = 1.0
+    """Scale f_I on the roll radius of gyration: I = f_I^2 m (W^2 + H^2) / 12 (assumption: the paper gives
+    no inertia)."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _check("h0", self.h0, 0.0, 0.2)
+        _check("g0", self.g0, 0.0, 0.2)
+        _check("leg_length", self.leg_length, 0.0)
+        _check("inertia_factor", self.inertia_factor, 0.0)
+        if self.magnet_half_span <= 0.0:
+            raise ValueError(
+                f"g0 = {self.g0!r} m leaves no room for the magnets: need "
+                f"2 g0 + magnet_width < {GUIDEWAY_SPAN_OFFSET + self.leg_length:.4f} m"
+            )
+
+    @property
+    def width(self) -> float:
+        """Vehicle width W = 152.4 mm + S - 2 g0 (m), paper Sec. 3-DOF."""
+        return GUIDEWAY_SPAN_OFFSET + self.leg_length - 2.0 * self.g0
+
+    @property
+    def height(self) -> float:
+        """Vehicle height H = 0.9 W (m)."""
+        return 0.9 * self.width
+
+    @property
+    def magnet_depth(self) -> float:
+        """Vertical arm a = 0.5 H from the centre of gravity down to the magnets (m)."""
+        return 0.5 * self.height
+
+    @property
+    def magnet_half_span(self) -> float:
+        """Lateral arm b = 0.5 (W - 25.4 mm) from the centreline to each magnet centre (m)."""
+        return 0.5 * (self.width - self.magnet_width)
+
+    @property
+    def roll_inertia_per_mass(self) -> float:
+        """I / m = f_I^2 (W^2 + H^2) / 12 (m^2), a uniform box of the vehicle's cross-section."""
+        return self.inertia_factor**2 * (self.width**2 + self.height**2) / 12.0

@@ -1,0 +1,232 @@
+"""The paper's 3-DOF vehicle (heave, slip, roll) on a double-L guideway (Fig. 1), batched.
+
+Axes and signs (physics note 3): guideway axes y to the right, z up, x along travel; roll phi positive
+from +y toward +z. Magnet 1 is on the left at body position (y, z) = (-b, -a) below the c.g., magnet 2 on
+the right at (+b, -a); each sits in the bottom corner of its own L, the wall beside it. The state is
+``x = (z, y, phi, z_dot, y_dot, phi_dot)``, deviations from the design position where h1 = h2 = h0 and
+g1 = g2 = g0.
+
+Exact rigid-body gap kinematics (the paper refers to Cai et al. 1992 for the equations; these are
+derived, not copied): with the rotated arms ``r_i = R(phi) (y_i, z_i)``,
+
+    h1 = h0 + z - b sin(phi) + a (1 - cos(phi))     g1 = g0 + y + a sin(phi) + b (1 - cos(phi))
+    h2 = h0 + z + b sin(phi) + a (1 - cos(phi))     g2 = g0 - y - a sin(phi) + b (1 - cos(phi))
+
+Lift F_Li acts along +z; guidance pushes each magnet away from its wall (+y on magnet 1, -y on magnet 2).
+Newton-Euler in the plane (exact, the roll inertia about the c.g. is constant):
+
+    m z_ddot   = F_L1 + F_L2 - m g - c_z z_dot + u_z
+    m y_ddot   = F_G1 - F_G2       - c_y y_dot + u_y
+    I phi_ddot = sum_i (r_iy F_iz - r_iz F_iy) - c_phi phi_dot + u_phi
+
+Linearised, this gives physics note 3's stiffness matrix *plus* the geometric stiffness of the forces at
+rest: as the body rolls, the arms of the lift (a below the c.g.) and of the guidance (b out) rotate, adding
+``-(2 a F_L + 2 b F_G)`` to K_phiphi. The note's first-order K omits it; the exact kinematics cannot.
+Drag acts along x and only loads the restrained pitch and yaw, so it does not enter. Structural damping is
+per degree of freedom, ``c_i = 2 zeta sqrt(|K_ii| M_ii)`` with K the magnetic stiffness at the equilibrium
+(the paper's "assumed damping ratios"; its matrix C is not given).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from maglev_env.forces.base import Array, ForceConditions, MagnetForces
+from maglev_env.forces.model import EDSForceModel
+from maglev_env.forces.registry import resolve_force_model
+from maglev_env.params import Vehicle3DOFParams
+from maglev_env.state import DOF_3DOF
+
+DEFAULT_PRESET_3DOF = "cai1995_3dof"
+
+
+@dataclass(frozen=True, eq=False)
+class Vehicle3DOF:
+    """A batch of N resolved 3-DOF vehicles: every array is ``(N, 1)`` (damping ``(N, 3)``).
+
+    Build with :func:`build_vehicle_3dof`; all physics is in the pure functions of this module.
+    """
+
+    params: tuple[Vehicle3DOFParams, ...]
+    force_model: EDSForceModel
+    conditions: ForceConditions
+    mass: Array
+    inertia: Array
+    arm_vertical: Array
+    arm_lateral: Array
+    h0: Array
+    g0: Array
+    gravity: Array
+    damping: Array
+
+    dof_names = DOF_3DOF
+    nq = 3
+    nx = 6
+    nu = 3
+    n_magnets = 2
+
+    @property
+    def n_batch(self) -> int:
+        return len(self.params)
+
+    @property
+    def mass_matrix_diagonal(self) -> Array:
+        """``(N, 3)``: m, m, I."""
+        return np.hstack([self.mass, self.mass, self.inertia])
+
+    @property
+    def dof_scales(self) -> Array:
+        """``(N, 3)`` lengths that make coordinates comparable: 1 m for translations, the roll radius of
+        gyration (m/rad) for roll, so a mode's dominant coordinates are judged by the motion they cause."""
+        radius = np.sqrt(self.inertia / self.mass)
+        return np.hstack([np.ones_like(radius), np.ones_like(radius), radius])
+
+    def rhs(self, x: Array, u: Array | None = None) -> Array:
+        """State derivative ``(N, 6)``; see :func:`rhs_3dof`."""
+        return rhs_3dof(x, u, self)
+
+    def gap_events(self, x: Array) -> Array:
+        """Per row: 0 in range, 1 contact (a gap below the force map's smallest, 1 mm for the shipped
+        tables), 2 a gap beyond the force map (the vehicle left the guideway's field)."""
+        return gap_events(x, self)
+
+    def select(self, rows: Sequence[int] | slice) -> Vehicle3DOF:
+        """The sub-batch of the given rows."""
+        index = np.arange(self.n_batch)[rows]
+        take = lambda a: a[index]  # noqa: E731
+        return dataclasses.replace(
+            self,
+            params=tuple(self.params[i] for i in index),
+            conditions=ForceConditions(*(take(c) for c in self.conditions)),
+            **{
+                name: take(getattr(self, name))
+                for name in ("mass", "inertia", "arm_vertical", "arm_lateral", "h0", "g0", "gravity", "damping")
+            },
+        )
+
+
+def gaps_3dof(x: Array, vehicle: Vehicle3DOF) -> tuple[Array, Array, Array, Array]:
+    """Local gaps and gap rates ``(N, 2)`` of magnets 1 and 2 (exact kinematics, module docstring)."""
+    z, y, phi = x[:, 0:1], x[:, 1:2], x[:, 2:3]
+    dz, dy, dphi = x[:, 3:4], x[:, 4:5], x[:, 5:6]
+    a, b = vehicle.arm_vertical, vehicle.arm_lateral
+    s, c = np.sin(phi), np.cos(phi)
+    h_common = vehicle.h0 + z + a * (1.0 - c)
+    g_common = vehicle.g0 + b * (1.0 - c)
+    h = np.hstack([h_common - b * s, h_common + b * s])
+    g = np.hstack([g_common + y + a * s, g_common - y - a * s])
+    hr_common = dz + a * s * dphi
+    gr_common = b * s * dphi
+    h_rate = np.hstack([hr_common - b * c * dphi, hr_common + b * c * dphi])
+    g_rate = np.hstack([gr_common + dy + a * c * dphi, gr_common - dy - a * c * dphi])
+    return h, g, h_rate, g_rate
+
+
+def gap_events(x: Array, vehicle: Vehicle3DOF) -> Array:
+    """Event code per row (see :meth:`Vehicle3DOF.gap_events`)."""
+    h, g, _, _ = gaps_3dof(x, vehicle)
+    (h_min, h_max), (g_min, g_max) = vehicle.force_model.valid_gaps()
+    contact = (h.min(axis=1) < h_min) | (g.min(axis=1) < g_min)
+    beyond = (h.max(axis=1) > h_max) | (g.max(axis=1) > g_max)
+    return np.where(contact, 1, np.where(beyond, 2, 0))
+
+
+def magnet_forces_3dof(x: Array, vehicle: Vehicle3DOF) -> MagnetForces:
+    """Per-magnet forces ``(N, 2)`` at state ``x``."""
+    h, g, h_rate, g_rate = gaps_3dof(x, vehicle)
+    return vehicle.force_model.forces(h, g, h_rate, g_rate, vehicle.conditions)
+
+
+def generalized_forces_3dof(x: Array, forces: MagnetForces, vehicle: Vehicle3DOF) -> Array:
+    """Heave force, slip force and roll moment ``(N, 3)`` of the magnet forces (virtual work)."""
+    phi = x[:, 2:3]
+    a, b = vehicle.arm_vertical, vehicle.arm_lateral
+    s, c = np.sin(phi), np.cos(phi)
+    # Rotated arms of magnets 1 (-b, -a) and 2 (+b, -a) and the forces on them, guideway axes.
+    arm_y = np.hstack([-b * c + a * s, b * c + a * s])
+    arm_z = np.hstack([-b * s - a * c, b * s - a * c])
+    force_y = forces.guidance * np.array([1.0, -1.0])
+    force_z = forces.lift
+    moment = np.sum(arm_y * force_z - arm_z * force_y, axis=1, keepdims=True)
+    return np.hstack([force_z.sum(axis=1, keepdims=True), force_y.sum(axis=1, keepdims=True), moment])
+
+
+def rhs_3dof(x: Array, u: Array | None, vehicle: Vehicle3DOF) -> Array:
+    """``x_dot = f(x, u)`` for state ``(N, 6)`` and generalised control forces ``u`` ``(N, 3)`` (N, N, N m)."""
+    q_dot = x[:, 3:6]
+    generalized = generalized_forces_3dof(x, magnet_forces_3dof(x, vehicle), vehicle)
+    generalized[:, 0:1] -= vehicle.mass * vehicle.gravity
+    generalized -= vehicle.damping * q_dot
+    if u is not None:
+        generalized += u
+    return np.hstack([q_dot, generalized / vehicle.mass_matrix_diagonal])
+
+
+def _as_params_tuple(params: Vehicle3DOFParams | Sequence[Vehicle3DOFParams]) -> tuple[Vehicle3DOFParams, ...]:
+    items = (params,) if isinstance(params, Vehicle3DOFParams) else tuple(params)
+    if not items or not all(isinstance(p, Vehicle3DOFParams) for p in items):
+        raise ValueError("params must be a Vehicle3DOFParams or a non-empty sequence of them")
+    return items
+
+
+def build_vehicle_3dof(
+    params: Vehicle3DOFParams | Sequence[Vehicle3DOFParams] | None = None,
+    force_model: str | Path | EDSForceModel = DEFAULT_PRESET_3DOF,
+) -> Vehicle3DOF:
+    """Resolve a batch of parameter sets into a :class:`Vehicle3DOF` (mass, inertia, damping).
+
+    :param params: one parameter set or a sequence (one row each); default: the paper's h0 = 25 mm,
+        g0 = 12.7 mm, v = 36 m/s.
+    :param force_model: a force model, a preset name or a preset JSON path.
+
+    The mass is 2 F_L(h0, g0) / g unless given (the equilibrium is then x = 0 exactly, by symmetry). With
+    a given mass the equilibrium heave is found by root finding and the damping uses the stiffness there.
+    """
+    from maglev_env.diagnostics.equilibrium import find_equilibrium
+    from maglev_env.diagnostics.linearize import stiffness_matrix
+
+    rows = _as_params_tuple(params if params is not None else Vehicle3DOFParams())
+    model = resolve_force_model(force_model)
+    column = lambda name: np.array([[getattr(p, name)] for p in rows], dtype=float)  # noqa: E731
+    h0, g0 = column("h0"), column("g0")
+    conditions = model.conditions(
+        speed=column("speed"),
+        conductivity=column("sheet_conductivity"),
+        thickness=column("sheet_thickness"),
+        h_ref=h0,
+        g_ref=g0,
+    )
+    gravity = column("gravity")
+    rest = model.forces(h0, g0, np.zeros_like(h0), np.zeros_like(g0), conditions)
+    mass = np.array(
+        [[2.0 * float(rest.lift[i, 0]) / p.gravity if p.mass is None else p.mass] for i, p in enumerate(rows)]
+    )
+    if np.any(mass <= 0.0):
+        bad = [p for p, m in zip(rows, mass[:, 0], strict=True) if m <= 0.0]
+        raise ValueError(f"no positive lift at the equilibrium gaps of {bad[0]}: the force model gives no levitation")
+    vehicle = Vehicle3DOF(
+        params=rows,
+        force_model=model,
+        conditions=conditions,
+        mass=mass,
+        inertia=mass * column("roll_inertia_per_mass"),
+        arm_vertical=column("magnet_depth"),
+        arm_lateral=column("magnet_half_span"),
+        h0=h0,
+        g0=g0,
+        gravity=gravity,
+        damping=np.zeros((len(rows), 3)),
+    )
+    zeta = column("zeta")
+    if not np.any(zeta > 0.0):
+        return vehicle
+    x_eq = find_equilibrium(vehicle)
+    stiffness = stiffness_matrix(vehicle, x_eq)
+    k_diag = np.abs(np.diagonal(stiffness, axis1=1, axis2=2))
+    damping = 2.0 * zeta * np.sqrt(k_diag * vehicle.mass_matrix_diagonal)
+    return dataclasses.replace(vehicle, damping=damping)

@@ -1,0 +1,243 @@
+"""Force models against closed forms and the properties each term is defined by."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from maglev_env.forces import (
+    FORCE_MODELS,
+    EDSForceModel,
+    ForceTable,
+    MotionTerms,
+    SplineForceMap,
+    load_preset,
+    make_force_model,
+    point_dipole_l_corner,
+    speed_factor,
+)
+from maglev_env.units import MM, MU0
+
+RNG = np.random.default_rng(7)
+H = RNG.uniform(5, 40, 50) * MM
+G = RNG.uniform(5, 40, 50) * MM
+SIGMA, THICKNESS = 3.5e7, 6.35 * MM
+
+
+def cond(model: EDSForceModel, n: int, h_ref=25 * MM, g_ref=12.7 * MM, speed=36.0):
+    ones = np.ones(n)
+    return model.conditions(
+        speed=speed * ones,
+        conductivity=SIGMA * ones,
+        thickness=THICKNESS * ones,
+        h_ref=h_ref * ones,
+        g_ref=g_ref * ones,
+    )
+
+
+def test_drag_peak_speed_and_speed_factors_match_physics_note():
+    w = 2.0 / (MU0 * SIGMA * THICKNESS)
+    assert w == pytest.approx(7.16, abs=0.01)  # physics note 4.1 table, ~1100 Al, 6.35 mm
+    assert speed_factor("thin_sheet_dipole", 36.0, w) == pytest.approx(0.805, abs=1e-3)
+    assert speed_factor("thin_sheet_2d", 36.0, w) == pytest.approx(0.962, abs=1e-3)
+    assert speed_factor("thin_sheet_2d", w, w) == pytest.approx(0.5)
+    assert speed_factor("thin_sheet_dipole", 1e9, w) == pytest.approx(1.0, abs=1e-7)
+    with pytest.raises(ValueError, match="unknown speed factor 'x'; valid"):
+        speed_factor("x", 36.0, w)
+
+
+def test_point_dipole_far_from_wall_is_floor_image_only():
+    moment = 1.2 * 50.8e-3 * 25.4e-3 * 6.35e-3 / MU0
+    h = np.array([10.0, 20.0]) * MM
+    lift, guidance = point_dipole_l_corner(h, np.full(2, 10.0))  # wall 10 m away
+    z = h + 3.175 * MM
+    assert lift == pytest.approx(3 * MU0 * moment**2 / (32 * math.pi * z**4), rel=1e-9)
+    assert np.all(np.abs(guidance) < 1e-6)
+
+
+def test_point_dipole_is_a_potential_field():
+    eps = 1e-7
+    dl_dg = (point_dipole_l_corner(H, G + eps)[0] - point_dipole_l_corner(H, G - eps)[0]) / (2 * eps)
+    dg_dh = (point_dipole_l_corner(H + eps, G)[1] - point_dipole_l_corner(H - eps, G)[1]) / (2 * eps)
+    assert dl_dg == pytest.approx(dg_dh, rel=1e-5, abs=1e-6)
+
+
+def test_spline_map_reproduces_the_function_and_its_derivatives(dipole_conservative):
+    smap = dipole_conservative.static_map
+    st = smap.evaluate(H, G)
+    lift, guidance = point_dipole_l_corner(H, G)
+    assert st.lift == pytest.approx(lift, rel=2e-4)
+    assert st.guidance == pytest.approx(guidance, rel=2e-4)
+    eps = 1e-7
+    fd_lift_dh = (point_dipole_l_corner(H + eps, G)[0] - point_dipole_l_corner(H - eps, G)[0]) / (2 * eps)
+    fd_guid_dg = (point_dipole_l_corner(H, G + eps)[1] - point_dipole_l_corner(H, G - eps)[1]) / (2 * eps)
+    assert st.lift_dh == pytest.approx(fd_lift_dh, rel=2e-3)
+    assert st.guidance_dg == pytest.approx(fd_guid_dg, rel=2e-3)
+
+
+def test_lift_potential_is_the_integral_of_lift(dipole_conservative):
+    from scipy.integrate import quad
+
+    smap = dipole_conservative.static_map
+    h, g = 12 * MM, 14 * MM
+    exact, _ = quad(lambda x: point_dipole_l_corner(np.array(x), np.array(g))[0], h, np.inf)
+    u = smap.lift_potential(np.array([h]), np.array([g]))
+    assert u.u[0] == pytest.approx(exact, rel=1e-3)
+    assert -u.u_h[0] == pytest.approx(point_dipole_l_corner(np.array(h), np.array(g))[0], rel=1e-3)
+
+
+def test_speed_factor_scales_all_static_forces(dipole_conservative):
+    c = cond(dipole_conservative, H.size)
+    f = dipole_conservative.forces(H[:, None], G[:, None], 0 * H[:, None], 0 * G[:, None], c)
+    lift, guidance = point_dipole_l_corner(H, G)
+    factor = c.speed_factor[0, 0]
+    assert f.lift[:, 0] == pytest.approx(factor * lift, rel=2e-4)
+    assert f.guidance[:, 0] == pytest.approx(factor * guidance, rel=2e-4)
+    assert f.drag[:, 0] == pytest.approx(c.drag_ratio[0, 0] * (f.lift[:, 0] + f.guidance[:, 0]), rel=1e-12)
+
+
+def _jacobian(model, h, g, c):
+    eps = 1e-7
+    z = np.zeros_like(h)
+    fl = lambda hh, gg: model.forces(hh, gg, z, z, c)  # noqa: E731
+    lift_dg = (fl(h, g + eps).lift - fl(h, g - eps).lift) / (2 * eps)
+    guid_dh = (fl(h + eps, g).guidance - fl(h - eps, g).guidance) / (2 * eps)
+    return lift_dg, guid_dh
+
+
+def test_edge_term_is_conservative_and_takes_eps_of_lift_at_edge_gap(dipole_conservative):
+    terms = MotionTerms(edge_fraction=0.02, edge_gap=25 * MM, edge_length=4 * MM)
+    edged = EDSForceModel("edge", dipole_conservative.static_map, terms=terms)
+    h = np.array([[7.0], [12.0], [20.0]]) * MM
+    g = np.full_like(h, 25 * MM)
+    c = cond(edged, 3)
+    z = np.zeros_like(h)
+    ratio = edged.forces(h, g, z, z, c).lift / dipole_conservative.forces(h, g, z, z, c).lift
+    assert ratio[:, 0] == pytest.approx(1 - 0.02, abs=2e-4)
+    lift_dg, guid_dh = _jacobian(edged, h, g, c)
+    base_lift_dg, base_guid_dh = _jacobian(dipole_conservative, h, g, c)
+    # The edge adds a reciprocal (potential) coupling on top of the base map's.
+    assert (lift_dg - base_lift_dg) == pytest.approx(guid_dh - base_guid_dh, rel=1e-4)
+    # It pushes toward the inner edge (+g) and saturates: lift never negative however far the magnet goes.
+    far = edged.forces(h, np.full_like(h, 59 * MM), z, z, c).lift
+    assert np.all(far > 0)
+
+
+def test_circulation_is_the_prescribed_curl(dipole_conservative):
+    eta = 1.3
+    circ = EDSForceModel("circ", dipole_conservative.static_map, terms=MotionTerms(circulation=eta))
+    h = np.full((1, 1), 25 * MM)
+    g = np.full((1, 1), 12.7 * MM)
+    c = cond(circ, 1)
+    lift_dg, guid_dh = _jacobian(circ, h, g, c)
+    base_lift_dg, base_guid_dh = _jacobian(dipole_conservative, h, g, c)
+    stiffness = abs(dipole_conservative.static_map.evaluate(h, g).guidance_dg[0, 0]) * c.speed_factor[0, 0]
+    assert guid_dh[0, 0] - base_guid_dh[0, 0] == pytest.approx(eta * stiffness, rel=1e-5)
+    assert lift_dg[0, 0] - base_lift_dg[0, 0] == pytest.approx(-eta * stiffness, rel=1e-5)
+    # At the reference gaps the term adds no force.
+    z = np.zeros_like(h)
+    assert circ.forces(h, g, z, z, c).lift == pytest.approx(dipole_conservative.forces(h, g, z, z, c).lift)
+
+
+def test_eddy_lag_is_minus_tau_times_stiffness(dipole_conservative):
+    lagged = EDSForceModel(
+        "lag", dipole_conservative.static_map, terms=MotionTerms(lift_lag_factor=1.0, guidance_lag_factor=2.0)
+    )
+    c = cond(lagged, 1)
+    tau_l = MU0 * SIGMA * THICKNESS / (2 * math.pi / 25.4e-3)
+    assert c.lift_lag[0, 0] == pytest.approx(tau_l)
+    assert tau_l == pytest.approx(1.13e-3, abs=0.01e-3)  # physics note 4.6
+    assert c.guidance_lag[0, 0] == pytest.approx(2 * 2 * tau_l)
+    h, g = np.full((1, 1), 10 * MM), np.full((1, 1), 12 * MM)
+    hr, gr = np.full((1, 1), 0.02), np.full((1, 1), -0.03)
+    still = lagged.forces(h, g, 0 * hr, 0 * gr, c)
+    moving = lagged.forces(h, g, hr, gr, c)
+    st = dipole_conservative.static_map.evaluate(h, g)
+    s = c.speed_factor
+    expected_lift = -c.lift_lag * s * (st.lift_dh * hr + st.lift_dg * gr)
+    expected_guid = -c.guidance_lag * s * (st.guidance_dh * hr + st.guidance_dg * gr)
+    assert moving.lift - still.lift == pytest.approx(expected_lift, rel=1e-10)
+    assert moving.guidance - still.guidance == pytest.approx(expected_guid, rel=1e-10)
+
+
+def test_tabulated_csv_round_trip_equals_the_function_model(tmp_path, dipole_conservative):
+    h = np.arange(1.0, 80.01, 0.5) * MM
+    g = np.arange(1.0, 60.01, 0.5) * MM
+    hh, gg = np.meshgrid(h, g, indexing="ij")
+    lift, guidance = point_dipole_l_corner(hh, gg)
+    path = tmp_path / "measured.csv"
+    rows = np.column_stack([hh.ravel(), gg.ravel(), lift.ravel(), guidance.ravel()])
+    rng = np.random.default_rng(0)
+    rows = rows[rng.permutation(len(rows))]  # any row order
+    np.savetxt(path, rows, delimiter=",", header="# source: test\nh_m,g_m,lift_N,guidance_N", comments="", fmt="%.12e")
+    model = make_force_model("tabulated", table=path, speed_law="thin_sheet_dipole")
+    assert model.static_map.table.metadata["source"] == "test"
+    c = cond(model, H.size)
+    z = np.zeros((H.size, 1))
+    got = model.forces(H[:, None], G[:, None], z, z, c)
+    ref = dipole_conservative.forces(H[:, None], G[:, None], z, z, c)
+    assert got.lift == pytest.approx(ref.lift, rel=1e-10)
+    assert got.guidance == pytest.approx(ref.guidance, rel=1e-10)
+
+
+def test_tabulated_measured_drag_column_is_used(tmp_path):
+    h = np.linspace(5, 30, 6) * MM
+    g = np.linspace(5, 30, 6) * MM
+    hh, gg = np.meshgrid(h, g, indexing="ij")
+    lift, guid = point_dipole_l_corner(hh, gg)
+    drag = 0.3 * lift
+    path = tmp_path / "m.csv"
+    np.savetxt(
+        path,
+        np.column_stack([hh.ravel(), gg.ravel(), lift.ravel(), guid.ravel(), drag.ravel()]),
+        delimiter=",",
+        header="h_m,g_m,lift_N,guidance_N,drag_N",
+        comments="",
+    )
+    model = make_force_model("tabulated", table=path)
+    assert model.speed_law == "none" and model.drag_model == "table"
+    c = cond(model, 1)
+    f = model.forces(np.full((1, 1), 12 * MM), np.full((1, 1), 12 * MM), np.zeros((1, 1)), np.zeros((1, 1)), c)
+    assert f.drag[0, 0] == pytest.approx(0.3 * f.lift[0, 0], rel=1e-3)
+
+
+@pytest.mark.parametrize(
+    ("content", "fragment"),
+    [
+        ("h_m,g_m,lift_N\n0.01,0.01,1\n", "lacks columns \\['guidance_N'\\]"),
+        (
+            "h_m,g_m,lift_N,guidance_N\n" + "".join(f"{h},{g},1,1\n" for h in (1, 2, 3, 4) for g in (1, 2, 3, 4))[:-9],
+            "not a full grid",
+        ),
+    ],
+)
+def test_bad_tables_say_what_is_wrong(tmp_path, content, fragment):
+    path = tmp_path / "bad.csv"
+    path.write_text(content)
+    with pytest.raises(ValueError, match=fragment):
+        ForceTable.from_csv(path)
+
+
+def test_table_validation():
+    h = np.linspace(1, 10, 5) * MM
+    with pytest.raises(ValueError, match="holds NaN"):
+        ForceTable(h=h, g=h, lift=np.full((5, 5), np.nan), guidance=np.ones((5, 5)))
+    with pytest.raises(ValueError, match="strictly increasing"):
+        ForceTable(h=h[::-1], g=h, lift=np.ones((5, 5)), guidance=np.ones((5, 5)))
+    with pytest.raises(ValueError, match="does not exist"):
+        ForceTable.from_csv("/nonexistent/table.csv")
+    SplineForceMap(ForceTable(h=h, g=h, lift=np.ones((5, 5)), guidance=np.ones((5, 5))))
+
+
+def test_registry_errors_list_valid_names():
+    with pytest.raises(ValueError, match=r"unknown force model 'magic'; valid: \['dipole', 'image', 'tabulated'\]"):
+        make_force_model("magic")
+    with pytest.raises(ValueError, match="unknown force preset 'nope'; valid:"):
+        load_preset("nope")
+    with pytest.raises(ValueError, match=r"unknown motion-term parameters \['eta'\]; valid:"):
+        MotionTerms.from_dict({"eta": 1.0})
+    with pytest.raises(ValueError, match="edge_fraction"):
+        MotionTerms(edge_fraction=-0.1)
+    assert set(FORCE_MODELS) == {"image", "dipole", "tabulated"}
