@@ -128,3 +128,67 @@ class Vehicle3DOFParams(CommonParams):
     def roll_inertia_per_mass(self) -> float:
         """I / m = f_I^2 (W^2 + H^2) / 12 (m^2), a uniform box of the vehicle's cross-section."""
         return self.inertia_factor**2 * (self.width**2 + self.height**2) / 12.0
+
+
+@dataclass(frozen=True, kw_only=True)
+class Vehicle5DOFParams(CommonParams):
+    """The paper's 5-DOF vehicle (heave, slip, roll, pitch, yaw) with four magnets (Fig. 8).
+
+    Gaps are per magnet: ``z0`` from the magnet's bottom face to the horizontal leg, ``y0`` from the
+    magnet's outer face to the vertical leg beside it.
+    """
+
+    z0: float = 10.0 * MM
+    """Vertical equilibrium gap z0 of every magnet (m); sets the mass (lift = weight)."""
+    y0: float = 10.0 * MM
+    """Lateral equilibrium gap y0 of every magnet (m)."""
+    zc: float = 3.175 * MM
+    """Height z_c of the centre of gravity above the magnets (m)."""
+    vehicle_length: float = 127.0 * MM
+    """L = 2 a + 50.8 mm (m): a = 38.1 mm is the fore/aft arm of the magnets."""
+    vehicle_height: float = 76.2 * MM
+    """H (m), for the box inertias."""
+    guideway_offset: float = 41.275 * MM
+    """y_g in W = 2 b + 25.4 = 2 (y_g + y0 + 25.4) mm (m)."""
+    inertia_factors: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    """Scales (f_x, f_y, f_z) on the radii of gyration of the uniform box L x W x H (assumption: the paper
+    gives no inertias)."""
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        _check("z0", self.z0, 0.0, 0.2)
+        _check("y0", self.y0, 0.0, 0.2)
+        _check("zc", self.zc, -0.2, 0.2, low_open=False)
+        _check("vehicle_length", self.vehicle_length, self.magnet_length)
+        _check("vehicle_height", self.vehicle_height, 0.0)
+        _check("guideway_offset", self.guideway_offset, -self.magnet_width / 2)
+        if len(self.inertia_factors) != 3:
+            raise ValueError(f"inertia_factors must be three numbers (f_x, f_y, f_z), got {self.inertia_factors!r}")
+        for name, value in zip(("f_x", "f_y", "f_z"), self.inertia_factors, strict=True):
+            _check(f"inertia_factors.{name}", value, 0.0)
+
+    @property
+    def width(self) -> float:
+        """W = 2 (y_g + y0 + 25.4 mm) (m), paper Sec. 5-DOF (153.35 mm at y0 = 10 mm)."""
+        return 2.0 * (self.guideway_offset + self.y0 + self.magnet_width)
+
+    @property
+    def fore_aft_arm(self) -> float:
+        """a = (L - 50.8 mm) / 2 (m): magnets at x = +-a (38.1 mm)."""
+        return 0.5 * (self.vehicle_length - self.magnet_length)
+
+    @property
+    def magnet_half_span(self) -> float:
+        """b = (W - 25.4 mm) / 2 (m): magnets at y = +-b (63.975 mm at y0 = 10 mm)."""
+        return 0.5 * (self.width - self.magnet_width)
+
+    @property
+    def inertia_per_mass(self) -> tuple[float, float, float]:
+        """(I_x, I_y, I_z) / m (m^2) of the uniform box, radii scaled by ``inertia_factors``."""
+        length, width, height = self.vehicle_length, self.width, self.vehicle_height
+        fx, fy, fz = self.inertia_factors
+        return (
+            fx**2 * (width**2 + height**2) / 12.0,
+            fy**2 * (length**2 + height**2) / 12.0,
+            fz**2 * (length**2 + width**2) / 12.0,
+        )

@@ -15,12 +15,13 @@ from maglev_env.diagnostics.linearize import linearize
 from maglev_env.diagnostics.stability import classify, mode_kinds, participation, spectral_abscissa
 from maglev_env.forces.base import Array
 from maglev_env.forces.model import EDSForceModel
-from maglev_env.params import CommonParams, Vehicle3DOFParams
+from maglev_env.params import CommonParams, Vehicle3DOFParams, Vehicle5DOFParams
 from maglev_env.physics.base import BatchedSystem
 from maglev_env.physics.vehicle_3dof import build_vehicle_3dof
+from maglev_env.physics.vehicle_5dof import build_vehicle_5dof
 
 Builder = Callable[..., BatchedSystem]
-BUILDERS: dict[type, Builder] = {Vehicle3DOFParams: build_vehicle_3dof}
+BUILDERS: dict[type, Builder] = {Vehicle3DOFParams: build_vehicle_3dof, Vehicle5DOFParams: build_vehicle_5dof}
 
 
 def builder_for(params: CommonParams) -> Builder:

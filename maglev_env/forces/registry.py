@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from maglev_env.forces.base import ForceModel
 from maglev_env.forces.model import EDSForceModel, MotionTerms
 from maglev_env.forces.static_map import ForceTable, SplineForceMap, point_dipole_l_corner
 from maglev_env.units import MM
@@ -130,8 +131,10 @@ def load_preset(name_or_path: str | Path) -> EDSForceModel:
     return preset_from_document(read_preset(name_or_path))
 
 
-def resolve_force_model(spec: str | Path | EDSForceModel) -> EDSForceModel:
-    """Accept a force model, a preset name or a preset path."""
-    if isinstance(spec, EDSForceModel):
+def resolve_force_model(spec: str | Path | ForceModel) -> ForceModel:
+    """Accept a force model (anything implementing :class:`ForceModel`), a preset name or a preset path."""
+    if isinstance(spec, (str, Path)):
+        return load_preset(spec)
+    if isinstance(spec, ForceModel):
         return spec
-    return load_preset(spec)
+    raise ValueError(f"expected a force model, a preset name or a preset path, got {type(spec).__name__}")

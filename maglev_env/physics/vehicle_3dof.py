@@ -40,6 +40,7 @@ from maglev_env.forces.base import Array, ForceConditions, MagnetForces
 from maglev_env.forces.model import EDSForceModel
 from maglev_env.forces.registry import resolve_force_model
 from maglev_env.params import Vehicle3DOFParams
+from maglev_env.physics.common import as_params_tuple, column, equilibrium_mass, force_conditions, structural_damping
 from maglev_env.state import DOF_3DOF
 
 DEFAULT_PRESET_3DOF = "cai1995_3dof"
@@ -167,13 +168,6 @@ def rhs_3dof(x: Array, u: Array | None, vehicle: Vehicle3DOF) -> Array:
     return np.hstack([q_dot, generalized / vehicle.mass_matrix_diagonal])
 
 
-def _as_params_tuple(params: Vehicle3DOFParams | Sequence[Vehicle3DOFParams]) -> tuple[Vehicle3DOFParams, ...]:
-    items = (params,) if isinstance(params, Vehicle3DOFParams) else tuple(params)
-    if not items or not all(isinstance(p, Vehicle3DOFParams) for p in items):
-        raise ValueError("params must be a Vehicle3DOFParams or a non-empty sequence of them")
-    return items
-
-
 def build_vehicle_3dof(
     params: Vehicle3DOFParams | Sequence[Vehicle3DOFParams] | None = None,
     force_model: str | Path | EDSForceModel = DEFAULT_PRESET_3DOF,
@@ -187,46 +181,22 @@ def build_vehicle_3dof(
     The mass is 2 F_L(h0, g0) / g unless given (the equilibrium is then x = 0 exactly, by symmetry). With
     a given mass the equilibrium heave is found by root finding and the damping uses the stiffness there.
     """
-    from maglev_env.diagnostics.equilibrium import find_equilibrium
-    from maglev_env.diagnostics.linearize import stiffness_matrix
-
-    rows = _as_params_tuple(params if params is not None else Vehicle3DOFParams())
+    rows = as_params_tuple(params if params is not None else Vehicle3DOFParams(), Vehicle3DOFParams)
     model = resolve_force_model(force_model)
-    column = lambda name: np.array([[getattr(p, name)] for p in rows], dtype=float)  # noqa: E731
-    h0, g0 = column("h0"), column("g0")
-    conditions = model.conditions(
-        speed=column("speed"),
-        conductivity=column("sheet_conductivity"),
-        thickness=column("sheet_thickness"),
-        h_ref=h0,
-        g_ref=g0,
-    )
-    gravity = column("gravity")
-    rest = model.forces(h0, g0, np.zeros_like(h0), np.zeros_like(g0), conditions)
-    mass = np.array(
-        [[2.0 * float(rest.lift[i, 0]) / p.gravity if p.mass is None else p.mass] for i, p in enumerate(rows)]
-    )
-    if np.any(mass <= 0.0):
-        bad = [p for p, m in zip(rows, mass[:, 0], strict=True) if m <= 0.0]
-        raise ValueError(f"no positive lift at the equilibrium gaps of {bad[0]}: the force model gives no levitation")
+    h0, g0 = column(rows, "h0"), column(rows, "g0")
+    conditions = force_conditions(model, rows, h0, g0)
+    mass = equilibrium_mass(model, rows, h0, g0, conditions, n_magnets=2)
     vehicle = Vehicle3DOF(
         params=rows,
         force_model=model,
         conditions=conditions,
         mass=mass,
-        inertia=mass * column("roll_inertia_per_mass"),
-        arm_vertical=column("magnet_depth"),
-        arm_lateral=column("magnet_half_span"),
+        inertia=mass * column(rows, "roll_inertia_per_mass"),
+        arm_vertical=column(rows, "magnet_depth"),
+        arm_lateral=column(rows, "magnet_half_span"),
         h0=h0,
         g0=g0,
-        gravity=gravity,
+        gravity=column(rows, "gravity"),
         damping=np.zeros((len(rows), 3)),
     )
-    zeta = column("zeta")
-    if not np.any(zeta > 0.0):
-        return vehicle
-    x_eq = find_equilibrium(vehicle)
-    stiffness = stiffness_matrix(vehicle, x_eq)
-    k_diag = np.abs(np.diagonal(stiffness, axis1=1, axis2=2))
-    damping = 2.0 * zeta * np.sqrt(k_diag * vehicle.mass_matrix_diagonal)
-    return dataclasses.replace(vehicle, damping=damping)
+    return dataclasses.replace(vehicle, damping=structural_damping(vehicle, column(rows, "zeta")))

@@ -1,0 +1,70 @@
+"""Steps shared by the vehicle builders: parameter columns, mass from equilibrium, structural damping."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from maglev_env.forces.base import Array, ForceConditions
+from maglev_env.forces.model import EDSForceModel
+from maglev_env.params import CommonParams
+from maglev_env.physics.base import BatchedSystem
+
+
+def as_params_tuple(params: object, kind: type) -> tuple:
+    """One parameter set or a non-empty sequence of them, as a tuple."""
+    items = (params,) if isinstance(params, kind) else tuple(params)  # type: ignore[arg-type]
+    if not items or not all(isinstance(p, kind) for p in items):
+        raise ValueError(f"params must be a {kind.__name__} or a non-empty sequence of them")
+    return items
+
+
+def column(rows: Sequence[CommonParams], name: str) -> Array:
+    """Parameter (or property) ``name`` of every row, as an ``(N, 1)`` array."""
+    return np.array([[getattr(p, name)] for p in rows], dtype=float)
+
+
+def force_conditions(model: EDSForceModel, rows: Sequence[CommonParams], h_ref: Array, g_ref: Array) -> ForceConditions:
+    """The force model's per-row conditions at the design gaps."""
+    return model.conditions(
+        speed=column(rows, "speed"),
+        conductivity=column(rows, "sheet_conductivity"),
+        thickness=column(rows, "sheet_thickness"),
+        h_ref=h_ref,
+        g_ref=g_ref,
+    )
+
+
+def equilibrium_mass(
+    model: EDSForceModel,
+    rows: Sequence[CommonParams],
+    h_ref: Array,
+    g_ref: Array,
+    cond: ForceConditions,
+    n_magnets: int,
+) -> Array:
+    """``(N, 1)`` masses: given, or n_magnets F_L(h_ref, g_ref) / g (lift = weight at the design gaps)."""
+    zero = np.zeros_like(h_ref)
+    lift = model.forces(h_ref, g_ref, zero, zero, cond).lift[:, 0]
+    mass = np.array([[n_magnets * lift[i] / p.gravity if p.mass is None else p.mass] for i, p in enumerate(rows)])
+    if np.any(mass <= 0.0):
+        bad = next(p for p, m in zip(rows, mass[:, 0], strict=True) if m <= 0.0)
+        raise ValueError(f"no positive lift at the design gaps of {bad}: the force model gives no levitation")
+    return mass
+
+
+def structural_damping(vehicle: BatchedSystem, zeta: Array) -> Array:
+    """``(N, nq)`` dampers ``c_i = 2 zeta sqrt(|K_ii| M_ii)``, K the magnetic stiffness at the equilibrium.
+
+    The paper's damping matrices (Eq. 6) "should be determined from experimental data"; it uses assumed
+    damping ratios instead. This is the per-coordinate reading of that assumption.
+    """
+    from maglev_env.diagnostics.equilibrium import find_equilibrium
+    from maglev_env.diagnostics.linearize import stiffness_matrix
+
+    if not np.any(zeta > 0.0):
+        return np.zeros((vehicle.n_batch, vehicle.nq))
+    stiffness = stiffness_matrix(vehicle, find_equilibrium(vehicle))
+    k_diag = np.abs(np.diagonal(stiffness, axis1=1, axis2=2))
+    return 2.0 * zeta * np.sqrt(k_diag * vehicle.mass_matrix_diagonal)
