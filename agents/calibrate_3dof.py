@@ -3,11 +3,12 @@
 Argonne's measured force coefficients are not public, so the package's force model is a surrogate: the
 magpylib L-corner image map (``data/image_l_corner.csv``) with a thin-sheet speed factor, edge decentering
 and a circulatory cross-stiffness (``maglev_env/forces/model.py``). This script chooses the few free
-parameters by maximising the smallest normalised claim margin over the eigen-analysis claims with scipy's
-differential evolution, then checks every claim (including the nonlinear RK4 ones) and writes
-``data/presets/cai1995_3dof.json`` with the values, the margins and the provenance.
+parameters with scipy's differential evolution, minimising the total shortfall of the normalised claim
+margins below a target (a hinge loss) over the eigen-analysis claims, then checks every claim (including
+the nonlinear RK4 ones) and writes ``data/presets/cai1995_3dof.json`` with the values, the margins and the
+provenance. ``--recheck`` keeps the parameters and only re-records the claims (after a change to the code).
 
-Read top to bottom; run with ``make calibrate`` or ``python agents/calibrate_3dof.py [--quick]``.
+Read top to bottom; run with ``make calibrate`` or ``python agents/calibrate_3dof.py [--quick | --recheck]``.
 """
 
 from __future__ import annotations

@@ -13,6 +13,8 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from maglev_env.units import MM, STANDARD_GRAVITY
 
 GUIDEWAY_SPAN_OFFSET = 152.4 * MM
@@ -20,16 +22,24 @@ GUIDEWAY_SPAN_OFFSET = 152.4 * MM
 ``152.4 mm + S`` apart (3 S for the paper's S = 76.2 mm)."""
 
 
+class ParameterError(ValueError):
+    """A bad parameter value; ``field`` names the parameter (the CLI maps it to its flag)."""
+
+    def __init__(self, field: str, message: str) -> None:
+        super().__init__(message)
+        self.field = field
+
+
 def _check(name: str, value: object, low: float, high: float = math.inf, *, low_open: bool = True) -> None:
-    """Raise ``ValueError`` unless ``value`` is a finite real number in the interval."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ValueError(f"{name} must be a real number, got {value!r}")
+    """Raise :class:`ParameterError` unless ``value`` is a finite real number in the interval."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ParameterError(name, f"{name} must be a real number, got {value!r}")
     if not math.isfinite(value):
-        raise ValueError(f"{name} must be finite, got {value!r}")
+        raise ParameterError(name, f"{name} must be finite, got {value!r}")
     below = value <= low if low_open else value < low
     if below or value > high:
         left = "(" if low_open else "["
-        raise ValueError(f"{name} = {value!r} is out of range; allowed: {left}{low:g}, {high:g}]")
+        raise ParameterError(name, f"{name} = {value!r} is out of range; allowed: {left}{low:g}, {high:g}]")
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -41,11 +51,13 @@ class CommonParams:
     zeta: float = 0.0
     """Structural damping ratio per degree of freedom (-); the paper's "assumed damping ratios"."""
     magnet_length: float = 50.8 * MM
-    """Permanent-magnet size along the direction of travel x (m)."""
+    """Permanent-magnet size along the direction of travel x (m). Enters the geometry (5-DOF arm a) only:
+    the shipped force tables are for the paper's 50.8 x 25.4 x 6.35 mm magnet; other magnets need their
+    own table (``data/scripts/make_image_force_table.py``)."""
     magnet_width: float = 25.4 * MM
-    """Permanent-magnet size across the guideway, y (m)."""
+    """Permanent-magnet size across the guideway, y (m); enters the geometry (arm b), not the forces."""
     magnet_thickness: float = 6.35 * MM
-    """Permanent-magnet size in the vertical, z (m)."""
+    """Permanent-magnet size in the vertical, z (m); not used by the shipped tables (see magnet_length)."""
     sheet_conductivity: float = 3.5e7
     """Electrical conductivity sigma of the aluminium guideway sheet (S/m); ~1100-grade Al (assumption:
     the paper does not give the alloy)."""
@@ -99,9 +111,10 @@ class Vehicle3DOFParams(CommonParams):
         _check("leg_length", self.leg_length, 0.0)
         _check("inertia_factor", self.inertia_factor, 0.0)
         if self.magnet_half_span <= 0.0:
-            raise ValueError(
+            raise ParameterError(
+                "g0",
                 f"g0 = {self.g0!r} m leaves no room for the magnets: need "
-                f"2 g0 + magnet_width < {GUIDEWAY_SPAN_OFFSET + self.leg_length:.4f} m"
+                f"2 g0 + magnet_width < {GUIDEWAY_SPAN_OFFSET + self.leg_length:.4f} m",
             )
 
     @property
@@ -163,7 +176,10 @@ class Vehicle5DOFParams(CommonParams):
         _check("vehicle_height", self.vehicle_height, 0.0)
         _check("guideway_offset", self.guideway_offset, -self.magnet_width / 2)
         if len(self.inertia_factors) != 3:
-            raise ValueError(f"inertia_factors must be three numbers (f_x, f_y, f_z), got {self.inertia_factors!r}")
+            raise ParameterError(
+                "inertia_factors",
+                f"inertia_factors must be three numbers (f_x, f_y, f_z), got {self.inertia_factors!r}",
+            )
         for name, value in zip(("f_x", "f_y", "f_z"), self.inertia_factors, strict=True):
             _check(f"inertia_factors.{name}", value, 0.0)
 

@@ -81,10 +81,13 @@ def test_simulate_divergence_settles_at_an_offset(capsys):
     assert max(slip["peak_first_second"], slip["peak_last_second"]) > 100 * 0.05
 
 
-def test_simulate_reports_contact(capsys):
-    doc = run_json(capsys, ["simulate", "--h0", "7", "--perturb", "roll=5", "--t-end", "1", "--json"])
+def test_simulate_reports_contact_and_leaving_the_map(capsys):
+    """A run stops when a gap closes below the map's 1 mm, or when the vehicle is thrown out of its range."""
+    doc = run_json(capsys, ["simulate", "--h0", "10", "--perturb", "slip=11", "--t-end", "1", "--json"])
     assert doc["event"] == "contact"
-    assert doc["event_time_s"] == pytest.approx(0.001)
+    assert 0 < doc["event_time_s"] < 1
+    doc = run_json(capsys, ["simulate", "--h0", "25", "--perturb", "heave=-23", "--t-end", "1", "--json"])
+    assert doc["event"] == "left_force_map"  # released 2 mm above the sheet, the light vehicle flies off
 
 
 def test_map_json_contract(capsys, tmp_path):
@@ -116,6 +119,10 @@ def test_perturbation_and_sweep_parsing():
         (["simulate", "--perturb", "pitch=1"], "argument --perturb: expected NAME=VALUE items with NAME in"),
         (["simulate", "--perturb", "slip=x"], "argument --perturb: slip: expected a number"),
         (["simulate", "--t-end", "1", "--dt", "0.3"], "argument --dt"),
+        (["simulate", "--h0", "7", "--perturb", "roll=5"], "argument --perturb: 'roll=5' already closes a gap"),
+        (["simulate", "--t-end", "1e9", "--dt", "1e-6"], "argument --t-end: t_end / dt"),
+        (["stability", "--h0", "100"], "argument --h0: h0 = 0.1 m is outside the force map"),
+        (["stability", "--mass", "100", "--zeta", "0.01"], "argument --mass: no equilibrium found"),
         (["map", "--sweep", "h0=5:1:1"], "argument --sweep"),
         (["map", "--sweep", "colour=1:2:1"], "argument --sweep: cannot sweep 'colour'"),
     ],
@@ -125,3 +132,52 @@ def test_bad_arguments_exit_2_naming_the_argument(argv, fragment):
     assert proc.returncode == 2
     assert fragment in proc.stderr
     assert len(proc.stderr.strip().splitlines()[-1]) < 300
+
+
+def test_stability_5dof_json_contract(capsys):
+    doc = run_json(
+        capsys,
+        ["stability", "--model", "5dof", "--z0", "10", "--y0", "10", "--zc", "3.175", "--zeta", "0.01", "--json"],
+    )
+    assert doc["classification"] == "flutter"
+    assert doc["operating_point"] == {"z0_mm": 10.0, "y0_mm": 10.0, "zc_mm": 3.175, "zeta": 0.01, "speed_m_s": 36.0}
+    dofs = {d for m in doc["modes"] for d in m["dominant"]}
+    assert dofs == {"heave", "slip", "roll", "pitch", "yaw"}
+
+
+def test_simulate_and_map_5dof(capsys):
+    doc = run_json(
+        capsys,
+        [
+            "simulate",
+            "--model",
+            "5dof",
+            "--zeta",
+            "0.05",
+            "--perturb",
+            "heave=0.5,pitch=0.2,yaw=0.1",
+            "--t-end",
+            "4",
+            "--json",
+        ],
+    )
+    assert set(doc["dofs"]) == {"heave", "slip", "roll", "pitch", "yaw"}
+    assert doc["dofs"]["pitch"]["peak_first_second"] >= 0.2 - 1e-9  # degrees
+    assert doc["trend"] == "decays"
+    assert all(d["growth_rate"] < 0 for d in doc["dofs"].values())
+    doc = run_json(capsys, ["map", "--model", "5dof", "--sweep", "zeta=0:0.06:0.02", "--json"])
+    assert doc["classification"] == ["flutter", "flutter", "stable", "stable"]
+
+
+@pytest.mark.parametrize(
+    ("argv", "fragment"),
+    [
+        (["stability", "--model", "5dof", "--h0", "3"], "argument --h0: applies to --model 3dof only"),
+        (["stability", "--model", "3dof", "--zc", "3"], "argument --zc: applies to --model 5dof only"),
+        (["stability", "--model", "5dof", "--z0", "0"], "argument --z0: z0 = 0.0 is out of range"),
+    ],
+)
+def test_bad_5dof_arguments(argv, fragment):
+    proc = subprocess.run([sys.executable, "-m", "maglev_env.cli", *argv], capture_output=True, text=True)
+    assert proc.returncode == 2
+    assert fragment in proc.stderr

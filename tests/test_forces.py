@@ -241,3 +241,21 @@ def test_registry_errors_list_valid_names():
     with pytest.raises(ValueError, match="edge_fraction"):
         MotionTerms(edge_fraction=-0.1)
     assert set(FORCE_MODELS) == {"image", "dipole", "tabulated"}
+
+
+def test_quasi_static_derivatives_equal_finite_differences(dipole_full):
+    """The analytic gap derivatives (used by the lag term and the stiffness) with edge and circulation on."""
+    c = cond(dipole_full, H.size)
+    h, g = H[:, None], np.clip(G[:, None], 5 * MM, 40 * MM)
+    _, _, lift_dh, lift_dg, guid_dh, guid_dg = dipole_full.quasi_static(h, g, c)
+    eps = 1e-7
+    qs = lambda hh, gg: dipole_full.quasi_static(hh, gg, c)  # noqa: E731
+    fd = {
+        "lift_dh": (qs(h + eps, g)[0] - qs(h - eps, g)[0]) / (2 * eps),
+        "lift_dg": (qs(h, g + eps)[0] - qs(h, g - eps)[0]) / (2 * eps),
+        "guid_dh": (qs(h + eps, g)[1] - qs(h - eps, g)[1]) / (2 * eps),
+        "guid_dg": (qs(h, g + eps)[1] - qs(h, g - eps)[1]) / (2 * eps),
+    }
+    for name, analytic in (("lift_dh", lift_dh), ("lift_dg", lift_dg), ("guid_dh", guid_dh), ("guid_dg", guid_dg)):
+        scale = np.abs(fd[name]).max()
+        assert analytic == pytest.approx(fd[name], abs=1e-6 * scale), name

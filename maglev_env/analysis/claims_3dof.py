@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import bisect
 
-from maglev_env.analysis.response import RUNAWAY_RATE, envelope_growth_rate
+from maglev_env.analysis.response import dof_responses, envelope_growth_rate
 from maglev_env.diagnostics.equilibrium import find_equilibrium
 from maglev_env.diagnostics.linearize import stiffness_matrix
 from maglev_env.diagnostics.stability import DOMINANT_FRACTION, StabilityReport, analyse
@@ -276,6 +276,8 @@ class TimeHistories:
     labels: list[str]
     event_time: np.ndarray
     """When each run hit contact or left the force map (s; NaN if never)."""
+    scales: np.ndarray
+    """``(runs, 3)`` coordinate scales (1, 1, roll radius of gyration)."""
 
 
 def time_histories(
@@ -292,7 +294,9 @@ def time_histories(
     for name, value in (perturbation or FIGURE_PERTURBATION).items():
         x0[:, vehicle.dof_names.index(name)] += value
     traj = simulate(vehicle, x0, t_end, 1e-3, record_every=5)
-    return TimeHistories(traj.t, traj.x[:, :, :3] - x_eq[np.newaxis, :, :3], labels, traj.event_time)
+    return TimeHistories(
+        traj.t, traj.x[:, :, :3] - x_eq[np.newaxis, :, :3], labels, traj.event_time, vehicle.dof_scales
+    )
 
 
 def figure_runs(model: EDSForceModel, base: Vehicle3DOFParams | None = None) -> dict[str, TimeHistories]:
@@ -315,24 +319,12 @@ def figure_runs(model: EDSForceModel, base: Vehicle3DOFParams | None = None) -> 
 
 
 def _trend(runs: TimeHistories, run: int, dof: int) -> str:
-    """``grows`` if the envelope grew faster than RUNAWAY_RATE in the second half of the time the motion
-    was small (slip below LINEAR_LIMIT, roll below LINEAR_LIMIT / 0.09 m), else ``bounded`` (or ``decays``).
-
-    Judged in the linear range because the flutter saturates into a bursting limit cycle whose first and
-    last seconds compare arbitrarily.
-    """
-    limit = LINEAR_LIMIT if dof < 2 else LINEAR_LIMIT / 0.09
-    end = runs.event_time[run]
-    t, q = runs.t, runs.q[:, run, dof]
-    if np.isfinite(end):
-        t, q = t[t <= end], q[t <= end]
-    small = np.maximum.accumulate(np.abs(q)) <= limit
-    t_small = t[small][-1] if small.any() else t[-1]
-    # Fit the second half of the linear range, after the initial transients of the other modes.
-    rate = envelope_growth_rate(t, q, limit=limit, t_min=0.5 * t_small)
-    if rate > RUNAWAY_RATE:
-        return "grows"
-    return "decays" if rate < -RUNAWAY_RATE else "bounded"
+    """Trend of one coordinate in the linear range (scaled motion below LINEAR_LIMIT), the definition
+    ``maglev simulate`` uses."""
+    responses = dof_responses(
+        runs.t, runs.q[:, run, :], runs.scales[run], limit=LINEAR_LIMIT, event_time=float(runs.event_time[run])
+    )
+    return responses[dof].trend
 
 
 def nonlinear_claims(

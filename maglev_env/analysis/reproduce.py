@@ -1,6 +1,6 @@
 """``maglev reproduce``: the paper's figures that the models cover, and the claims table.
 
-Writes into the output folder: PNG figures in the style of Figs. 2-7, ``claims.json`` (each claim's
+Writes into the output folder: PNG figures in the style of Figs. 2-7 and 9-12, ``claims.json`` (each claim's
 ``id``, ``claim``, ``expected``, ``observed``, ``pass``, with the preset, version and git revision) and
 ``claims.md`` (the same as a Markdown table). Files are written atomically.
 """
@@ -16,12 +16,13 @@ from typing import Any
 import numpy as np
 
 from maglev_env import __version__
-from maglev_env.analysis import claims_3dof
+from maglev_env.analysis import claims_3dof, claims_5dof
 from maglev_env.analysis.plots import _pyplot, plot_stability_map, plot_time_histories, save_atomic
 from maglev_env.diagnostics.linearize import linearize
 from maglev_env.forces.registry import read_preset, resolve_force_model
 from maglev_env.physics.vehicle_3dof import DEFAULT_PRESET_3DOF, build_vehicle_3dof
-from maglev_env.state import DOF_3DOF
+from maglev_env.physics.vehicle_5dof import DEFAULT_PRESET_5DOF
+from maglev_env.state import DOF_3DOF, DOF_5DOF
 from maglev_env.units import MM
 
 
@@ -80,66 +81,115 @@ def claims_markdown(claims: list[dict[str, Any]], header: str) -> str:
     return "\n".join(lines) + "\n"
 
 
-def reproduce(
-    out: Path, *, preset: str = DEFAULT_PRESET_3DOF, quick: bool = False, progress: bool = True
-) -> dict[str, Any]:
-    """Regenerate the figures and claims into ``out``; returns the ``claims.json`` document."""
-    from tqdm import tqdm
-
-    out.mkdir(parents=True, exist_ok=True)
-    started = time.time()
+def reproduce_3dof(out: Path, preset: str, quick: bool, steps) -> list[dict[str, Any]]:
+    """Figs. 2-7 and the 3-DOF claims."""
     model = resolve_force_model(preset)
-    steps = tqdm(total=5, desc="reproduce", unit="task", disable=not progress)
-
     steps.set_postfix_str("Fig. 2 flutter band")
     a1, smap = claims_3dof.check_a1(model, step_mm=0.5 if quick else 0.25)
     plot_stability_map(smap, out / "fig2_flutter_band.png", "Fig. 2: 3-DOF eigenvalues vs h0 (g0 = 12.7 mm, zeta = 0)")
     steps.update()
-
     steps.set_postfix_str("Figs. 3, 5, 7 eigen-analysis")
     linear = a1 + claims_3dof.check_a3(model) + claims_3dof.check_a4(model)
     plot_fig3(model, out / "fig3_divergence.png", np.linspace(-3, 3, 31 if quick else 121))
     steps.update()
-
     steps.set_postfix_str("Figs. 4-7 RK4 time histories")
     runs = claims_3dof.figure_runs(model)
-    steps.update()
     titles = {
         "fig4": "Fig. 4: g0 = 12.7 mm, zeta = 0",
         "fig5": "Fig. 5: h0 = 25 mm, g0 = 12.7 mm",
         "fig6": "Fig. 6: h0 = 7 mm, zeta = 0",
         "fig7": "Fig. 7: h0 = 7 mm, g0 = 25 mm",
     }
-    for name, runs_of_fig in runs.items():
+    for name, fig in runs.items():
         plot_time_histories(
-            runs_of_fig.t,
-            [(label, runs_of_fig.q[:, i]) for i, label in enumerate(runs_of_fig.labels)],
+            fig.t,
+            [(label, fig.q[:, i]) for i, label in enumerate(fig.labels)],
             DOF_3DOF,
             out / f"{name}_time_histories.png",
             titles[name],
         )
-    steps.set_postfix_str("nonlinear claims")
     nonlinear = claims_3dof.nonlinear_claims(model, runs)
     steps.update()
+    return [dict(c.to_dict(), vehicle="3dof", preset=model.name) for c in linear + nonlinear]
 
-    claims = [c.to_dict() for c in linear + nonlinear]
-    document = read_preset(preset) if isinstance(preset, str) else {"name": model.name}
+
+def reproduce_5dof(out: Path, preset: str, steps) -> list[dict[str, Any]]:
+    """Figs. 9-12 and the 5-DOF claims."""
+    model = resolve_force_model(preset)
+    steps.set_postfix_str("Figs. 9-12 RK4 time histories")
+    runs = claims_5dof.figure_runs(model)
+    steps.update()
+    titles = {
+        "fig9": "Fig. 9: z0 = y0 = 10 mm, z_c = 3.175 mm, heave and roll perturbed",
+        "fig10": "Fig. 10: z0 = y0 = 10 mm, z_c = 3.175 mm, slip perturbed",
+        "fig11": "Fig. 11: zeta = 0.05, slip perturbed",
+        "fig12": "Fig. 12: z_c = 0, zeta = 0.01, one motion perturbed per run",
+    }
+    labels = {
+        "fig9": ["zeta = 0.01", "zeta = 0.05"],
+        "fig10": ["zeta = 0.01", "zeta = 0.05"],
+        "fig11": ["z0 = 10 mm", "z0 = 25 mm"],
+        "fig12": ["heave perturbed", "slip perturbed", "roll perturbed"],
+    }
+    for name, fig in runs.items():
+        plot_time_histories(
+            fig.t,
+            [(label, fig.q_si[:, i]) for i, label in enumerate(labels[name])],
+            DOF_5DOF,
+            out / f"{name}_time_histories.png",
+            titles[name],
+        )
+    claims = claims_5dof.all_claims(model, runs)
+    steps.update()
+    return [dict(c.to_dict(), vehicle="5dof", preset=model.name) for c in claims]
+
+
+def reproduce(
+    out: Path,
+    *,
+    preset_3dof: str = DEFAULT_PRESET_3DOF,
+    preset_5dof: str = DEFAULT_PRESET_5DOF,
+    vehicles: tuple[str, ...] = ("3dof", "5dof"),
+    quick: bool = False,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Regenerate the figures and claims of ``vehicles`` into ``out``; returns the ``claims.json`` document."""
+    from tqdm import tqdm
+
+    out.mkdir(parents=True, exist_ok=True)
+    started = time.time()
+    steps = tqdm(
+        total=3 * ("3dof" in vehicles) + 2 * ("5dof" in vehicles) + 1,
+        desc="reproduce",
+        unit="task",
+        disable=not progress,
+    )
+    claims: list[dict[str, Any]] = []
+    presets: dict[str, Any] = {}
+    if "3dof" in vehicles:
+        claims += reproduce_3dof(out, preset_3dof, quick, steps)
+        presets["3dof"] = _preset_summary(preset_3dof)
+    if "5dof" in vehicles:
+        claims += reproduce_5dof(out, preset_5dof, steps)
+        presets["5dof"] = _preset_summary(preset_5dof)
     summary = {
         "claims": claims,
-        "preset": {"name": document.get("name"), "model": document.get("model"), "terms": model.terms.to_dict()},
+        "presets": presets,
         "version": __version__,
         "git_revision": _git_revision(),
         "date": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
         "quick": quick,
         "seed": None,
         "seed_note": "deterministic: no random draws",
-        "figures": sorted(p.name for p in out.glob("*.png")),
+        "figures": sorted(p.name for p in out.glob("*.png") if p.stat().st_mtime >= started - 1.0),
         "elapsed_s": round(time.time() - started, 1),
     }
     write_text_atomic(out / "claims.json", json.dumps(summary, indent=2) + "\n")
     header = (
-        f"# 3-DOF claims of Zhu, Cai, Chen et al. (1995), preset `{model.name}`\n\n"
-        f"maglev_env {__version__} ({summary['git_revision']}), {summary['date']}."
+        "# Claims of Zhu, Cai, Chen et al. (1995)\n\n"
+        f"maglev_env {__version__} ({summary['git_revision']}), {summary['date']}; presets: "
+        + ", ".join(f"{v} `{p['name']}`" for v, p in presets.items())
+        + "."
     )
     markdown = claims_markdown(claims, header)
     write_text_atomic(out / "claims.md", markdown)
@@ -149,3 +199,8 @@ def reproduce(
         print(markdown)
         print(f"figures and claims written to {out}/")
     return summary
+
+
+def _preset_summary(preset: str) -> dict[str, Any]:
+    document = read_preset(preset)
+    return {"name": document.get("name"), "model": document.get("model"), "terms": document.get("terms", {})}

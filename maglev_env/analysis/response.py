@@ -12,10 +12,13 @@ from maglev_env.forces.base import Array
 from maglev_env.state import is_rotation
 from maglev_env.units import DEG, MM
 
-GROWS_RATIO = 1.5
-"""A motion ``grows`` if its peak in the last second exceeds this multiple of its peak in the first."""
-DECAYS_RATIO = 1.0 / GROWS_RATIO
-"""... and ``decays`` below this multiple; otherwise it is ``bounded``."""
+RUNAWAY_RATE = 0.1
+"""A motion ``grows`` if its envelope grows faster than this (1/s) in its linear range, ``decays`` if it
+shrinks faster than this; otherwise it is ``bounded``."""
+LINEAR_FACTOR = 10.0
+"""The linear range of a run ends when the motion's running peak first exceeds this multiple of its peak
+in the first :data:`ONSET` seconds (or an absolute ``limit``): growth is judged before saturation."""
+ONSET = 0.1
 AT_REST = 1.0e-12
 """Peaks below this (m or rad) count as no motion at all."""
 
@@ -56,6 +59,10 @@ def envelope_growth_rate(t: Array, q: Array, *, limit: float = np.inf, t_min: fl
     peaks, _ = find_peaks(mw)
     if peaks.size >= 4:
         tw, mw = tw[peaks], mw[peaks]
+        # Several modes beat: fit the envelope of the peaks (its own local maxima) when it has enough of them.
+        outer, _ = find_peaks(mw)
+        if outer.size >= 4:
+            tw, mw = tw[outer], mw[outer]
     else:
         half = tw.size // 2
         tw, mw = tw[half:], mw[half:]
@@ -66,35 +73,65 @@ def envelope_growth_rate(t: Array, q: Array, *, limit: float = np.inf, t_min: fl
     return float(slope)
 
 
-RUNAWAY_RATE = 0.1
-"""A run that ends in contact counts a coordinate as growing if its envelope grew faster than this (1/s)."""
+def linear_range_end(t: Array, magnitude: Array, limit: float | None = None) -> float:
+    """Time at which the running peak of ``magnitude`` first exceeds the linear-range limit (or the end)."""
+    if limit is None:
+        limit = LINEAR_FACTOR * max(magnitude[t <= t[0] + ONSET].max(), AT_REST)
+    over = np.maximum.accumulate(magnitude) > limit
+    return float(t[np.argmax(over)] if over.any() else t[-1])
 
 
-def dof_response(
-    t: Array, q: Array, *, limit: float = np.inf, t_min: float = 0.0, event_time: float | None = None
-) -> DofResponse:
-    """Peaks in the first and last second of the record, growth rate and trend of one coordinate.
+def linear_growth_rate(t: Array, q: Array, *, limit: float | None = None) -> float:
+    """Growth rate (1/s) of ``|q|`` in the second half of its linear range (after the other modes'
+    transients, before saturation): the quantity the eigenvalues predict."""
+    magnitude = np.abs(np.asarray(q, dtype=float))
+    end = linear_range_end(t, magnitude, limit)
+    keep = t <= end
+    return envelope_growth_rate(t[keep], magnitude[keep], t_min=t[0] + 0.5 * (end - t[0]))
 
-    If the run ended early (``event_time``: contact or leaving the force map), the record stops there: the
-    last second is the one before the event, and a coordinate whose envelope was growing (faster than
-    :data:`RUNAWAY_RATE`) ``grows``, however the peaks compare.
+
+def trend_of(rate: float) -> str:
+    """``grows``, ``decays`` or ``bounded`` from a linear-range growth rate."""
+    if rate > RUNAWAY_RATE:
+        return "grows"
+    return "decays" if rate < -RUNAWAY_RATE else "bounded"
+
+
+def dof_responses(
+    t: Array,
+    q: Array,
+    scales: Array,
+    *,
+    limit: float | None = None,
+    event_time: float | None = None,
+) -> list[DofResponse]:
+    """Peaks in the first and last second, linear-range growth rate and trend of every coordinate.
+
+    ``q (T, nq)`` in SI; ``scales (nq,)`` make the coordinates comparable (1 for translations, a radius of
+    gyration for rotations). The linear range ends when the scaled motion's norm first exceeds ``limit``
+    (m; default :data:`LINEAR_FACTOR` times its peak in the first :data:`ONSET` s); every coordinate's growth
+    rate is fitted in the second half of that range, so one driven from rest by coupling is judged on the
+    same stretch as the excited ones. If the run ended early (``event_time``: contact or leaving the force
+    map) the record stops there. Judging in the linear range matters because an unstable EDS vehicle
+    saturates (its flutter bursts into a limit cycle, its divergence settles against a wall): a run that
+    starts already in that nonlinear range (a 1 mm kick at h0 = 25 mm) is honestly ``bounded``.
     """
-    ended = event_time is not None and np.isfinite(event_time)
-    if ended:
+    if event_time is not None and np.isfinite(event_time):
         keep = t <= event_time
         t, q = t[keep], q[keep]
-    first = np.abs(q[t <= t[0] + 1.0]).max()
-    last = np.abs(q[t >= t[-1] - 1.0]).max()
-    rate = envelope_growth_rate(t, q, limit=limit, t_min=t_min)
-    if max(first, last) < AT_REST:
-        trend = "bounded"
-    elif last > GROWS_RATIO * first or (ended and rate > RUNAWAY_RATE):
-        trend = "grows"
-    elif last < DECAYS_RATIO * first:
-        trend = "decays"
-    else:
-        trend = "bounded"
-    return DofResponse(float(first), float(last), rate, trend)
+    norm = np.linalg.norm(q * np.asarray(scales, dtype=float), axis=1)
+    end = linear_range_end(t, norm, limit)
+    window = t <= end
+    out = []
+    for k in range(q.shape[1]):
+        first = np.abs(q[t <= t[0] + 1.0, k]).max()
+        last = np.abs(q[t >= t[-1] - 1.0, k]).max()
+        if max(first, last) < AT_REST:
+            out.append(DofResponse(float(first), float(last), 0.0, "bounded"))
+            continue
+        rate = linear_growth_rate(t[window], q[window, k], limit=np.inf)
+        out.append(DofResponse(float(first), float(last), rate, trend_of(rate)))
+    return out
 
 
 def overall_trend(trends: list[str]) -> str:

@@ -6,6 +6,7 @@ import numpy as np
 from scipy.optimize import root
 
 from maglev_env.forces.base import Array
+from maglev_env.params import ParameterError
 from maglev_env.physics.base import BatchedSystem
 
 EQUILIBRIUM_TOL = 1.0e-12
@@ -39,8 +40,10 @@ def find_equilibrium(system: BatchedSystem, x_guess: Array | None = None) -> Arr
         best = min(candidates, key=lambda q: np.max(np.abs(accelerations(q))))
         if np.max(np.abs(accelerations(best))) > 1e-8:
             reason = " ".join(solution.message.split())
-            raise ValueError(
-                f"no equilibrium found for batch row {i} ({reason}): the weight may exceed the lift the force map gives"
+            raise ParameterError(
+                "mass",
+                f"no equilibrium found for batch row {i} ({reason}): the vehicle is too heavy or too light for "
+                "the force map to hold it within its gap range",
             )
         x[i, :nq] = best
     return x

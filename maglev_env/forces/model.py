@@ -9,9 +9,11 @@ Per magnet, with local gaps ``h`` (vertical) and ``g`` (lateral), all batch-firs
    of the horizontal leg and a matching lateral force pushes it there. *Departure from the note:* the note's
    ``E = 1 - eps exp((g - g_e)/l)`` turns the lift negative a few ``l`` past ``g_e`` (at g = 45 mm for the
    prototype values), which a nonlinear run reaches; here E is a logistic with the same value ``1 - eps`` at
-   ``g_e``, the same exponential tail below it, saturating at ``1 - edge_saturation``.
+   ``g_e`` and the same e-folding length ``l`` below it (its tail is ``eps sat / (sat - eps)`` times the
+   note's), saturating at ``1 - edge_saturation`` (``sat``).
 3. **Circulatory cross-stiffness** (physics note 4.5): ``F_G += S_c (h - h_ref)``, ``F_L -= S_c (g - g_ref)``,
-   ``S_c = eta_c |dF_G/dg|(h_ref, g_ref)``: a curl field, the only way coupled-mode (stiffness) flutter can
+   ``S_c = eta_c |dF_G/dg|(h_ref, g_ref)`` of the static map alone (speed-scaled, without the edge term),
+   at the design gaps: a curl field, the only way coupled-mode (stiffness) flutter can
    arise (a potential field has dF_L/dg = dF_G/dh).
 4. **Eddy-current lag** (physics note 4.6): ``tau dF/dt + F = F_qs(q)``, kept to first order in tau*omega
    as ``F = F_qs - tau (dF_qs/dh h_dot + dF_qs/dg g_dot)``, i.e. the damping matrix ``C = -tau K``. This

@@ -8,6 +8,7 @@ and calibration that produced it; :func:`load_preset` reads one by name or path.
 from __future__ import annotations
 
 import functools
+import inspect
 import json
 from collections.abc import Callable
 from importlib import resources
@@ -89,7 +90,18 @@ def make_force_model(name: str, **options: Any) -> EDSForceModel:
     """Build a registered force model by name (see :data:`FORCE_MODELS`)."""
     if name not in FORCE_MODELS:
         raise ValueError(f"unknown force model {name!r}; valid: {sorted(FORCE_MODELS)}")
-    return FORCE_MODELS[name](**options)
+    factory = FORCE_MODELS[name]
+    signature = inspect.signature(factory)
+    valid = [p for p in signature.parameters if p != "terms"]
+    unknown = sorted(set(options) - set(signature.parameters))
+    if unknown:
+        raise ValueError(f"force model {name!r}: unknown options {unknown}; valid: {valid}")
+    missing = [
+        p.name for p in signature.parameters.values() if p.default is inspect.Parameter.empty and p.name not in options
+    ]
+    if missing:
+        raise ValueError(f"force model {name!r} needs the options {missing}")
+    return factory(**options)
 
 
 PRESET_KEYS = {"name", "description", "model", "options", "terms", "provenance", "calibration"}

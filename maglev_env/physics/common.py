@@ -6,9 +6,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from maglev_env.forces.base import Array, ForceConditions
-from maglev_env.forces.model import EDSForceModel
-from maglev_env.params import CommonParams
+from maglev_env.forces.base import Array, ForceConditions, ForceModel
+from maglev_env.params import CommonParams, ParameterError
 from maglev_env.physics.base import BatchedSystem
 
 
@@ -25,7 +24,20 @@ def column(rows: Sequence[CommonParams], name: str) -> Array:
     return np.array([[getattr(p, name)] for p in rows], dtype=float)
 
 
-def force_conditions(model: EDSForceModel, rows: Sequence[CommonParams], h_ref: Array, g_ref: Array) -> ForceConditions:
+def check_design_gaps(model: ForceModel, h_ref: Array, g_ref: Array, names: tuple[str, str]) -> None:
+    """Raise :class:`ParameterError` if a design gap lies outside the force model's map (no extrapolation)."""
+    (h_min, h_max), (g_min, g_max) = model.valid_gaps()
+    for values, (low, high), name in ((h_ref, (h_min, h_max), names[0]), (g_ref, (g_min, g_max), names[1])):
+        bad = values[(values < low) | (values > high)]
+        if bad.size:
+            raise ParameterError(
+                name,
+                f"{name} = {bad[0]:.4g} m is outside the force map of {getattr(model, 'name', 'the model')}; "
+                f"allowed: [{low:g}, {high:g}] m",
+            )
+
+
+def force_conditions(model: ForceModel, rows: Sequence[CommonParams], h_ref: Array, g_ref: Array) -> ForceConditions:
     """The force model's per-row conditions at the design gaps."""
     return model.conditions(
         speed=column(rows, "speed"),
@@ -37,7 +49,7 @@ def force_conditions(model: EDSForceModel, rows: Sequence[CommonParams], h_ref: 
 
 
 def equilibrium_mass(
-    model: EDSForceModel,
+    model: ForceModel,
     rows: Sequence[CommonParams],
     h_ref: Array,
     g_ref: Array,
@@ -50,7 +62,9 @@ def equilibrium_mass(
     mass = np.array([[n_magnets * lift[i] / p.gravity if p.mass is None else p.mass] for i, p in enumerate(rows)])
     if np.any(mass <= 0.0):
         bad = next(p for p, m in zip(rows, mass[:, 0], strict=True) if m <= 0.0)
-        raise ValueError(f"no positive lift at the design gaps of {bad}: the force model gives no levitation")
+        raise ParameterError(
+            "mass", f"no positive lift at the design gaps of {bad}: the force model gives no levitation"
+        )
     return mass
 
 

@@ -26,6 +26,10 @@ def rk4_step(f: Dynamics, x: Array, u: Array | None, dt: float) -> Array:
 INTEGRATORS: dict[str, Callable[[Dynamics, Array, Array | None, float], Array]] = {"rk4": rk4_step}
 
 
+MAX_STEPS = 10_000_000
+"""Longest fixed-step run :func:`simulate` accepts."""
+MAX_RECORDED = 200_000_000
+"""Most numbers (samples x rows x states) :func:`simulate` records (1.6 GB of float64)."""
 EVENTS = ("none", "contact", "left_force_map")
 """What can end a row's run early: a gap closing (contact) or leaving the force map's range."""
 
@@ -74,10 +78,18 @@ def simulate(
         raise ValueError(f"dt = {dt!r} does not divide t_end = {t_end!r} into whole steps")
     if record_every < 1:
         raise ValueError(f"record_every must be a positive integer, got {record_every!r}")
+    if steps > MAX_STEPS or (steps // record_every) * system.n_batch * system.nx > MAX_RECORDED:
+        raise ValueError(
+            f"t_end / dt = {steps} steps (recording {steps // record_every} of them for {system.n_batch} rows) is too "
+            f"long; allowed: at most {MAX_STEPS} steps and {MAX_RECORDED} recorded numbers"
+        )
     x = np.array(x0, dtype=float).reshape(system.n_batch, system.nx)
     if not np.all(np.isfinite(x)):
         raise ValueError("x0 holds NaN or infinite values")
     check_events = getattr(system, "gap_events", None)
+    if check_events is not None and np.any(check_events(x) > 0):
+        rows = np.flatnonzero(check_events(x) > 0)
+        raise ValueError(f"the initial state of row(s) {rows.tolist()} already closes a gap or leaves the force map")
     event = np.zeros(system.n_batch, dtype=int)
     event_time = np.full(system.n_batch, np.nan)
     times, states = [0.0], [x.copy()]

@@ -40,7 +40,14 @@ from maglev_env.forces.base import Array, ForceConditions, MagnetForces
 from maglev_env.forces.model import EDSForceModel
 from maglev_env.forces.registry import resolve_force_model
 from maglev_env.params import Vehicle3DOFParams
-from maglev_env.physics.common import as_params_tuple, column, equilibrium_mass, force_conditions, structural_damping
+from maglev_env.physics.common import (
+    as_params_tuple,
+    check_design_gaps,
+    column,
+    equilibrium_mass,
+    force_conditions,
+    structural_damping,
+)
 from maglev_env.state import DOF_3DOF
 
 DEFAULT_PRESET_3DOF = "cai1995_3dof"
@@ -184,6 +191,7 @@ def build_vehicle_3dof(
     rows = as_params_tuple(params if params is not None else Vehicle3DOFParams(), Vehicle3DOFParams)
     model = resolve_force_model(force_model)
     h0, g0 = column(rows, "h0"), column(rows, "g0")
+    check_design_gaps(model, h0, g0, ("h0", "g0"))
     conditions = force_conditions(model, rows, h0, g0)
     mass = equilibrium_mass(model, rows, h0, g0, conditions, n_magnets=2)
     vehicle = Vehicle3DOF(

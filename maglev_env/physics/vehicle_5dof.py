@@ -48,7 +48,14 @@ import numpy as np
 from maglev_env.forces.base import Array, ForceConditions, ForceModel, MagnetForces
 from maglev_env.forces.registry import resolve_force_model
 from maglev_env.params import Vehicle5DOFParams
-from maglev_env.physics.common import as_params_tuple, column, equilibrium_mass, force_conditions, structural_damping
+from maglev_env.physics.common import (
+    as_params_tuple,
+    check_design_gaps,
+    column,
+    equilibrium_mass,
+    force_conditions,
+    structural_damping,
+)
 from maglev_env.state import DOF_5DOF
 
 DEFAULT_PRESET_5DOF = "cai1995_5dof"
@@ -213,6 +220,7 @@ def build_vehicle_5dof(
     rows = as_params_tuple(params if params is not None else Vehicle5DOFParams(), Vehicle5DOFParams)
     model = resolve_force_model(force_model)
     z0, y0 = column(rows, "z0"), column(rows, "y0")
+    check_design_gaps(model, z0, y0, ("z0", "y0"))
     conditions = force_conditions(model, rows, z0, y0)
     mass = equilibrium_mass(model, rows, z0, y0, conditions, n_magnets=4)
     arms = np.array([[p.fore_aft_arm, p.magnet_half_span, p.zc] for p in rows])  # (N, 3)
