@@ -154,17 +154,7 @@ def claim_record(model) -> list[dict]:
     claims = linear_claims(model) + nonlinear_claims(model, figure_runs(model))
     for c in claims:
         print(f"{'PASS' if c.passed else 'FAIL'} {c.id:<22} {c.observed}")
-    return [
-        {
-            "id": c.id,
-            "pass": bool(c.passed),
-            "margin": float(c.margin),
-            "unit": c.margin_unit,
-            "observed": c.observed,
-            "required": c.required,
-        }
-        for c in claims
-    ]
+    return [c.record() for c in claims]
 
 
 def write_atomic(path: Path, document: dict) -> None:

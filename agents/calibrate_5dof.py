@@ -40,17 +40,7 @@ def git_revision() -> str:
 def record(claims) -> list[dict]:
     for c in claims:
         print(f"{'PASS' if c.passed else 'FAIL'} {c.id:<24} {c.observed}")
-    return [
-        {
-            "id": c.id,
-            "pass": bool(c.passed),
-            "margin": float(c.margin),
-            "unit": c.margin_unit,
-            "observed": c.observed,
-            "required": c.required,
-        }
-        for c in claims
-    ]
+    return [c.record() for c in claims]
 
 
 def summary(claims) -> dict:

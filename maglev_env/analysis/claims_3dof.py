@@ -69,6 +69,17 @@ class ClaimResult:
     def normalised_margin(self) -> float:
         return self.margin / self.margin_scale
 
+    def record(self) -> dict[str, Any]:
+        """The row a preset file records for this claim (its calibration record)."""
+        return {
+            "id": self.id,
+            "pass": bool(self.passed),
+            "margin": float(self.margin),
+            "unit": self.margin_unit,
+            "observed": self.observed,
+            "required": self.required,
+        }
+
     def to_dict(self) -> dict[str, Any]:
         return {
             "id": self.id,

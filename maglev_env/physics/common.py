@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 
 import numpy as np
@@ -82,3 +83,52 @@ def structural_damping(vehicle: BatchedSystem, zeta: Array) -> Array:
     stiffness = stiffness_matrix(vehicle, find_equilibrium(vehicle))
     k_diag = np.abs(np.diagonal(stiffness, axis1=1, axis2=2))
     return 2.0 * zeta * np.sqrt(k_diag * vehicle.mass_matrix_diagonal)
+
+
+class RigidVehicle:
+    """What the vehicle batches share: coordinates are ``n_translations`` translations, then rotations.
+
+    Subclasses (frozen dataclasses) provide ``params``, ``mass (N, 1)``, ``inertia (N, n_rotations)``,
+    ``force_model`` and a ``gaps(x)`` method returning per-magnet ``(h, g, h_rate, g_rate)``.
+    """
+
+    n_translations = 2
+    batched_fields: tuple[str, ...] = ()
+    """Array fields with one row per vehicle (``select`` slices them)."""
+
+    @property
+    def n_batch(self) -> int:
+        return len(self.params)  # type: ignore[attr-defined]
+
+    @property
+    def mass_matrix_diagonal(self) -> Array:
+        """``(N, nq)``: the mass for each translation, then the principal inertias."""
+        mass = self.mass  # type: ignore[attr-defined]
+        return np.hstack([mass] * self.n_translations + [self.inertia])  # type: ignore[attr-defined]
+
+    @property
+    def dof_scales(self) -> Array:
+        """``(N, nq)`` lengths that make coordinates comparable: 1 m for translations, the radius of gyration
+        (m/rad) for rotations, so a mode's dominant coordinates are judged by the motion they cause."""
+        mass = self.mass  # type: ignore[attr-defined]
+        radius = np.sqrt(self.inertia / mass)  # type: ignore[attr-defined]
+        return np.hstack([np.ones_like(mass)] * self.n_translations + [radius])
+
+    def gap_events(self, x: Array) -> Array:
+        """Per row: 0 in range, 1 contact (a gap below the force map's smallest, 1 mm for the shipped
+        tables), 2 a gap beyond the force map (the vehicle left the guideway's field)."""
+        h, g, _, _ = self.gaps(x)  # type: ignore[attr-defined]
+        (h_min, h_max), (g_min, g_max) = self.force_model.valid_gaps()  # type: ignore[attr-defined]
+        contact = (h.min(axis=1) < h_min) | (g.min(axis=1) < g_min)
+        beyond = (h.max(axis=1) > h_max) | (g.max(axis=1) > g_max)
+        return np.where(contact, 1, np.where(beyond, 2, 0))
+
+    def select(self, rows):
+        """The sub-batch of the given rows (a sequence of row indices or a slice)."""
+        index = np.arange(self.n_batch)[rows]
+        return dataclasses.replace(
+            self,
+            params=tuple(self.params[i] for i in index),  # type: ignore[attr-defined]
+            conditions=ForceConditions(*(c[index] for c in self.conditions)),  # type: ignore[attr-defined]
+            **{name: getattr(self, name)[index] for name in self.batched_fields},
+        )

@@ -41,6 +41,7 @@ from maglev_env.forces.model import EDSForceModel
 from maglev_env.forces.registry import resolve_force_model
 from maglev_env.params import Vehicle3DOFParams
 from maglev_env.physics.common import (
+    RigidVehicle,
     as_params_tuple,
     check_design_gaps,
     column,
@@ -54,7 +55,7 @@ DEFAULT_PRESET_3DOF = "cai1995_3dof"
 
 
 @dataclass(frozen=True, eq=False)
-class Vehicle3DOF:
+class Vehicle3DOF(RigidVehicle):
     """A batch of N resolved 3-DOF vehicles: every array is ``(N, 1)`` (damping ``(N, 3)``).
 
     Build with :func:`build_vehicle_3dof`; all physics is in the pure functions of this module.
@@ -76,46 +77,16 @@ class Vehicle3DOF:
     nq = 3
     nx = 6
     nu = 3
+    batched_fields = ("mass", "inertia", "arm_vertical", "arm_lateral", "h0", "g0", "gravity", "damping")
     n_magnets = 2
-
-    @property
-    def n_batch(self) -> int:
-        return len(self.params)
-
-    @property
-    def mass_matrix_diagonal(self) -> Array:
-        """``(N, 3)``: m, m, I."""
-        return np.hstack([self.mass, self.mass, self.inertia])
-
-    @property
-    def dof_scales(self) -> Array:
-        """``(N, 3)`` lengths that make coordinates comparable: 1 m for translations, the roll radius of
-        gyration (m/rad) for roll, so a mode's dominant coordinates are judged by the motion they cause."""
-        radius = np.sqrt(self.inertia / self.mass)
-        return np.hstack([np.ones_like(radius), np.ones_like(radius), radius])
 
     def rhs(self, x: Array, u: Array | None = None) -> Array:
         """State derivative ``(N, 6)``; see :func:`rhs_3dof`."""
         return rhs_3dof(x, u, self)
 
-    def gap_events(self, x: Array) -> Array:
-        """Per row: 0 in range, 1 contact (a gap below the force map's smallest, 1 mm for the shipped
-        tables), 2 a gap beyond the force map (the vehicle left the guideway's field)."""
-        return gap_events(x, self)
-
-    def select(self, rows: Sequence[int] | slice) -> Vehicle3DOF:
-        """The sub-batch of the given rows."""
-        index = np.arange(self.n_batch)[rows]
-        take = lambda a: a[index]  # noqa: E731
-        return dataclasses.replace(
-            self,
-            params=tuple(self.params[i] for i in index),
-            conditions=ForceConditions(*(take(c) for c in self.conditions)),
-            **{
-                name: take(getattr(self, name))
-                for name in ("mass", "inertia", "arm_vertical", "arm_lateral", "h0", "g0", "gravity", "damping")
-            },
-        )
+    def gaps(self, x: Array) -> tuple[Array, Array, Array, Array]:
+        """Per-magnet gaps and rates ``(N, 2)``; see :func:`gaps_3dof`."""
+        return gaps_3dof(x, self)
 
 
 def gaps_3dof(x: Array, vehicle: Vehicle3DOF) -> tuple[Array, Array, Array, Array]:
@@ -133,15 +104,6 @@ def gaps_3dof(x: Array, vehicle: Vehicle3DOF) -> tuple[Array, Array, Array, Arra
     h_rate = np.hstack([hr_common - b * c * dphi, hr_common + b * c * dphi])
     g_rate = np.hstack([gr_common + dy + a * c * dphi, gr_common - dy - a * c * dphi])
     return h, g, h_rate, g_rate
-
-
-def gap_events(x: Array, vehicle: Vehicle3DOF) -> Array:
-    """Event code per row (see :meth:`Vehicle3DOF.gap_events`)."""
-    h, g, _, _ = gaps_3dof(x, vehicle)
-    (h_min, h_max), (g_min, g_max) = vehicle.force_model.valid_gaps()
-    contact = (h.min(axis=1) < h_min) | (g.min(axis=1) < g_min)
-    beyond = (h.max(axis=1) > h_max) | (g.max(axis=1) > g_max)
-    return np.where(contact, 1, np.where(beyond, 2, 0))
 
 
 def magnet_forces_3dof(x: Array, vehicle: Vehicle3DOF) -> MagnetForces:

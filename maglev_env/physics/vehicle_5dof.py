@@ -49,6 +49,7 @@ from maglev_env.forces.base import Array, ForceConditions, ForceModel, MagnetFor
 from maglev_env.forces.registry import resolve_force_model
 from maglev_env.params import Vehicle5DOFParams
 from maglev_env.physics.common import (
+    RigidVehicle,
     as_params_tuple,
     check_design_gaps,
     column,
@@ -66,7 +67,7 @@ WALL_SIDE = -MAGNET_SIGNS[:, 1]
 
 
 @dataclass(frozen=True, eq=False)
-class Vehicle5DOF:
+class Vehicle5DOF(RigidVehicle):
     """A batch of N resolved 5-DOF vehicles; arrays ``(N, 1)``, ``inertia`` and ``damping`` ``(N, 3)``/(N, 5)."""
 
     params: tuple[Vehicle5DOFParams, ...]
@@ -84,45 +85,16 @@ class Vehicle5DOF:
     nq = 5
     nx = 10
     nu = 5
+    batched_fields = ("mass", "inertia", "magnet_positions", "z0", "y0", "gravity", "damping")
     n_magnets = 4
-
-    @property
-    def n_batch(self) -> int:
-        return len(self.params)
-
-    @property
-    def mass_matrix_diagonal(self) -> Array:
-        """``(N, 5)``: m, m, I_x, I_y, I_z."""
-        return np.hstack([self.mass, self.mass, self.inertia])
-
-    @property
-    def dof_scales(self) -> Array:
-        """``(N, 5)``: 1 for translations, the radius of gyration for each rotation (m/rad)."""
-        radius = np.sqrt(self.inertia / self.mass)
-        return np.hstack([np.ones_like(self.mass), np.ones_like(self.mass), radius])
 
     def rhs(self, x: Array, u: Array | None = None) -> Array:
         """State derivative ``(N, 10)``; see :func:`rhs_5dof`."""
         return rhs_5dof(x, u, self)
 
-    def gap_events(self, x: Array) -> Array:
-        """Per row: 0 in range, 1 contact (a gap below the force map's smallest), 2 beyond the force map."""
-        h, g, _, _ = gaps_5dof(x, self)
-        (h_min, h_max), (g_min, g_max) = self.force_model.valid_gaps()
-        contact = (h.min(axis=1) < h_min) | (g.min(axis=1) < g_min)
-        beyond = (h.max(axis=1) > h_max) | (g.max(axis=1) > g_max)
-        return np.where(contact, 1, np.where(beyond, 2, 0))
-
-    def select(self, rows: Sequence[int] | slice) -> Vehicle5DOF:
-        """The sub-batch of the given rows."""
-        index = np.arange(self.n_batch)[rows]
-        fields = ("mass", "inertia", "magnet_positions", "z0", "y0", "gravity", "damping")
-        return dataclasses.replace(
-            self,
-            params=tuple(self.params[i] for i in index),
-            conditions=ForceConditions(*(c[index] for c in self.conditions)),
-            **{name: getattr(self, name)[index] for name in fields},
-        )
+    def gaps(self, x: Array) -> tuple[Array, Array, Array, Array]:
+        """Per-magnet gaps and rates ``(N, 4)``; see :func:`gaps_5dof`."""
+        return gaps_5dof(x, self)
 
 
 def direction_cosines(phi: Array, theta: Array, psi: Array) -> Array:
