@@ -5,3 +5,17 @@ Systems", Shock and Vibration 2(4):339-349 (1995).
 """
 
 __version__ = "0.1.0"
+
+from gymnasium.envs.registration import register
+
+_ENTRY = "maglev_env.envs.maglev:MaglevEnv"
+ENV_IDS = {
+    "Maglev3DOF-v0": {"vehicle": "3dof", "h0": 0.025, "g0": 0.0127, "zeta": 0.01},
+    "Maglev3DOFDivergence-v0": {"vehicle": "3dof", "h0": 0.007, "g0": 0.025, "zeta": 0.01},
+    "Maglev5DOF-v0": {"vehicle": "5dof", "z0": 0.010, "y0": 0.010, "zc": 0.003175, "zeta": 0.01},
+    "Maglev5DOFSlipYaw-v0": {"vehicle": "5dof", "z0": 0.025, "y0": 0.010, "zc": 0.003175, "zeta": 0.05},
+}
+"""Registered ids: the paper's operating points as configurations of one class (README, Environments)."""
+
+for _id, _kwargs in ENV_IDS.items():
+    register(id=_id, entry_point=_ENTRY, kwargs=_kwargs, max_episode_steps=500)

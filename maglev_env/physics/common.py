@@ -132,3 +132,41 @@ class RigidVehicle:
             conditions=ForceConditions(*(c[index] for c in self.conditions)),  # type: ignore[attr-defined]
             **{name: getattr(self, name)[index] for name in self.batched_fields},
         )
+
+
+class ActuatedVehicle:
+    """A vehicle batch whose input is the actuator force per magnet: ``u (N, 2 n_magnets)`` =
+    (active lift of each magnet, then active guidance of each magnet), in N.
+
+    The same ``rhs`` as the vehicle's, so linearising this gives the B matrix of the actuators (issue 4's
+    control coils beside the permanent magnets).
+    """
+
+    def __init__(self, vehicle: RigidVehicle) -> None:
+        self.vehicle = vehicle
+        self.nx, self.nq = vehicle.nx, vehicle.nq  # type: ignore[attr-defined]
+        self.n_magnets = vehicle.n_magnets  # type: ignore[attr-defined]
+        self.nu = 2 * self.n_magnets
+        self.dof_names = vehicle.dof_names  # type: ignore[attr-defined]
+
+    @property
+    def n_batch(self) -> int:
+        return self.vehicle.n_batch
+
+    @property
+    def mass_matrix_diagonal(self) -> Array:
+        return self.vehicle.mass_matrix_diagonal
+
+    @property
+    def dof_scales(self) -> Array:
+        return self.vehicle.dof_scales
+
+    def rhs(self, x: Array, u: Array | None = None) -> Array:
+        active = None if u is None else u.reshape(len(x), 2, self.n_magnets)
+        return self.vehicle.rhs(x, None, active)  # type: ignore[attr-defined]
+
+    def gap_events(self, x: Array) -> Array:
+        return self.vehicle.gap_events(x)
+
+    def select(self, rows):
+        return ActuatedVehicle(self.vehicle.select(rows))

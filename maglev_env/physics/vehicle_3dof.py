@@ -80,9 +80,9 @@ class Vehicle3DOF(RigidVehicle):
     batched_fields = ("mass", "inertia", "arm_vertical", "arm_lateral", "h0", "g0", "gravity", "damping")
     n_magnets = 2
 
-    def rhs(self, x: Array, u: Array | None = None) -> Array:
+    def rhs(self, x: Array, u: Array | None = None, active: Array | None = None) -> Array:
         """State derivative ``(N, 6)``; see :func:`rhs_3dof`."""
-        return rhs_3dof(x, u, self)
+        return rhs_3dof(x, u, self, active)
 
     def gaps(self, x: Array) -> tuple[Array, Array, Array, Array]:
         """Per-magnet gaps and rates ``(N, 2)``; see :func:`gaps_3dof`."""
@@ -126,10 +126,17 @@ def generalized_forces_3dof(x: Array, forces: MagnetForces, vehicle: Vehicle3DOF
     return np.hstack([force_z.sum(axis=1, keepdims=True), force_y.sum(axis=1, keepdims=True), moment])
 
 
-def rhs_3dof(x: Array, u: Array | None, vehicle: Vehicle3DOF) -> Array:
-    """``x_dot = f(x, u)`` for state ``(N, 6)`` and generalised control forces ``u`` ``(N, 3)`` (N, N, N m)."""
+def rhs_3dof(x: Array, u: Array | None, vehicle: Vehicle3DOF, active: Array | None = None) -> Array:
+    """``x_dot = f(x, u)`` for state ``(N, 6)`` and generalised control forces ``u`` ``(N, 3)`` (N, N, N m).
+
+    ``active`` ``(N, 2, 2)``: optional actuator forces per magnet, ``[:, 0]`` lift and ``[:, 1]`` guidance
+    (N, same directions as the magnetic ones), added before the kinematics so they act at the magnets.
+    """
     q_dot = x[:, 3:6]
-    generalized = generalized_forces_3dof(x, magnet_forces_3dof(x, vehicle), vehicle)
+    forces = magnet_forces_3dof(x, vehicle)
+    if active is not None:
+        forces = forces._replace(lift=forces.lift + active[:, 0], guidance=forces.guidance + active[:, 1])
+    generalized = generalized_forces_3dof(x, forces, vehicle)
     generalized[:, 0:1] -= vehicle.mass * vehicle.gravity
     generalized -= vehicle.damping * q_dot
     if u is not None:

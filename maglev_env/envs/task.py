@@ -1,0 +1,126 @@
+"""The control task, written once as batched pure functions: scaling, observation, reward, termination.
+
+The single environment (:class:`maglev_env.envs.maglev.MaglevEnv`) is the ``N = 1`` case; the vector
+environment (next) runs the same functions on ``N`` rows. Nothing here integrates physics: the step calls
+the vehicle's ``rhs`` through :func:`maglev_env.physics.integrators.rk4_step`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from maglev_env.forces.base import Array
+from maglev_env.params import ParameterError, _check
+
+ACTION_MODES = ("per_magnet", "generalized")
+OBSERVATION_BOUND = 10.0
+"""Observations are clipped to [-10, 10]; episodes end long before (``envelope`` <= 1)."""
+
+
+@dataclass(frozen=True)
+class TaskConfig:
+    """What the agent controls and how it is judged (all SI)."""
+
+    control_dt: float = 0.01
+    """Agent period (s): 100 Hz."""
+    substeps: int = 10
+    """RK4 physics steps per agent step (1 kHz at the default)."""
+    action_mode: str = "per_magnet"
+    """``per_magnet``: an active lift and an active guidance force per magnet; ``generalized``: one force
+    or moment per degree of freedom."""
+    max_force_fraction: float = 0.2
+    """Largest actuator force as a fraction of the weight each magnet carries, m g / n_magnets (-); a
+    generalised moment's largest value is that force times the magnets' arm."""
+    actuator_lag: float = 0.005
+    """First-order time constant of the actuators (s); 0 for ideal actuators."""
+    weight_displacement: float = 1.0
+    """Reward weight on the scaled displacements (sum of squares)."""
+    weight_velocity: float = 0.05
+    """Reward weight on the scaled velocities."""
+    weight_control: float = 0.01
+    """Reward weight on the normalised actuator commands."""
+    envelope: float = 0.5
+    """An episode ends when any scaled displacement exceeds this: 0.5 = half the static gap at a magnet."""
+    initial_perturbation: float = 0.05
+    """Standard deviation of the random initial displacements, in scaled units (5 % of the static gap)."""
+    observation_noise: float = 0.0
+    """Standard deviation of Gaussian sensor noise on the observations (scaled units)."""
+    observation_delay: int = 0
+    """Sensor latency in agent steps."""
+
+    def __post_init__(self) -> None:
+        _check("control_dt", self.control_dt, 0.0, 1.0)
+        if not isinstance(self.substeps, (int, np.integer)) or self.substeps < 1:
+            raise ParameterError("substeps", f"substeps must be a positive integer, got {self.substeps!r}")
+        if self.action_mode not in ACTION_MODES:
+            raise ParameterError("action_mode", f"action_mode {self.action_mode!r} is not one of {list(ACTION_MODES)}")
+        _check("max_force_fraction", self.max_force_fraction, 0.0, 10.0)
+        _check("actuator_lag", self.actuator_lag, 0.0, 1.0, low_open=False)
+        for name in ("weight_displacement", "weight_velocity", "weight_control"):
+            _check(name, getattr(self, name), 0.0, 1e6, low_open=False)
+        _check("envelope", self.envelope, 0.0, 1.0)
+        _check("initial_perturbation", self.initial_perturbation, 0.0, 1.0, low_open=False)
+        _check("observation_noise", self.observation_noise, 0.0, 10.0, low_open=False)
+        if not isinstance(self.observation_delay, (int, np.integer)) or not 0 <= self.observation_delay <= 100:
+            raise ParameterError(
+                "observation_delay", f"observation_delay must be an integer in [0, 100], got {self.observation_delay!r}"
+            )
+
+    @property
+    def physics_dt(self) -> float:
+        return self.control_dt / self.substeps
+
+    @classmethod
+    def field_names(cls) -> list[str]:
+        return [f.name for f in dataclasses.fields(cls)]
+
+
+class Scales(NamedTuple):
+    """Physical scales that make observations O(1) without a running normaliser, ``(N, nq)`` each."""
+
+    displacement: Array
+    """Coordinate change that closes the static gap at a magnet (m, or rad: gap / arm)."""
+    velocity: Array
+    """displacement x the heave natural frequency (m/s or rad/s)."""
+
+
+def task_scales(static_gap: Array, arms: Array, omega_ref: Array) -> Scales:
+    """``static_gap (N, 1)`` (m), ``arms (N, nq)`` (1 for translations, m for rotations), ``omega_ref (N, 1)``."""
+    displacement = static_gap / arms
+    return Scales(displacement, displacement * omega_ref)
+
+
+def observe(x: Array, x_eq: Array, scales: Scales) -> Array:
+    """``(N, 2 nq)`` float32: scaled displacements then scaled velocities about the equilibrium."""
+    nq = scales.displacement.shape[1]
+    dq = (x[:, :nq] - x_eq[:, :nq]) / scales.displacement
+    dv = (x[:, nq:] - x_eq[:, nq:]) / scales.velocity
+    return np.clip(np.hstack([dq, dv]), -OBSERVATION_BOUND, OBSERVATION_BOUND).astype(np.float32)
+
+
+def reward_terms(observation: Array, action: Array, config: TaskConfig) -> dict[str, Array]:
+    """The quadratic regulation cost, term by term ``(N,)`` (negative: higher is better)."""
+    nq = observation.shape[1] // 2
+    obs = observation.astype(np.float64)
+    return {
+        "displacement": -config.weight_displacement * np.sum(obs[:, :nq] ** 2, axis=1),
+        "velocity": -config.weight_velocity * np.sum(obs[:, nq:] ** 2, axis=1),
+        "control": -config.weight_control * np.sum(np.asarray(action, np.float64) ** 2, axis=1),
+    }
+
+
+def outside_envelope(observation: Array, config: TaskConfig) -> Array:
+    """``(N,)`` True where a scaled displacement left the envelope."""
+    nq = observation.shape[1] // 2
+    return np.abs(observation[:, :nq]).max(axis=1) > config.envelope
+
+
+def actuator_response(force: Array, command: Array, dt: float, lag: float) -> Array:
+    """Exact first-order lag over ``dt`` with the command held: ``tau f_dot + f = command``."""
+    if lag == 0.0:
+        return command.copy()
+    return command + (force - command) * np.exp(-dt / lag)

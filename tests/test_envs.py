@@ -1,0 +1,162 @@
+"""Gymnasium environments, parametrised over every registered id (issue 4, first part)."""
+
+from __future__ import annotations
+
+import pickle
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import maglev_env
+from maglev_env.diagnostics import analyse
+from maglev_env.envs import MaglevEnv
+
+ENV_IDS = sorted(maglev_env.ENV_IDS)
+
+
+@pytest.fixture(params=ENV_IDS)
+def env_id(request):
+    return request.param
+
+
+def rollout(env, seed: int, steps: int, actions: np.ndarray):
+    obs, _ = env.reset(seed=seed)
+    out = [obs]
+    for k in range(steps):
+        obs, reward, term, trunc, _ = env.step(actions[k])
+        out.append(np.append(obs, reward))
+        if term or trunc:
+            break
+    return out
+
+
+def test_gymnasium_check_env_without_warnings(env_id):
+    env = gym.make(env_id).unwrapped
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env, skip_render_check=True)
+
+
+def test_sb3_check_env(env_id):
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        sb3_check_env(gym.make(env_id).unwrapped, warn=True)
+
+
+def test_make_with_module_prefix_and_time_limit():
+    env = gym.make("maglev_env:Maglev5DOF-v0")
+    assert env.spec.max_episode_steps == 500
+    assert env.unwrapped.config.control_dt * env.spec.max_episode_steps == pytest.approx(5.0)
+
+
+def test_seeded_rollouts_are_identical(env_id):
+    rng = np.random.default_rng(0)
+    env_a, env_b = gym.make(env_id), gym.make(env_id)
+    actions = rng.uniform(-1, 1, (50, *env_a.action_space.shape)).astype(np.float32)
+    for a, b in zip(rollout(env_a, 7, 50, actions), rollout(env_b, 7, 50, actions), strict=True):
+        np.testing.assert_array_equal(a, b)
+    different = rollout(env_a, 8, 1, actions)[0]
+    assert not np.array_equal(different, rollout(env_b, 7, 1, actions)[0])
+
+
+def test_pickle_round_trip(env_id):
+    env = gym.make(env_id)
+    env.reset(seed=3)
+    clone = pickle.loads(pickle.dumps(env))
+    action = env.action_space.sample() * 0 + 0.3
+    np.testing.assert_array_equal(env.step(action)[0], clone.step(action)[0])
+
+
+def test_info_carries_the_open_loop_diagnostics_and_reward_terms(env_id):
+    env = gym.make(env_id)
+    _, info = env.reset(seed=0)
+    report = analyse(env.unwrapped.vehicle)[0]
+    assert info["classification"] == report.classification != "stable"
+    assert info["spectral_abscissa"] == pytest.approx(report.spectral_abscissa)
+    _, reward, _, _, info = env.step(np.zeros(env.action_space.shape, np.float32))
+    terms = [info[k] for k in ("reward/displacement", "reward/velocity", "reward/control")]
+    assert reward == pytest.approx(sum(terms))
+    assert info["reward/control"] == 0.0
+
+
+@pytest.mark.parametrize(
+    ("action", "fragment"),
+    [
+        (np.full(4, np.nan, np.float32), "NaN or infinite"),
+        (np.zeros(3, np.float32), r"shape \(3,\); expected \(4,\)"),
+        (np.array(["a"] * 4), "must be numeric"),
+    ],
+)
+def test_bad_actions_raise_value_errors(action, fragment):
+    env = gym.make("Maglev3DOF-v0").unwrapped
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=fragment):
+        env.step(action)
+
+
+def test_actions_outside_the_box_are_clipped():
+    env_a, env_b = gym.make("Maglev3DOF-v0").unwrapped, gym.make("Maglev3DOF-v0").unwrapped
+    env_a.reset(seed=1)
+    env_b.reset(seed=1)
+    np.testing.assert_array_equal(env_a.step(np.full(4, 5.0, np.float32))[0], env_b.step(np.ones(4, np.float32))[0])
+
+
+def test_unknown_kwargs_list_the_valid_ones():
+    with pytest.raises(ValueError, match=r"unknown arguments \['banana'\]; valid: vehicle, preset"):
+        MaglevEnv(banana=1)
+    with pytest.raises(ValueError, match="h0"):
+        MaglevEnv(h0=-1.0)
+    with pytest.raises(ValueError, match="action_mode"):
+        MaglevEnv(action_mode="telepathy")
+    with pytest.raises(ValueError, match="unknown reset options"):
+        MaglevEnv().reset(options={"colour": 1})
+
+
+def test_reset_state_option_sets_the_offset_exactly():
+    env = MaglevEnv()
+    offset = np.zeros(6)
+    offset[1] = 1e-4
+    obs, _ = env.reset(options={"state": offset})
+    assert obs[1] == pytest.approx(1e-4 / env.scales.displacement[0, 1])
+    assert np.count_nonzero(obs) == 1
+
+
+def test_uncontrolled_flutter_grows_at_the_eigenvalue_rate():
+    """Passive 5-DOF vehicle from a tiny offset: the observation norm grows at max Re(s)."""
+    env = MaglevEnv(vehicle="5dof", zeta=0.01, envelope=1.0)
+    offset = np.zeros(10)
+    offset[:5] = [1e-7, 1e-7, 1e-6, 1e-6, 1e-6]
+    obs, info = env.reset(options={"state": offset})
+    norms = [np.linalg.norm(obs)]
+    for _ in range(400):
+        obs, *_ = env.step(np.zeros(8, np.float32))
+        norms.append(np.linalg.norm(obs))
+    t = np.arange(len(norms)) * env.config.control_dt
+    late = t > 2.0
+    rate = np.polyfit(t[late], np.log(np.maximum.accumulate(np.array(norms))[late]), 1)[0]
+    assert rate == pytest.approx(info["spectral_abscissa"], rel=0.1)
+
+
+def test_generalized_action_mode():
+    env = MaglevEnv(vehicle="5dof", action_mode="generalized")
+    assert env.action_space.shape == (5,)
+    env.reset(seed=0)
+    obs, *_ = env.step(np.array([0, 0, 1, 0, 0], np.float32))
+    assert obs.shape == (10,)
+
+
+def test_long_random_rollouts_stay_finite(env_id):
+    env = gym.make(env_id)
+    rng = np.random.default_rng(5)
+    env.reset(seed=5)
+    for _ in range(300):
+        obs, reward, term, trunc, info = env.step(rng.uniform(-1, 1, env.action_space.shape).astype(np.float32))
+        assert np.all(np.isfinite(obs)) and np.isfinite(reward)
+        if term or trunc:
+            assert term == (info["failure"] is not None)
+            env.reset()
