@@ -9,6 +9,7 @@ __version__ = "0.1.0"
 from gymnasium.envs.registration import register
 
 _ENTRY = "maglev_env.envs.maglev:MaglevEnv"
+_VECTOR_ENTRY = "maglev_env.envs.vector:MaglevVectorEnv"
 ENV_IDS = {
     "Maglev3DOF-v0": {"vehicle": "3dof", "h0": 0.025, "g0": 0.0127, "zeta": 0.01},
     "Maglev3DOFDivergence-v0": {"vehicle": "3dof", "h0": 0.007, "g0": 0.025, "zeta": 0.01},
@@ -18,4 +19,4 @@ ENV_IDS = {
 """Registered ids: the paper's operating points as configurations of one class (README, Environments)."""
 
 for _id, _kwargs in ENV_IDS.items():
-    register(id=_id, entry_point=_ENTRY, kwargs=_kwargs, max_episode_steps=500)
+    register(id=_id, entry_point=_ENTRY, vector_entry_point=_VECTOR_ENTRY, kwargs=_kwargs, max_episode_steps=500)

@@ -2,37 +2,47 @@
 
 from __future__ import annotations
 
-import dataclasses
-from collections import deque
 from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from maglev_env.diagnostics.equilibrium import find_equilibrium
-from maglev_env.diagnostics.linearize import stiffness_matrix
-from maglev_env.diagnostics.stability import analyse
-from maglev_env.envs.task import (
-    OBSERVATION_BOUND,
-    TaskConfig,
-    actuator_response,
-    observe,
-    outside_envelope,
-    reward_terms,
-    task_scales,
-)
-from maglev_env.params import Vehicle3DOFParams, Vehicle5DOFParams
-from maglev_env.physics.common import ActuatedVehicle
-from maglev_env.physics.integrators import EVENTS, rk4_step
-from maglev_env.physics.vehicle_3dof import DEFAULT_PRESET_3DOF, build_vehicle_3dof
-from maglev_env.physics.vehicle_5dof import DEFAULT_PRESET_5DOF, build_vehicle_5dof
+from maglev_env.envs.core import FAILURES, TaskBatch, split_kwargs
+from maglev_env.envs.task import OBSERVATION_BOUND, DelayLine, reward_terms
 
-VEHICLES = {
-    "3dof": (Vehicle3DOFParams, build_vehicle_3dof, DEFAULT_PRESET_3DOF, "h0"),
-    "5dof": (Vehicle5DOFParams, build_vehicle_5dof, DEFAULT_PRESET_5DOF, "z0"),
-}
-"""Vehicle name -> (parameter class, builder, default force preset, static vertical gap field)."""
+
+def validated_action(action: Any, shape: tuple[int, ...]) -> np.ndarray:
+    """Float64 copy of ``action`` clipped to [-1, 1]; ``ValueError`` for a wrong shape, dtype or NaN."""
+    array = np.asarray(action)
+    if array.dtype.kind not in "fiu":
+        raise ValueError(
+            f"action must be numeric, got dtype {array.dtype}; expected float32 of shape {shape} in [-1, 1]"
+        )
+    if array.shape != shape:
+        raise ValueError(f"action has shape {array.shape}; expected {shape}")
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"action holds NaN or infinite values: {array!r}; expected finite values in [-1, 1]")
+    return np.clip(array.astype(np.float64), -1.0, 1.0)
+
+
+def initial_offset(rng: np.random.Generator, task: TaskBatch, row: int, options: dict[str, Any] | None) -> np.ndarray:
+    """Offset of one row's initial state from its equilibrium: ``options["state"]`` or a seeded draw."""
+    nx, nq = task.vehicle.nx, task.vehicle.nq
+    options = options or {}
+    unknown = sorted(set(options) - {"state"})
+    if unknown:
+        raise ValueError(f"unknown reset options {unknown}; valid: ['state']")
+    if "state" in options:
+        offset = np.asarray(options["state"], dtype=float)
+        if offset.shape != (nx,) or not np.all(np.isfinite(offset)):
+            raise ValueError(
+                f"options['state'] must be {nx} finite offsets from the equilibrium (SI), got shape {offset.shape}"
+            )
+        return offset
+    offset = np.zeros(nx)
+    offset[:nq] = rng.normal(0.0, task.config.initial_perturbation, nq) * task.scales.displacement[row]
+    return offset
 
 
 class MaglevEnv(gym.Env):
@@ -89,131 +99,55 @@ class MaglevEnv(gym.Env):
     def __init__(
         self, vehicle: str = "3dof", preset: str | None = None, render_mode: str | None = None, **kwargs: Any
     ) -> None:
-        if vehicle not in VEHICLES:
-            raise ValueError(f"unknown vehicle {vehicle!r}; valid: {sorted(VEHICLES)}")
         if render_mode is not None:
             raise ValueError(f"render_mode {render_mode!r} is not supported yet; valid: None")
-        params_cls, build, default_preset, gap_field = VEHICLES[vehicle]
-        param_names = [f.name for f in dataclasses.fields(params_cls)]
-        task_names = TaskConfig.field_names()
-        unknown = sorted(set(kwargs) - set(param_names) - set(task_names))
-        if unknown:
-            raise ValueError(
-                f"unknown arguments {unknown}; valid: vehicle, preset, render_mode, {sorted(param_names + task_names)}"
-            )
-        self.vehicle_name = vehicle
-        self.params = params_cls(**{k: v for k, v in kwargs.items() if k in param_names})
-        self.config = TaskConfig(**{k: v for k, v in kwargs.items() if k in task_names})
-        self.vehicle = build(self.params, preset or default_preset)
-        self.x_eq = find_equilibrium(self.vehicle)
-        report = analyse(self.vehicle, self.x_eq)[0]
-        self.open_loop = {"classification": report.classification, "spectral_abscissa": report.spectral_abscissa}
-
-        nq, n_mag = self.vehicle.nq, self.vehicle.n_magnets
-        weight = float(self.vehicle.mass[0, 0] * self.vehicle.gravity[0, 0])
-        arms = self._arms()
-        k_heave = stiffness_matrix(self.vehicle, self.x_eq)[0, 0, 0]
-        omega_ref = np.sqrt(abs(k_heave) / self.vehicle.mass[0, 0])
-        self.scales = task_scales(
-            np.array([[getattr(self.params, gap_field)]]), arms[np.newaxis], np.array([[omega_ref]])
-        )
-        if self.config.action_mode == "per_magnet":
-            self.system = ActuatedVehicle(self.vehicle)
-            self.force_scale = np.full(2 * n_mag, self.config.max_force_fraction * weight / n_mag)
-        else:
-            self.system = self.vehicle
-            self.force_scale = self.config.max_force_fraction * weight * arms
-        self.action_space = spaces.Box(-1.0, 1.0, (self.system.nu,), np.float32)
+        params, config = split_kwargs(vehicle, kwargs)
+        self.task = TaskBatch(vehicle, [params], config, preset)
+        self.vehicle_name, self.params, self.config = vehicle, params, config
+        self.vehicle, self.x_eq, self.scales = self.task.vehicle, self.task.x_eq, self.task.scales
+        self.open_loop = {
+            "classification": str(self.task.classification[0]),
+            "spectral_abscissa": float(self.task.spectral_abscissa[0]),
+        }
+        nq = self.vehicle.nq
+        self.action_space = spaces.Box(-1.0, 1.0, (self.task.nu,), np.float32)
         self.observation_space = spaces.Box(-OBSERVATION_BOUND, OBSERVATION_BOUND, (2 * nq,), np.float32)
         self.render_mode = render_mode
         self._x = self.x_eq.copy()
-        self._force = np.zeros((1, self.system.nu))
-        self._history: deque[np.ndarray] = deque(maxlen=self.config.observation_delay + 1)
-        self._time = 0.0
+        self._force = np.zeros((1, self.task.nu))
+        self._delay = DelayLine(1, 2 * nq, config.observation_delay)
         self._substeps_done = 0
 
-    def _arms(self) -> np.ndarray:
-        """Length that turns each coordinate into motion at a magnet (1 for translations)."""
-        p = self.params
-        if self.vehicle_name == "3dof":
-            return np.array([1.0, 1.0, p.magnet_half_span])
-        return np.array([1.0, 1.0, p.magnet_half_span, p.fore_aft_arm, p.fore_aft_arm])
-
     def _observation(self) -> np.ndarray:
-        clean = observe(self._x, self.x_eq, self.scales)
+        observed = self.task.observe(self._x)
         if self.config.observation_noise > 0.0:
-            noise = self.np_random.normal(0.0, self.config.observation_noise, clean.shape)
-            clean = np.clip(clean + noise, -OBSERVATION_BOUND, OBSERVATION_BOUND).astype(np.float32)
-        self._history.append(clean)
-        return self._history[0][0].copy()
+            noise = self.np_random.normal(0.0, self.config.observation_noise, observed.shape)
+            observed = np.clip(observed + noise, -OBSERVATION_BOUND, OBSERVATION_BOUND).astype(np.float32)
+        return self._delay.push(observed)[0]
 
     def _info(self, failure: str | None = None, terms: dict[str, np.ndarray] | None = None) -> dict[str, Any]:
-        info: dict[str, Any] = {"time": self._time, "failure": failure, **self.open_loop}
+        time = self._substeps_done * self.config.physics_dt
+        info: dict[str, Any] = {"time": time, "failure": failure, **self.open_loop}
         for name, value in (terms or {}).items():
             info[f"reward/{name}"] = float(value[0])
         return info
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
-        nx, nq = self.vehicle.nx, self.vehicle.nq
-        options = options or {}
-        unknown = sorted(set(options) - {"state"})
-        if unknown:
-            raise ValueError(f"unknown reset options {unknown}; valid: ['state']")
-        if "state" in options:
-            offset = np.asarray(options["state"], dtype=float)
-            if offset.shape != (nx,) or not np.all(np.isfinite(offset)):
-                raise ValueError(
-                    f"options['state'] must be {nx} finite offsets from the equilibrium (SI), got shape {offset.shape}"
-                )
-        else:
-            offset = np.zeros(nx)
-            draw = self.np_random.normal(0.0, self.config.initial_perturbation, nq)
-            offset[:nq] = draw * self.scales.displacement[0]
-        self._x = self.x_eq + offset[np.newaxis]
-        if self.vehicle.gap_events(self._x)[0] > 0:
+        x = self.x_eq + initial_offset(self.np_random, self.task, 0, options)[np.newaxis]
+        if self.vehicle.gap_events(x)[0] > 0:
             raise ValueError("the initial state closes a gap or leaves the force map; use a smaller offset")
-        self._force = np.zeros((1, self.system.nu))
-        self._time = 0.0
+        self._x = x
+        self._force = np.zeros((1, self.task.nu))
         self._substeps_done = 0
-        self._history.clear()
-        for _ in range(self.config.observation_delay):
-            self._history.append(observe(self._x, self.x_eq, self.scales))
+        self._delay.fill(self.task.observe(self._x))
         return self._observation(), self._info()
 
-    def _validated(self, action: Any) -> np.ndarray:
-        array = np.asarray(action)
-        if array.dtype.kind not in "fiu":
-            raise ValueError(
-                f"action must be numeric, got dtype {array.dtype}; expected float32 of shape "
-                f"{self.action_space.shape} in [-1, 1]"
-            )
-        if array.shape != self.action_space.shape:
-            raise ValueError(f"action has shape {array.shape}; expected {self.action_space.shape}")
-        if not np.all(np.isfinite(array)):
-            raise ValueError(f"action holds NaN or infinite values: {array!r}; expected finite values in [-1, 1]")
-        return np.clip(array.astype(np.float64), -1.0, 1.0)
-
     def step(self, action: Any):
-        a = self._validated(action)
-        command = (a * self.force_scale)[np.newaxis]
-        dt, failure = self.config.physics_dt, None
-        for _ in range(self.config.substeps):
-            self._force = actuator_response(self._force, command, dt, self.config.actuator_lag)
-            x_next = rk4_step(self.system.rhs, self._x, self._force, dt)
-            if not np.all(np.isfinite(x_next)):
-                failure = "non-finite state"
-                break
-            event = int(self.vehicle.gap_events(x_next)[0])
-            self._x = x_next
-            self._substeps_done += 1
-            self._time = self._substeps_done * dt
-            if event:
-                failure = EVENTS[event]
-                break
-        truth = observe(self._x, self.x_eq, self.scales)
-        if failure is None and outside_envelope(truth, self.config)[0]:
-            failure = "envelope"
-        terms = reward_terms(truth, a[np.newaxis], self.config)
+        a = validated_action(action, self.action_space.shape)
+        self._x, self._force, failure, steps = self.task.advance(self._x, self._force, a[np.newaxis])
+        self._substeps_done += int(steps[0])
+        terms = reward_terms(self.task.observe(self._x), a[np.newaxis], self.config)
         reward = float(sum(v[0] for v in terms.values()))
-        return self._observation(), reward, failure is not None, False, self._info(failure, terms)
+        code = int(failure[0])
+        return self._observation(), reward, code > 0, False, self._info(FAILURES[code] if code else None, terms)

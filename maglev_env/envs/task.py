@@ -124,3 +124,21 @@ def actuator_response(force: Array, command: Array, dt: float, lag: float) -> Ar
     if lag == 0.0:
         return command.copy()
     return command + (force - command) * np.exp(-dt / lag)
+
+
+class DelayLine:
+    """Sensor latency for N rows: ``push`` returns each row's observation from ``delay`` pushes ago."""
+
+    def __init__(self, n: int, size: int, delay: int) -> None:
+        self.delay = delay
+        self.buffer = np.zeros((delay + 1, n, size), dtype=np.float32)
+
+    def fill(self, observation: Array, rows: Array | slice = slice(None)) -> None:
+        """At reset: the rows' whole history is their first observation."""
+        self.buffer[:, rows] = observation
+
+    def push(self, observation: Array, rows: Array | slice = slice(None)) -> Array:
+        """Push the rows' newest observations; return their delayed ones."""
+        self.buffer[:-1, rows] = self.buffer[1:, rows].copy()
+        self.buffer[-1, rows] = observation
+        return self.buffer[0, rows].copy()

@@ -1,0 +1,118 @@
+"""The resolved task for a batch of N environments: vehicle batch, scales, and the batched agent step.
+
+The single environment is the ``N = 1`` case of :class:`TaskBatch`; the vector environment uses the same
+object with N rows, so both run exactly the same arithmetic.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from maglev_env.diagnostics.equilibrium import find_equilibrium
+from maglev_env.diagnostics.linearize import stiffness_matrix
+from maglev_env.diagnostics.stability import analyse
+from maglev_env.envs.task import TaskConfig, actuator_response, observe, outside_envelope, task_scales
+from maglev_env.forces.base import Array
+from maglev_env.params import CommonParams, Vehicle3DOFParams, Vehicle5DOFParams
+from maglev_env.physics.common import ActuatedVehicle
+from maglev_env.physics.integrators import rk4_step
+from maglev_env.physics.vehicle_3dof import DEFAULT_PRESET_3DOF, build_vehicle_3dof
+from maglev_env.physics.vehicle_5dof import DEFAULT_PRESET_5DOF, build_vehicle_5dof
+
+VEHICLES = {
+    "3dof": (Vehicle3DOFParams, build_vehicle_3dof, DEFAULT_PRESET_3DOF, "h0"),
+    "5dof": (Vehicle5DOFParams, build_vehicle_5dof, DEFAULT_PRESET_5DOF, "z0"),
+}
+"""Vehicle name -> (parameter class, builder, default force preset, static vertical gap field)."""
+FAILURES = ("none", "contact", "left_force_map", "non-finite state", "envelope")
+"""``info["failure"]`` values (index 0: the episode goes on)."""
+
+
+def split_kwargs(vehicle: str, kwargs: dict[str, Any]) -> tuple[CommonParams, TaskConfig]:
+    """Vehicle parameters and task settings from environment keyword arguments (unknown ones rejected)."""
+    if vehicle not in VEHICLES:
+        raise ValueError(f"unknown vehicle {vehicle!r}; valid: {sorted(VEHICLES)}")
+    params_cls = VEHICLES[vehicle][0]
+    param_names = [f.name for f in dataclasses.fields(params_cls)]
+    task_names = TaskConfig.field_names()
+    unknown = sorted(set(kwargs) - set(param_names) - set(task_names))
+    if unknown:
+        raise ValueError(
+            f"unknown arguments {unknown}; valid: vehicle, preset, render_mode, {sorted(param_names + task_names)}"
+        )
+    params = params_cls(**{k: v for k, v in kwargs.items() if k in param_names})
+    config = TaskConfig(**{k: v for k, v in kwargs.items() if k in task_names})
+    return params, config
+
+
+class TaskBatch:
+    """N operating points of one vehicle model with one task configuration."""
+
+    def __init__(self, vehicle: str, params: Sequence[CommonParams], config: TaskConfig, preset: str | None) -> None:
+        _, build, default_preset, gap_field = VEHICLES[vehicle]
+        self.vehicle_name = vehicle
+        self.config = config
+        self.params = tuple(params)
+        self.vehicle = build(self.params, preset or default_preset)
+        self.x_eq = find_equilibrium(self.vehicle)
+        reports = analyse(self.vehicle, self.x_eq)
+        self.classification = np.array([r.classification for r in reports], dtype=object)
+        self.spectral_abscissa = np.array([r.spectral_abscissa for r in reports])
+        n, n_mag = len(self.params), self.vehicle.n_magnets
+        weight = self.vehicle.mass * self.vehicle.gravity  # (N, 1)
+        arms = np.array([self._arms(p) for p in self.params])  # (N, nq)
+        k_heave = stiffness_matrix(self.vehicle, self.x_eq)[:, 0, 0]
+        omega_ref = np.sqrt(np.abs(k_heave) / self.vehicle.mass[:, 0])[:, np.newaxis]
+        gaps = np.array([[getattr(p, gap_field)] for p in self.params])
+        self.scales = task_scales(gaps, arms, omega_ref)
+        if config.action_mode == "per_magnet":
+            self.system = ActuatedVehicle(self.vehicle)
+            self.force_scale = np.repeat(config.max_force_fraction * weight / n_mag, 2 * n_mag, axis=1)
+        else:
+            self.system = self.vehicle
+            self.force_scale = config.max_force_fraction * weight * arms
+        self.nu = self.system.nu
+        self.n = n
+
+    def _arms(self, p: CommonParams) -> list[float]:
+        """Length that turns each coordinate into motion at a magnet (1 for translations)."""
+        if self.vehicle_name == "3dof":
+            return [1.0, 1.0, p.magnet_half_span]
+        return [1.0, 1.0, p.magnet_half_span, p.fore_aft_arm, p.fore_aft_arm]
+
+    def observe(self, x: Array) -> Array:
+        return observe(x, self.x_eq, self.scales)
+
+    def advance(self, x: Array, force: Array, action: Array) -> tuple[Array, Array, Array, Array]:
+        """One agent step of every row: ``substeps`` RK4 steps with the actuators following the command.
+
+        Returns the new state and actuator forces, the failure code (index into :data:`FAILURES`) and the
+        number of physics steps each row completed; a row that fails stops where it failed.
+        """
+        config = self.config
+        command = action * self.force_scale
+        dt = config.physics_dt
+        failure = np.zeros(self.n, dtype=int)
+        done_steps = np.zeros(self.n, dtype=int)
+        x, force = x.copy(), force.copy()
+        for _ in range(config.substeps):
+            live = failure == 0
+            if not live.any():
+                break
+            new_force = actuator_response(force, command, dt, config.actuator_lag)
+            x_next = rk4_step(self.system.rhs, x, new_force, dt)
+            finite = np.all(np.isfinite(x_next), axis=1)
+            events = np.where(finite, self.vehicle.gap_events(np.where(finite[:, None], x_next, x)), 0)
+            advance = live & finite
+            x[advance] = x_next[advance]
+            force[live] = new_force[live]
+            done_steps[advance] += 1
+            failure[live & ~finite] = 3
+            failure[advance & (events > 0)] = events[advance & (events > 0)]
+        envelope = (failure == 0) & outside_envelope(self.observe(x), config)
+        failure[envelope] = 4
+        return x, force, failure, done_steps

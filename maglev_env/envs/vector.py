@@ -1,0 +1,163 @@
+"""Native batched vector environment: all sub-environments in one call of the batched physics.
+
+``gymnasium.make_vec("Maglev5DOF-v0", num_envs=N)`` builds it through the ``vector_entry_point``. With the
+same seeds it produces exactly the transitions of N single environments (``seed + i`` for sub-env i, as
+Gymnasium's ``SyncVectorEnv`` seeds them). All three autoreset modes are supported.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from maglev_env.envs.core import FAILURES, TaskBatch, split_kwargs
+from maglev_env.envs.maglev import initial_offset, validated_action
+from maglev_env.envs.task import OBSERVATION_BOUND, DelayLine, reward_terms
+
+
+class MaglevVectorEnv(VectorEnv):
+    """N :class:`~maglev_env.envs.maglev.MaglevEnv` in one batch (same arguments, plus ``num_envs``,
+    ``max_episode_steps`` and ``autoreset_mode``)."""
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        vehicle: str = "3dof",
+        preset: str | None = None,
+        max_episode_steps: int | None = 500,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        render_mode: str | None = None,
+        **kwargs: Any,
+    ) -> None:
+        if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+            raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
+        if max_episode_steps is not None and (
+            not isinstance(max_episode_steps, (int, np.integer)) or max_episode_steps < 1
+        ):
+            raise ValueError(f"max_episode_steps must be a positive integer or None, got {max_episode_steps!r}")
+        if render_mode is not None:
+            raise ValueError(f"render_mode {render_mode!r} is not supported yet; valid: None")
+        self.autoreset_mode = AutoresetMode(autoreset_mode)
+        self.metadata = {**self.metadata, "autoreset_mode": self.autoreset_mode}
+        params, config = split_kwargs(vehicle, kwargs)
+        self.num_envs = int(num_envs)
+        self.config, self.max_episode_steps = config, max_episode_steps
+        self.task = TaskBatch(vehicle, [params] * self.num_envs, config, preset)
+        nq = self.task.vehicle.nq
+        self.single_action_space = spaces.Box(-1.0, 1.0, (self.task.nu,), np.float32)
+        self.single_observation_space = spaces.Box(-OBSERVATION_BOUND, OBSERVATION_BOUND, (2 * nq,), np.float32)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.render_mode = render_mode
+        self._rngs = [seeding.np_random()[0] for _ in range(self.num_envs)]
+        self._x = self.task.x_eq.copy()
+        self._force = np.zeros((self.num_envs, self.task.nu))
+        self._delay = DelayLine(self.num_envs, 2 * nq, config.observation_delay)
+        self._substeps_done = np.zeros(self.num_envs, dtype=int)
+        self._elapsed = np.zeros(self.num_envs, dtype=int)
+        self._needs_reset = np.zeros(self.num_envs, dtype=bool)
+        self._last_observation = np.zeros((self.num_envs, 2 * nq), np.float32)
+
+    # -- helpers -------------------------------------------------------------------------------------------
+    def _reset_rows(self, rows: np.ndarray, options: dict[str, Any] | None) -> None:
+        for i in rows:
+            offset = initial_offset(self._rngs[i], self.task, i, options)
+            x = self.task.x_eq[i] + offset
+            if self.task.vehicle.select([i]).gap_events(x[np.newaxis])[0] > 0:
+                raise ValueError("the initial state closes a gap or leaves the force map; use a smaller offset")
+            self._x[i] = x
+        self._force[rows] = 0.0
+        self._substeps_done[rows] = 0
+        self._elapsed[rows] = 0
+        self._needs_reset[rows] = False
+        self._delay.fill(self.task.observe(self._x)[rows], rows)
+
+    def _observation(self, rows: np.ndarray) -> np.ndarray:
+        """Observations of ``rows`` (noise drawn from each row's own generator, as the single env does)."""
+        observed = self.task.observe(self._x)[rows]
+        if self.config.observation_noise > 0.0:
+            noise = (
+                np.stack(
+                    [self._rngs[i].normal(0.0, self.config.observation_noise, (1, observed.shape[1]))[0] for i in rows]
+                )
+                if len(rows)
+                else np.zeros_like(observed)
+            )
+            observed = np.clip(observed + noise, -OBSERVATION_BOUND, OBSERVATION_BOUND).astype(np.float32)
+        return self._delay.push(observed, rows)
+
+    def _infos(self, failure: np.ndarray, terms: dict[str, np.ndarray] | None) -> dict[str, Any]:
+        infos: dict[str, Any] = {
+            "time": self._substeps_done * self.config.physics_dt,
+            "failure": np.array([FAILURES[c] if c else None for c in failure], dtype=object),
+            "classification": self.task.classification.copy(),
+            "spectral_abscissa": self.task.spectral_abscissa.copy(),
+        }
+        for name, value in (terms or {}).items():
+            infos[f"reward/{name}"] = value
+        for key in list(infos):
+            infos[f"_{key}"] = np.ones(self.num_envs, dtype=bool)
+        return infos
+
+    # -- API -----------------------------------------------------------------------------------------------
+    def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
+        options = dict(options or {})
+        mask = options.pop("reset_mask", None)
+        if seed is not None:
+            seeds = [seed + i for i in range(self.num_envs)] if isinstance(seed, (int, np.integer)) else list(seed)
+            if len(seeds) != self.num_envs:
+                raise ValueError(f"seed must be an int or a list of {self.num_envs} seeds, got {len(seeds)}")
+            for i, s in enumerate(seeds):
+                if mask is None or mask[i]:
+                    self._rngs[i] = seeding.np_random(s)[0]
+        rows = np.arange(self.num_envs) if mask is None else np.flatnonzero(np.asarray(mask, dtype=bool))
+        self._reset_rows(rows, options)
+        observation = self._last_observation.copy()
+        observation[rows] = self._observation(rows)
+        self._last_observation = observation
+        return observation.copy(), self._infos(np.zeros(self.num_envs, dtype=int), None)
+
+    def step(self, actions: Any):
+        actions = np.asarray(actions)
+        if actions.shape != self.action_space.shape:
+            raise ValueError(f"actions have shape {actions.shape}; expected {self.action_space.shape}")
+        a = np.stack([validated_action(actions[i], self.single_action_space.shape) for i in range(self.num_envs)])
+        n = self.num_envs
+        resetting = self._needs_reset.copy() if self.autoreset_mode == AutoresetMode.NEXT_STEP else np.zeros(n, bool)
+        stepping = np.flatnonzero(~resetting)
+        x, force, failure, steps = self.task.advance(self._x, self._force, a)
+        self._x[stepping], self._force[stepping] = x[stepping], force[stepping]
+        self._substeps_done[stepping] += steps[stepping]
+        self._elapsed[stepping] += 1
+        failure[resetting] = 0
+        terms = reward_terms(self.task.observe(self._x), a, self.config)
+        for value in terms.values():
+            value[resetting] = 0.0
+        reward = sum(terms.values())
+        terminated = failure > 0
+        truncated = ~resetting & (self._elapsed >= self.max_episode_steps if self.max_episode_steps else False)
+        done = terminated | truncated
+        infos = self._infos(failure, terms)
+        observation = np.zeros((n, self.single_observation_space.shape[0]), np.float32)
+        observation[stepping] = self._observation(stepping)
+        if resetting.any():
+            rows = np.flatnonzero(resetting)
+            self._reset_rows(rows, None)
+            observation[rows] = self._observation(rows)
+        if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
+            rows = np.flatnonzero(done)
+            infos["final_obs"] = np.array([observation[i].copy() if done[i] else None for i in range(n)], dtype=object)
+            infos["_final_obs"] = done.copy()
+            self._reset_rows(rows, None)
+            observation[rows] = self._observation(rows)
+        if self.autoreset_mode == AutoresetMode.NEXT_STEP:
+            self._needs_reset = done
+        self._last_observation = observation
+        return observation.copy(), np.asarray(reward, dtype=np.float64), terminated, truncated, infos

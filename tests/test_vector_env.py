@@ -1,0 +1,121 @@
+"""The native vector env against Gymnasium's SyncVectorEnv over the single env, in every autoreset mode."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.vector import AutoresetMode, SyncVectorEnv
+
+import maglev_env
+
+ENV_IDS = sorted(maglev_env.ENV_IDS)
+# Short episodes that end both ways (envelope terminations and time-limit truncations), with sensor noise and
+# latency so every random draw and buffer is exercised.
+KWARGS = {"envelope": 0.08, "observation_noise": 0.01, "observation_delay": 2, "initial_perturbation": 0.04}
+STEPS, N = 60, 3
+
+
+def paired(env_id: str, mode: AutoresetMode):
+    native = gym.make_vec(env_id, num_envs=N, max_episode_steps=20, autoreset_mode=mode, **KWARGS)
+    sync = SyncVectorEnv(
+        [lambda: gym.make(env_id, max_episode_steps=20, **KWARGS) for _ in range(N)], autoreset_mode=mode
+    )
+    return native, sync
+
+
+@pytest.mark.parametrize("mode", list(AutoresetMode))
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_native_vector_env_equals_sync_vector_env(env_id, mode):
+    native, sync = paired(env_id, mode)
+    assert native.metadata["autoreset_mode"] == mode
+    rng = np.random.default_rng(1)
+    obs_n, _ = native.reset(seed=11)
+    obs_s, _ = sync.reset(seed=11)
+    np.testing.assert_array_equal(obs_n, obs_s)
+    ends = 0
+    for _ in range(STEPS):
+        actions = rng.uniform(-1.2, 1.2, native.action_space.shape).astype(np.float32)
+        out_n, out_s = native.step(actions), sync.step(actions)
+        for a, b in zip(out_n[:4], out_s[:4], strict=True):
+            np.testing.assert_array_equal(a, b)
+        done = out_n[2] | out_n[3]
+        ends += int(done.sum())
+        if mode == AutoresetMode.SAME_STEP and done.any():
+            for i in np.flatnonzero(done):
+                np.testing.assert_array_equal(out_n[4]["final_obs"][i], out_s[4]["final_obs"][i])
+        if mode == AutoresetMode.DISABLED and done.any():
+            obs_n, _ = native.reset(options={"reset_mask": done})
+            obs_s, _ = sync.reset(options={"reset_mask": done})
+            np.testing.assert_array_equal(obs_n, obs_s)
+    assert ends >= 3  # the comparison covered episode ends
+
+
+def test_vector_env_terminations_and_truncations_both_happen():
+    native, _ = paired("Maglev5DOF-v0", AutoresetMode.NEXT_STEP)
+    native.reset(seed=0)
+    terminated = truncated = 0
+    for _ in range(STEPS):
+        _, _, term, trunc, info = native.step(np.zeros(native.action_space.shape, np.float32))
+        terminated += term.sum()
+        truncated += trunc.sum()
+        assert set(info["failure"][term]) <= {"envelope", "contact", "left_force_map", "non-finite state"}
+    assert terminated > 0 and truncated > 0
+
+
+def test_vector_env_rejects_bad_input():
+    env = gym.make_vec("Maglev3DOF-v0", num_envs=2)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"actions have shape \(4,\); expected \(2, 4\)"):
+        env.step(np.zeros(4, np.float32))
+    bad = np.zeros((2, 4), np.float32)
+    bad[1, 2] = np.nan
+    with pytest.raises(ValueError, match="NaN or infinite"):
+        env.step(bad)
+    with pytest.raises(ValueError, match="num_envs must be a positive integer"):
+        gym.make_vec("Maglev3DOF-v0", num_envs=0)
+
+
+def test_sb3_adapter_matches_dummy_vec_env():
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from maglev_env.envs.sb3 import SB3VecEnv
+
+    native = SB3VecEnv(
+        gym.make_vec(
+            "Maglev3DOF-v0", num_envs=N, max_episode_steps=15, autoreset_mode=AutoresetMode.SAME_STEP, **KWARGS
+        )
+    )
+    dummy = DummyVecEnv([lambda: gym.make("Maglev3DOF-v0", max_episode_steps=15, **KWARGS) for _ in range(N)])
+    native.seed(4)
+    dummy.seed(4)
+    np.testing.assert_array_equal(native.reset(), dummy.reset())
+    rng = np.random.default_rng(2)
+    ends = 0
+    for _ in range(40):
+        actions = rng.uniform(-1, 1, (N, 4)).astype(np.float32)
+        obs_a, rew_a, done_a, info_a = native.step(actions)
+        obs_b, rew_b, done_b, info_b = dummy.step(actions)
+        np.testing.assert_array_equal(obs_a, obs_b)
+        np.testing.assert_array_equal(rew_a, rew_b)
+        np.testing.assert_array_equal(done_a, done_b)
+        for a, b in zip(info_a, info_b, strict=True):
+            assert a["TimeLimit.truncated"] == b["TimeLimit.truncated"]
+            if "terminal_observation" in b:
+                np.testing.assert_array_equal(a["terminal_observation"], b["terminal_observation"])
+        ends += int(done_a.sum())
+    assert ends >= 3
+
+
+def test_sb3_ppo_learns_on_the_adapter_for_a_few_steps():
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3 import PPO
+
+    from maglev_env.envs.sb3 import SB3VecEnv
+
+    venv = SB3VecEnv(gym.make_vec("Maglev5DOF-v0", num_envs=4, autoreset_mode=AutoresetMode.SAME_STEP))
+    model = PPO("MlpPolicy", venv, n_steps=32, batch_size=64, n_epochs=1, seed=0, device="cpu")
+    model.learn(total_timesteps=128)
+    action, _ = model.predict(venv.reset(), deterministic=True)
+    assert action.shape == (4, 8)
