@@ -160,3 +160,27 @@ def test_long_random_rollouts_stay_finite(env_id):
         if term or trunc:
             assert term == (info["failure"] is not None)
             env.reset()
+
+
+def test_render_rgb_array(env_id):
+    env = gym.make(env_id, render_mode="rgb_array")
+    env.reset(seed=0)
+    first = env.render()
+    assert first.shape == (320, 960, 3) and first.dtype == np.uint8
+    for _ in range(30):
+        env.step(env.action_space.sample())
+    second = env.render()
+    assert second.shape == first.shape and not np.array_equal(first, second)
+    env.close()
+
+
+def test_check_env_with_rendering():
+    env = gym.make("Maglev3DOF-v0", render_mode="rgb_array").unwrapped
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env)
+
+
+def test_unknown_render_mode_is_rejected():
+    with pytest.raises(ValueError, match=r"render_mode 'ascii' is not supported; valid: \['rgb_array', 'human'\]"):
+        MaglevEnv(render_mode="ascii")

@@ -84,6 +84,11 @@ class MaglevEnv(gym.Env):
     closes below the force map (contact) or leaves it, or the state stops being finite; ``info["failure"]``
     says which. Truncation only by ``max_episode_steps`` (default 500: 5 s at 100 Hz, physics at 1 kHz).
 
+    ## Rendering
+    ``render_mode="rgb_array"``: a ``(320, 960, 3)`` uint8 frame with front and side views of the vehicle in
+    its guideway (motion and gaps exaggerated 4x) and the last 2 s of scaled motion; ``"human"``: the same
+    in a matplotlib window. Needs the ``plot`` extra.
+
     ## Arguments
     ``vehicle`` (``"3dof"`` or ``"5dof"``), ``preset`` (force preset name or path), any field of
     :class:`~maglev_env.params.Vehicle3DOFParams` / :class:`~maglev_env.params.Vehicle5DOFParams` (SI, e.g.
@@ -94,13 +99,13 @@ class MaglevEnv(gym.Env):
     * v0: initial release.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": [], "render_fps": 100}
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array", "human"], "render_fps": 100}
 
     def __init__(
         self, vehicle: str = "3dof", preset: str | None = None, render_mode: str | None = None, **kwargs: Any
     ) -> None:
-        if render_mode is not None:
-            raise ValueError(f"render_mode {render_mode!r} is not supported yet; valid: None")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode {render_mode!r} is not supported; valid: {self.metadata['render_modes']}")
         params, config = split_kwargs(vehicle, kwargs)
         self.task = TaskBatch(vehicle, [params], config, preset)
         self.vehicle_name, self.params, self.config = vehicle, params, config
@@ -117,6 +122,8 @@ class MaglevEnv(gym.Env):
         self._force = np.zeros((1, self.task.nu))
         self._delay = DelayLine(1, 2 * nq, config.observation_delay)
         self._substeps_done = 0
+        self._renderer = None
+        self._trace: list[tuple[float, np.ndarray, np.ndarray]] = []
 
     def _observation(self) -> np.ndarray:
         observed = self.task.observe(self._x)
@@ -141,12 +148,46 @@ class MaglevEnv(gym.Env):
         self._force = np.zeros((1, self.task.nu))
         self._substeps_done = 0
         self._delay.fill(self.task.observe(self._x))
+        self._trace = []
+        self._record()
         return self._observation(), self._info()
+
+    def _record(self) -> None:
+        """Keep the recent motion for rendering (only when rendering)."""
+        if self.render_mode is None:
+            return
+        nq = self.vehicle.nq
+        q = self._x[0, :nq] - self.x_eq[0, :nq]
+        self._trace.append((self._substeps_done * self.config.physics_dt, q, q / self.scales.displacement[0]))
+        horizon = 2.0 / self.config.control_dt
+        if len(self._trace) > horizon:
+            self._trace.pop(0)
+
+    def render(self):
+        """A frame of the vehicle in its guideway (``rgb_array``: ``(320, 960, 3)`` uint8), or a window."""
+        if self.render_mode is None:
+            return None
+        from maglev_env.envs.render import Renderer
+
+        if self._renderer is None:
+            self._renderer = Renderer(self.render_mode, self.vehicle_name, self.params, self.vehicle.dof_names)
+        if not self._trace:
+            self._record()
+        t = np.array([r[0] for r in self._trace])
+        return self._renderer.frame(
+            self._trace[-1][1], t, np.array([r[1] for r in self._trace]), np.array([r[2] for r in self._trace]), t[-1]
+        )
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
 
     def step(self, action: Any):
         a = validated_action(action, self.action_space.shape)
         self._x, self._force, failure, steps = self.task.advance(self._x, self._force, a[np.newaxis])
         self._substeps_done += int(steps[0])
+        self._record()
         terms = reward_terms(self.task.observe(self._x), a[np.newaxis], self.config)
         reward = float(sum(v[0] for v in terms.values()))
         code = int(failure[0])
