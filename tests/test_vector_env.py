@@ -119,3 +119,53 @@ def test_sb3_ppo_learns_on_the_adapter_for_a_few_steps():
     model.learn(total_timesteps=128)
     action, _ = model.predict(venv.reset(), deterministic=True)
     assert action.shape == (4, 8)
+
+
+@pytest.mark.parametrize("mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP])
+@pytest.mark.parametrize(
+    ("env_id", "randomize"),
+    [
+        ("Maglev3DOF-v0", {"zeta": (0.0, 0.03), "h0": (0.02, 0.03), "speed": (30.0, 40.0)}),
+        ("Maglev5DOF-v0", {"zeta": (0.005, 0.03), "z0": (0.008, 0.012)}),
+    ],
+)
+def test_randomised_vector_env_equals_sync_vector_env(env_id, randomize, mode):
+    kwargs = {**KWARGS, "randomize": randomize}
+    native = gym.make_vec(env_id, num_envs=N, max_episode_steps=10, autoreset_mode=mode, **kwargs)
+    sync = SyncVectorEnv(
+        [lambda: gym.make(env_id, max_episode_steps=10, **kwargs) for _ in range(N)], autoreset_mode=mode
+    )
+    obs_n, info_n = native.reset(seed=21)
+    obs_s, info_s = sync.reset(seed=21)
+    np.testing.assert_array_equal(obs_n, obs_s)
+    np.testing.assert_array_equal(info_n["spectral_abscissa"], info_s["spectral_abscissa"])
+    rng = np.random.default_rng(3)
+    for _ in range(25):
+        actions = rng.uniform(-1, 1, native.action_space.shape).astype(np.float32)
+        for a, b in zip(native.step(actions)[:4], sync.step(actions)[:4], strict=True):
+            np.testing.assert_array_equal(a, b)
+
+
+def test_randomisation_is_validated():
+    with pytest.raises(ValueError, match="cannot randomise 'colour'; valid:"):
+        gym.make("Maglev3DOF-v0", randomize={"colour": (0, 1)})
+    with pytest.raises(ValueError, match="low <= high"):
+        gym.make("Maglev3DOF-v0", randomize={"zeta": (0.1, 0.0)})
+    with pytest.raises(ValueError, match="h0"):
+        gym.make("Maglev3DOF-v0", randomize={"h0": (-0.01, 0.02)})
+
+
+def test_randomised_random_rollouts_stay_finite():
+    env = gym.make(
+        "Maglev5DOF-v0", randomize={"zeta": (0.0, 0.05), "z0": (0.008, 0.02), "zc": (0.0, 0.005), "speed": (25.0, 45.0)}
+    )
+    rng = np.random.default_rng(9)
+    env.reset(seed=9)
+    episodes = 0
+    for _ in range(400):
+        obs, reward, term, trunc, info = env.step(rng.uniform(-1, 1, 8).astype(np.float32))
+        assert np.all(np.isfinite(obs)) and np.isfinite(reward)
+        if term or trunc:
+            episodes += 1
+            env.reset()
+    assert episodes >= 1

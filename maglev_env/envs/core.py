@@ -42,11 +42,43 @@ def split_kwargs(vehicle: str, kwargs: dict[str, Any]) -> tuple[CommonParams, Ta
     unknown = sorted(set(kwargs) - set(param_names) - set(task_names))
     if unknown:
         raise ValueError(
-            f"unknown arguments {unknown}; valid: vehicle, preset, render_mode, {sorted(param_names + task_names)}"
+            f"unknown arguments {unknown}; valid: vehicle, preset, render_mode, randomize, "
+            f"{sorted(param_names + task_names)}"
         )
     params = params_cls(**{k: v for k, v in kwargs.items() if k in param_names})
     config = TaskConfig(**{k: v for k, v in kwargs.items() if k in task_names})
     return params, config
+
+
+def validate_randomization(vehicle: str, spec: dict[str, Any] | None) -> dict[str, tuple[float, float]]:
+    """``{parameter: (low, high)}`` of per-episode uniform draws; names and ranges checked (SI)."""
+    if not spec:
+        return {}
+    if not isinstance(spec, dict):
+        raise ValueError(f"randomize must be a dict {{parameter: (low, high)}}, got {type(spec).__name__}")
+    params_cls = VEHICLES[vehicle][0]
+    valid = sorted(f.name for f in dataclasses.fields(params_cls) if f.type in ("float", float))
+    out = {}
+    for name in sorted(spec):
+        if name not in valid:
+            raise ValueError(f"cannot randomise {name!r}; valid: {valid}")
+        try:
+            low, high = (float(v) for v in spec[name])
+        except (TypeError, ValueError) as exc:
+            raise ValueError(f"randomize[{name!r}] must be (low, high), got {spec[name]!r}") from exc
+        if not (np.isfinite(low) and np.isfinite(high) and low <= high):
+            raise ValueError(f"randomize[{name!r}] must be finite with low <= high, got ({low}, {high})")
+        params_cls(**{name: low})  # the bounds themselves must be valid values
+        params_cls(**{name: high})
+        out[name] = (low, high)
+    return out
+
+
+def draw_params(rng: np.random.Generator, base: CommonParams, spec: dict[str, tuple[float, float]]) -> CommonParams:
+    """``base`` with each randomised parameter drawn uniformly from its range (in sorted name order)."""
+    if not spec:
+        return base
+    return dataclasses.replace(base, **{name: float(rng.uniform(lo, hi)) for name, (lo, hi) in spec.items()})
 
 
 class TaskBatch:
@@ -56,6 +88,7 @@ class TaskBatch:
         _, build, default_preset, gap_field = VEHICLES[vehicle]
         self.vehicle_name = vehicle
         self.config = config
+        self.preset = preset
         self.params = tuple(params)
         self.vehicle = build(self.params, preset or default_preset)
         self.x_eq = find_equilibrium(self.vehicle)
@@ -77,6 +110,23 @@ class TaskBatch:
             self.force_scale = config.max_force_fraction * weight * arms
         self.nu = self.system.nu
         self.n = n
+
+    def replace_rows(self, rows: Array, params: Sequence[CommonParams]) -> None:
+        """Re-resolve ``rows`` at new operating points (domain randomisation), leaving the others alone."""
+        rows = np.asarray(rows, dtype=int)
+        if rows.size == 0:
+            return
+        fresh = TaskBatch(self.vehicle_name, params, self.config, self.preset)
+        self.vehicle = self.vehicle.with_rows(rows, fresh.vehicle)
+        self.params = self.vehicle.params
+        self.system = ActuatedVehicle(self.vehicle) if self.config.action_mode == "per_magnet" else self.vehicle
+        for name in ("x_eq", "classification", "spectral_abscissa", "force_scale"):
+            array = getattr(self, name).copy()
+            array[rows] = getattr(fresh, name)
+            setattr(self, name, array)
+        displacement, velocity = self.scales.displacement.copy(), self.scales.velocity.copy()
+        displacement[rows], velocity[rows] = fresh.scales.displacement, fresh.scales.velocity
+        self.scales = type(self.scales)(displacement, velocity)
 
     def _arms(self, p: CommonParams) -> list[float]:
         """Length that turns each coordinate into motion at a magnet (1 for translations)."""

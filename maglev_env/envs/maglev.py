@@ -8,7 +8,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from maglev_env.envs.core import FAILURES, TaskBatch, split_kwargs
+from maglev_env.envs.core import FAILURES, TaskBatch, draw_params, split_kwargs, validate_randomization
 from maglev_env.envs.task import OBSERVATION_BOUND, DelayLine, reward_terms
 
 
@@ -92,7 +92,9 @@ class MaglevEnv(gym.Env):
     ## Arguments
     ``vehicle`` (``"3dof"`` or ``"5dof"``), ``preset`` (force preset name or path), any field of
     :class:`~maglev_env.params.Vehicle3DOFParams` / :class:`~maglev_env.params.Vehicle5DOFParams` (SI, e.g.
-    ``h0=0.025``, ``zeta=0.01``) and of :class:`~maglev_env.envs.task.TaskConfig`. ``info`` carries the
+    ``h0=0.025``, ``zeta=0.01``) and of :class:`~maglev_env.envs.task.TaskConfig`. ``randomize``:
+    ``{parameter: (low, high)}`` draws those parameters uniformly per episode from the env's seed (domain
+    randomisation; e.g. ``{"zeta": (0.0, 0.02), "speed": (30.0, 40.0)}``). ``info`` carries the
     open-loop diagnostics of the operating point: ``classification`` and ``spectral_abscissa`` (1/s).
 
     ## Version History
@@ -106,14 +108,11 @@ class MaglevEnv(gym.Env):
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode {render_mode!r} is not supported; valid: {self.metadata['render_modes']}")
+        randomize = kwargs.pop("randomize", None)
         params, config = split_kwargs(vehicle, kwargs)
-        self.task = TaskBatch(vehicle, [params], config, preset)
-        self.vehicle_name, self.params, self.config = vehicle, params, config
-        self.vehicle, self.x_eq, self.scales = self.task.vehicle, self.task.x_eq, self.task.scales
-        self.open_loop = {
-            "classification": str(self.task.classification[0]),
-            "spectral_abscissa": float(self.task.spectral_abscissa[0]),
-        }
+        self.randomize = validate_randomization(vehicle, randomize)
+        self.vehicle_name, self.base_params, self.config, self.preset = vehicle, params, config, preset
+        self._resolve(params)
         nq = self.vehicle.nq
         self.action_space = spaces.Box(-1.0, 1.0, (self.task.nu,), np.float32)
         self.observation_space = spaces.Box(-OBSERVATION_BOUND, OBSERVATION_BOUND, (2 * nq,), np.float32)
@@ -124,6 +123,16 @@ class MaglevEnv(gym.Env):
         self._substeps_done = 0
         self._renderer = None
         self._trace: list[tuple[float, np.ndarray, np.ndarray]] = []
+
+    def _resolve(self, params: Any) -> None:
+        """Build the task at an operating point (at construction, and per episode when randomised)."""
+        self.params = params
+        self.task = TaskBatch(self.vehicle_name, [params], self.config, self.preset)
+        self.vehicle, self.x_eq, self.scales = self.task.vehicle, self.task.x_eq, self.task.scales
+        self.open_loop = {
+            "classification": str(self.task.classification[0]),
+            "spectral_abscissa": float(self.task.spectral_abscissa[0]),
+        }
 
     def _observation(self) -> np.ndarray:
         observed = self.task.observe(self._x)
@@ -141,6 +150,8 @@ class MaglevEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
+        if self.randomize:
+            self._resolve(draw_params(self.np_random, self.base_params, self.randomize))
         x = self.x_eq + initial_offset(self.np_random, self.task, 0, options)[np.newaxis]
         if self.vehicle.gap_events(x)[0] > 0:
             raise ValueError("the initial state closes a gap or leaves the force map; use a smaller offset")

@@ -15,7 +15,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from maglev_env.envs.core import FAILURES, TaskBatch, split_kwargs
+from maglev_env.envs.core import FAILURES, TaskBatch, draw_params, split_kwargs, validate_randomization
 from maglev_env.envs.maglev import initial_offset, validated_action
 from maglev_env.envs.task import OBSERVATION_BOUND, DelayLine, reward_terms
 
@@ -46,7 +46,9 @@ class MaglevVectorEnv(VectorEnv):
             raise ValueError(f"render_mode {render_mode!r} is not supported yet; valid: None")
         self.autoreset_mode = AutoresetMode(autoreset_mode)
         self.metadata = {**self.metadata, "autoreset_mode": self.autoreset_mode}
+        randomize = kwargs.pop("randomize", None)
         params, config = split_kwargs(vehicle, kwargs)
+        self.randomize, self.base_params = validate_randomization(vehicle, randomize), params
         self.num_envs = int(num_envs)
         self.config, self.max_episode_steps = config, max_episode_steps
         self.task = TaskBatch(vehicle, [params] * self.num_envs, config, preset)
@@ -67,6 +69,9 @@ class MaglevVectorEnv(VectorEnv):
 
     # -- helpers -------------------------------------------------------------------------------------------
     def _reset_rows(self, rows: np.ndarray, options: dict[str, Any] | None) -> None:
+        if self.randomize and len(rows):
+            drawn = [draw_params(self._rngs[i], self.base_params, self.randomize) for i in rows]
+            self.task.replace_rows(rows, drawn)
         for i in rows:
             offset = initial_offset(self._rngs[i], self.task, i, options)
             x = self.task.x_eq[i] + offset

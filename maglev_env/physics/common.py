@@ -123,6 +123,25 @@ class RigidVehicle:
         beyond = (h.max(axis=1) > h_max) | (g.max(axis=1) > g_max)
         return np.where(contact, 1, np.where(beyond, 2, 0))
 
+    def with_rows(self, rows, other):
+        """A copy with ``rows`` replaced by the rows of ``other`` (a batch of ``len(rows)`` vehicles)."""
+        index = np.asarray(rows, dtype=int)
+        params = list(self.params)  # type: ignore[attr-defined]
+        for k, i in enumerate(index):
+            params[i] = other.params[k]
+
+        def splice(mine: Array, theirs: Array) -> Array:
+            out = mine.copy()
+            out[index] = theirs
+            return out
+
+        return dataclasses.replace(
+            self,
+            params=tuple(params),
+            conditions=ForceConditions(*(splice(a, b) for a, b in zip(self.conditions, other.conditions, strict=True))),  # type: ignore[attr-defined]
+            **{name: splice(getattr(self, name), getattr(other, name)) for name in self.batched_fields},
+        )
+
     def select(self, rows):
         """The sub-batch of the given rows (a sequence of row indices or a slice)."""
         index = np.arange(self.n_batch)[rows]
