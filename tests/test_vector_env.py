@@ -163,9 +163,30 @@ def test_randomised_random_rollouts_stay_finite():
     env.reset(seed=9)
     episodes = 0
     for _ in range(400):
-        obs, reward, term, trunc, info = env.step(rng.uniform(-1, 1, 8).astype(np.float32))
+        obs, reward, term, trunc, _ = env.step(rng.uniform(-1, 1, 8).astype(np.float32))
         assert np.all(np.isfinite(obs)) and np.isfinite(reward)
         if term or trunc:
             episodes += 1
             env.reset()
     assert episodes >= 1
+
+
+def test_guideway_irregularity_is_seeded_and_identical_in_the_vector_env():
+    kwargs = {"irregularity": 0.0003, "observation_noise": 0.0}
+    native = gym.make_vec("Maglev5DOF-v0", num_envs=N, max_episode_steps=30, **kwargs)
+    sync = SyncVectorEnv([lambda: gym.make("Maglev5DOF-v0", max_episode_steps=30, **kwargs) for _ in range(N)])
+    np.testing.assert_array_equal(native.reset(seed=5)[0], sync.reset(seed=5)[0])
+    zero = np.zeros(native.action_space.shape, np.float32)
+    for _ in range(35):
+        for a, b in zip(native.step(zero)[:4], sync.step(zero)[:4], strict=True):
+            np.testing.assert_array_equal(a, b)
+
+
+def test_guideway_irregularity_moves_a_vehicle_at_rest():
+    def peak(irregularity: float) -> float:
+        env = gym.make("Maglev5DOFSlipYaw-v0", zeta=0.1, irregularity=irregularity)
+        env.reset(seed=0, options={"state": np.zeros(10)})
+        return max(np.abs(env.step(np.zeros(8, np.float32))[0][:5]).max() for _ in range(100))
+
+    assert peak(0.0) < 1e-9  # the equilibrium holds (to the root finder's residual)
+    assert peak(0.0005) > 0.01

@@ -162,3 +162,26 @@ def test_batched_rhs_equals_looped_single_rows(dipole_full):
         single = build_vehicle_3dof(p, dipole_full)
         np.testing.assert_allclose(single.rhs(x[i : i + 1], u[i : i + 1])[0], together[i], rtol=1e-14, atol=0)
         np.testing.assert_allclose(single.damping[0], batch.damping[i], rtol=1e-12)
+
+
+def test_a_raised_floor_acts_like_the_vehicle_sinking(dipole_full):
+    """Gap offsets (guideway irregularity) close the gaps: a floor raised by d under both magnets gives the
+    forces of the vehicle lowered by d, a wall pushed in by d those of the vehicle slid toward it."""
+    from maglev_env.physics.vehicle_3dof import magnet_forces_3dof
+
+    vehicle = build_vehicle_3dof(Vehicle3DOFParams(h0=20 * MM), dipole_full)
+    d = 0.7 * MM
+    offsets = np.zeros((1, 4, 2))
+    offsets[0, 0] = d
+    lowered = np.zeros((1, 6))
+    lowered[0, 0] = -d
+    a = magnet_forces_3dof(np.zeros((1, 6)), vehicle, offsets)
+    b = magnet_forces_3dof(lowered, vehicle)
+    assert a.lift == pytest.approx(b.lift, rel=1e-12) and a.guidance == pytest.approx(b.guidance, rel=1e-12)
+    offsets = np.zeros((1, 4, 2))
+    offsets[0, 1, 1] = d  # the right wall intrudes by d
+    slid = np.zeros((1, 6))
+    slid[0, 1] = d  # vehicle slid right by d: g2 closes by d, g1 opens by d
+    a = magnet_forces_3dof(np.zeros((1, 6)), vehicle, offsets)
+    b = magnet_forces_3dof(slid, vehicle)
+    assert a.guidance[0, 1] == pytest.approx(b.guidance[0, 1], rel=1e-12)

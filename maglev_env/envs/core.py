@@ -15,7 +15,16 @@ import numpy as np
 from maglev_env.diagnostics.equilibrium import find_equilibrium
 from maglev_env.diagnostics.linearize import stiffness_matrix
 from maglev_env.diagnostics.stability import analyse
-from maglev_env.envs.task import TaskConfig, actuator_response, observe, outside_envelope, task_scales
+from maglev_env.envs.task import (
+    IRREGULARITY_WAVELENGTHS,
+    TaskConfig,
+    actuator_response,
+    irregularity_amplitudes,
+    irregularity_offsets,
+    observe,
+    outside_envelope,
+    task_scales,
+)
 from maglev_env.forces.base import Array
 from maglev_env.params import CommonParams, Vehicle3DOFParams, Vehicle5DOFParams
 from maglev_env.physics.common import ActuatedVehicle
@@ -110,6 +119,24 @@ class TaskBatch:
             self.force_scale = config.max_force_fraction * weight * arms
         self.nu = self.system.nu
         self.n = n
+        self._set_magnet_positions()
+        self.irregularity_amplitudes = irregularity_amplitudes(config.irregularity)
+
+    def _set_magnet_positions(self) -> None:
+        """Longitudinal position (m) and side (0 left, 1 right) of each magnet, for the irregularity."""
+        if self.vehicle_name == "3dof":
+            self.magnet_x = np.zeros((self.n, 2))
+            self.magnet_side = np.array([0, 1])
+        else:
+            self.magnet_x = self.vehicle.magnet_positions[:, :, 0].copy()
+            self.magnet_side = (self.vehicle.magnet_positions[0, :, 1] > 0).astype(int)
+        self.speed = np.array([[p.speed] for p in self.params])
+
+    def draw_irregularity(self, rng: np.random.Generator) -> Array:
+        """Random phases ``(2, 2, K)`` of one row's guideway profile (none drawn when it is off)."""
+        if self.config.irregularity == 0.0:
+            return np.zeros((2, 2, IRREGULARITY_WAVELENGTHS.size))
+        return rng.uniform(0.0, 2.0 * np.pi, (2, 2, IRREGULARITY_WAVELENGTHS.size))
 
     def replace_rows(self, rows: Array, params: Sequence[CommonParams]) -> None:
         """Re-resolve ``rows`` at new operating points (domain randomisation), leaving the others alone."""
@@ -127,6 +154,7 @@ class TaskBatch:
         displacement, velocity = self.scales.displacement.copy(), self.scales.velocity.copy()
         displacement[rows], velocity[rows] = fresh.scales.displacement, fresh.scales.velocity
         self.scales = type(self.scales)(displacement, velocity)
+        self._set_magnet_positions()
 
     def _arms(self, p: CommonParams) -> list[float]:
         """Length that turns each coordinate into motion at a magnet (1 for translations)."""
@@ -137,7 +165,9 @@ class TaskBatch:
     def observe(self, x: Array) -> Array:
         return observe(x, self.x_eq, self.scales)
 
-    def advance(self, x: Array, force: Array, action: Array) -> tuple[Array, Array, Array, Array]:
+    def advance(
+        self, x: Array, force: Array, action: Array, time: Array | None = None, phases: Array | None = None
+    ) -> tuple[Array, Array, Array, Array]:
         """One agent step of every row: ``substeps`` RK4 steps with the actuators following the command.
 
         Returns the new state and actuator forces, the failure code (index into :data:`FAILURES`) and the
@@ -149,12 +179,21 @@ class TaskBatch:
         failure = np.zeros(self.n, dtype=int)
         done_steps = np.zeros(self.n, dtype=int)
         x, force = x.copy(), force.copy()
-        for _ in range(config.substeps):
+        disturbed = config.irregularity > 0.0 and phases is not None
+        for k in range(config.substeps):
             live = failure == 0
             if not live.any():
                 break
             new_force = actuator_response(force, command, dt, config.actuator_lag)
-            x_next = rk4_step(self.system.rhs, x, new_force, dt)
+            if disturbed:
+                # The irregularity under each magnet, held at the substep's midpoint.
+                midpoint = time + (k + 0.5) * dt
+                offsets = irregularity_offsets(
+                    phases, self.irregularity_amplitudes, self.speed, midpoint, self.magnet_x, self.magnet_side
+                )
+                x_next = rk4_step(lambda xx, uu, o=offsets: self.system.rhs(xx, uu, gap_offsets=o), x, new_force, dt)
+            else:
+                x_next = rk4_step(self.system.rhs, x, new_force, dt)
             finite = np.all(np.isfinite(x_next), axis=1)
             events = np.where(finite, self.vehicle.gap_events(np.where(finite[:, None], x_next, x)), 0)
             advance = live & finite

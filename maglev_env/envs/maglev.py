@@ -94,7 +94,8 @@ class MaglevEnv(gym.Env):
     :class:`~maglev_env.params.Vehicle3DOFParams` / :class:`~maglev_env.params.Vehicle5DOFParams` (SI, e.g.
     ``h0=0.025``, ``zeta=0.01``) and of :class:`~maglev_env.envs.task.TaskConfig`. ``randomize``:
     ``{parameter: (low, high)}`` draws those parameters uniformly per episode from the env's seed (domain
-    randomisation; e.g. ``{"zeta": (0.0, 0.02), "speed": (30.0, 40.0)}``). ``info`` carries the
+    randomisation; e.g. ``{"zeta": (0.0, 0.02), "speed": (30.0, 40.0)}``). ``irregularity``: RMS guideway
+    roughness (m), a seeded disturbance of every gap (:class:`~maglev_env.envs.task.TaskConfig`). ``info`` carries the
     open-loop diagnostics of the operating point: ``classification`` and ``spectral_abscissa`` (1/s).
 
     ## Version History
@@ -121,6 +122,7 @@ class MaglevEnv(gym.Env):
         self._force = np.zeros((1, self.task.nu))
         self._delay = DelayLine(1, 2 * nq, config.observation_delay)
         self._substeps_done = 0
+        self._phases = np.zeros((1, 2, 2, 12))
         self._renderer = None
         self._trace: list[tuple[float, np.ndarray, np.ndarray]] = []
 
@@ -156,6 +158,7 @@ class MaglevEnv(gym.Env):
         if self.vehicle.gap_events(x)[0] > 0:
             raise ValueError("the initial state closes a gap or leaves the force map; use a smaller offset")
         self._x = x
+        self._phases = self.task.draw_irregularity(self.np_random)[np.newaxis]
         self._force = np.zeros((1, self.task.nu))
         self._substeps_done = 0
         self._delay.fill(self.task.observe(self._x))
@@ -196,7 +199,10 @@ class MaglevEnv(gym.Env):
 
     def step(self, action: Any):
         a = validated_action(action, self.action_space.shape)
-        self._x, self._force, failure, steps = self.task.advance(self._x, self._force, a[np.newaxis])
+        time = np.array([self._substeps_done * self.config.physics_dt])
+        self._x, self._force, failure, steps = self.task.advance(
+            self._x, self._force, a[np.newaxis], time, self._phases
+        )
         self._substeps_done += int(steps[0])
         self._record()
         terms = reward_terms(self.task.observe(self._x), a[np.newaxis], self.config)

@@ -51,6 +51,10 @@ class TaskConfig:
     """Standard deviation of Gaussian sensor noise on the observations (scaled units)."""
     observation_delay: int = 0
     """Sensor latency in agent steps."""
+    irregularity: float = 0.0
+    """RMS deviation (m) of the guideway surfaces (each floor and wall) from flat: a seeded random profile
+    of sinusoids with wavelengths 1-30 m and amplitudes proportional to the wavelength (a 1/k^2 spectrum),
+    passed over at the vehicle's speed. 0 turns the disturbance off."""
 
     def __post_init__(self) -> None:
         _check("control_dt", self.control_dt, 0.0, 1.0)
@@ -65,6 +69,7 @@ class TaskConfig:
         _check("envelope", self.envelope, 0.0, 1.0)
         _check("initial_perturbation", self.initial_perturbation, 0.0, 1.0, low_open=False)
         _check("observation_noise", self.observation_noise, 0.0, 10.0, low_open=False)
+        _check("irregularity", self.irregularity, 0.0, 0.01, low_open=False)
         if not isinstance(self.observation_delay, (int, np.integer)) or not 0 <= self.observation_delay <= 100:
             raise ParameterError(
                 "observation_delay", f"observation_delay must be an integer in [0, 100], got {self.observation_delay!r}"
@@ -142,3 +147,30 @@ class DelayLine:
         self.buffer[:-1, rows] = self.buffer[1:, rows].copy()
         self.buffer[-1, rows] = observation
         return self.buffer[0, rows].copy()
+
+
+IRREGULARITY_WAVELENGTHS = np.geomspace(1.0, 30.0, 12)
+"""Wavelengths (m) of the guideway-irregularity profile."""
+
+
+def irregularity_amplitudes(rms: float) -> Array:
+    """Amplitudes ``(K,)`` proportional to the wavelength with sum(a^2) / 2 = rms^2."""
+    shape = IRREGULARITY_WAVELENGTHS / np.sqrt(0.5 * np.sum(IRREGULARITY_WAVELENGTHS**2))
+    return rms * shape
+
+
+def irregularity_offsets(
+    phases: Array, amplitudes: Array, speed: Array, time: Array, magnet_x: Array, magnet_side: Array
+) -> Array:
+    """Guideway irregularity under each magnet, ``(N, 4, n_magnets)``: floor rise, wall intrusion, rates.
+
+    ``phases (N, 2, 2, K)`` (floor/wall, left/right, component) drawn at reset; the magnet at longitudinal
+    position ``x_i`` sees the profile at ``s = v t + x_i``.
+    """
+    k = 2.0 * np.pi / IRREGULARITY_WAVELENGTHS  # (K,)
+    s = speed * time[:, np.newaxis] + magnet_x  # (N, n_mag)
+    phase = phases[:, :, magnet_side, :]  # (N, 2, n_mag, K)
+    argument = k * s[:, np.newaxis, :, np.newaxis] + phase
+    offset = np.sum(amplitudes * np.sin(argument), axis=-1)  # (N, 2, n_mag)
+    rate = np.sum(amplitudes * k * np.cos(argument), axis=-1) * speed[:, :, np.newaxis]
+    return np.concatenate([offset, rate], axis=1)

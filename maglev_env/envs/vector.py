@@ -66,6 +66,7 @@ class MaglevVectorEnv(VectorEnv):
         self._elapsed = np.zeros(self.num_envs, dtype=int)
         self._needs_reset = np.zeros(self.num_envs, dtype=bool)
         self._last_observation = np.zeros((self.num_envs, 2 * nq), np.float32)
+        self._phases = np.zeros((self.num_envs, 2, 2, 12))
 
     # -- helpers -------------------------------------------------------------------------------------------
     def _reset_rows(self, rows: np.ndarray, options: dict[str, Any] | None) -> None:
@@ -78,6 +79,7 @@ class MaglevVectorEnv(VectorEnv):
             if self.task.vehicle.select([i]).gap_events(x[np.newaxis])[0] > 0:
                 raise ValueError("the initial state closes a gap or leaves the force map; use a smaller offset")
             self._x[i] = x
+            self._phases[i] = self.task.draw_irregularity(self._rngs[i])
         self._force[rows] = 0.0
         self._substeps_done[rows] = 0
         self._elapsed[rows] = 0
@@ -137,7 +139,8 @@ class MaglevVectorEnv(VectorEnv):
         n = self.num_envs
         resetting = self._needs_reset.copy() if self.autoreset_mode == AutoresetMode.NEXT_STEP else np.zeros(n, bool)
         stepping = np.flatnonzero(~resetting)
-        x, force, failure, steps = self.task.advance(self._x, self._force, a)
+        time = self._substeps_done * self.config.physics_dt
+        x, force, failure, steps = self.task.advance(self._x, self._force, a, time, self._phases)
         self._x[stepping], self._force[stepping] = x[stepping], force[stepping]
         self._substeps_done[stepping] += steps[stepping]
         self._elapsed[stepping] += 1

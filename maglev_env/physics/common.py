@@ -180,9 +180,9 @@ class ActuatedVehicle:
     def dof_scales(self) -> Array:
         return self.vehicle.dof_scales
 
-    def rhs(self, x: Array, u: Array | None = None) -> Array:
+    def rhs(self, x: Array, u: Array | None = None, gap_offsets: Array | None = None) -> Array:
         active = None if u is None else u.reshape(len(x), 2, self.n_magnets)
-        return self.vehicle.rhs(x, None, active)  # type: ignore[attr-defined]
+        return self.vehicle.rhs(x, None, active, gap_offsets)  # type: ignore[attr-defined]
 
     def gap_events(self, x: Array) -> Array:
         return self.vehicle.gap_events(x)

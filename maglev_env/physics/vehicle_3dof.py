@@ -80,9 +80,11 @@ class Vehicle3DOF(RigidVehicle):
     batched_fields = ("mass", "inertia", "arm_vertical", "arm_lateral", "h0", "g0", "gravity", "damping")
     n_magnets = 2
 
-    def rhs(self, x: Array, u: Array | None = None, active: Array | None = None) -> Array:
+    def rhs(
+        self, x: Array, u: Array | None = None, active: Array | None = None, gap_offsets: Array | None = None
+    ) -> Array:
         """State derivative ``(N, 6)``; see :func:`rhs_3dof`."""
-        return rhs_3dof(x, u, self, active)
+        return rhs_3dof(x, u, self, active, gap_offsets)
 
     def gaps(self, x: Array) -> tuple[Array, Array, Array, Array]:
         """Per-magnet gaps and rates ``(N, 2)``; see :func:`gaps_3dof`."""
@@ -106,9 +108,16 @@ def gaps_3dof(x: Array, vehicle: Vehicle3DOF) -> tuple[Array, Array, Array, Arra
     return h, g, h_rate, g_rate
 
 
-def magnet_forces_3dof(x: Array, vehicle: Vehicle3DOF) -> MagnetForces:
-    """Per-magnet forces ``(N, 2)`` at state ``x``."""
+def magnet_forces_3dof(x: Array, vehicle: Vehicle3DOF, gap_offsets: Array | None = None) -> MagnetForces:
+    """Per-magnet forces ``(N, 2)`` at state ``x``.
+
+    ``gap_offsets`` ``(N, 4, 2)``: optional guideway irregularity under each magnet, (floor rise, wall
+    intrusion, and their rates) in m and m/s; it closes the gaps by that much.
+    """
     h, g, h_rate, g_rate = gaps_3dof(x, vehicle)
+    if gap_offsets is not None:
+        h, g = h - gap_offsets[:, 0], g - gap_offsets[:, 1]
+        h_rate, g_rate = h_rate - gap_offsets[:, 2], g_rate - gap_offsets[:, 3]
     return vehicle.force_model.forces(h, g, h_rate, g_rate, vehicle.conditions)
 
 
@@ -126,14 +135,17 @@ def generalized_forces_3dof(x: Array, forces: MagnetForces, vehicle: Vehicle3DOF
     return np.hstack([force_z.sum(axis=1, keepdims=True), force_y.sum(axis=1, keepdims=True), moment])
 
 
-def rhs_3dof(x: Array, u: Array | None, vehicle: Vehicle3DOF, active: Array | None = None) -> Array:
+def rhs_3dof(
+    x: Array, u: Array | None, vehicle: Vehicle3DOF, active: Array | None = None, gap_offsets: Array | None = None
+) -> Array:
     """``x_dot = f(x, u)`` for state ``(N, 6)`` and generalised control forces ``u`` ``(N, 3)`` (N, N, N m).
 
     ``active`` ``(N, 2, 2)``: optional actuator forces per magnet, ``[:, 0]`` lift and ``[:, 1]`` guidance
     (N, same directions as the magnetic ones), added before the kinematics so they act at the magnets.
+    ``gap_offsets``: optional guideway irregularity (see :func:`magnet_forces_3dof`).
     """
     q_dot = x[:, 3:6]
-    forces = magnet_forces_3dof(x, vehicle)
+    forces = magnet_forces_3dof(x, vehicle, gap_offsets)
     if active is not None:
         forces = forces._replace(lift=forces.lift + active[:, 0], guidance=forces.guidance + active[:, 1])
     generalized = generalized_forces_3dof(x, forces, vehicle)

@@ -88,9 +88,11 @@ class Vehicle5DOF(RigidVehicle):
     batched_fields = ("mass", "inertia", "magnet_positions", "z0", "y0", "gravity", "damping")
     n_magnets = 4
 
-    def rhs(self, x: Array, u: Array | None = None, active: Array | None = None) -> Array:
+    def rhs(
+        self, x: Array, u: Array | None = None, active: Array | None = None, gap_offsets: Array | None = None
+    ) -> Array:
         """State derivative ``(N, 10)``; see :func:`rhs_5dof`."""
-        return rhs_5dof(x, u, self, active)
+        return rhs_5dof(x, u, self, active, gap_offsets)
 
     def gaps(self, x: Array) -> tuple[Array, Array, Array, Array]:
         """Per-magnet gaps and rates ``(N, 4)``; see :func:`gaps_5dof`."""
@@ -139,17 +141,22 @@ def gaps_5dof(x: Array, vehicle: Vehicle5DOF) -> tuple[Array, Array, Array, Arra
     return h, g, -velocity[:, :, 2], WALL_SIDE * velocity[:, :, 1]
 
 
-def magnet_forces_5dof(x: Array, vehicle: Vehicle5DOF) -> MagnetForces:
-    """Per-magnet forces ``(N, 4)`` at state ``x``."""
+def magnet_forces_5dof(x: Array, vehicle: Vehicle5DOF, gap_offsets: Array | None = None) -> MagnetForces:
+    """Per-magnet forces ``(N, 4)`` at state ``x``; ``gap_offsets`` ``(N, 4, 4)`` as in ``magnet_forces_3dof``."""
     h, g, h_rate, g_rate = gaps_5dof(x, vehicle)
+    if gap_offsets is not None:
+        h, g = h - gap_offsets[:, 0], g - gap_offsets[:, 1]
+        h_rate, g_rate = h_rate - gap_offsets[:, 2], g_rate - gap_offsets[:, 3]
     return vehicle.force_model.forces(h, g, h_rate, g_rate, vehicle.conditions)
 
 
-def body_loads_5dof(x: Array, vehicle: Vehicle5DOF, active: Array | None = None) -> tuple[Array, Array]:
+def body_loads_5dof(
+    x: Array, vehicle: Vehicle5DOF, active: Array | None = None, gap_offsets: Array | None = None
+) -> tuple[Array, Array]:
     """Magnetic (plus optional actuator, ``(N, 2, 4)`` lift and guidance) force and moment about the c.g.
     in vehicle axes, each ``(N, 3)``."""
     l_mat, _, _ = _kinematics(x, vehicle)
-    f = magnet_forces_5dof(x, vehicle)
+    f = magnet_forces_5dof(x, vehicle, gap_offsets)
     if active is not None:
         f = f._replace(lift=f.lift + active[:, 0], guidance=f.guidance + active[:, 1])
     force_guideway = np.stack([-f.drag, WALL_SIDE * f.guidance, -f.lift], axis=-1)  # (N, 4, 3)
@@ -158,16 +165,19 @@ def body_loads_5dof(x: Array, vehicle: Vehicle5DOF, active: Array | None = None)
     return force_body.sum(axis=1), moment
 
 
-def rhs_5dof(x: Array, u: Array | None, vehicle: Vehicle5DOF, active: Array | None = None) -> Array:
+def rhs_5dof(
+    x: Array, u: Array | None, vehicle: Vehicle5DOF, active: Array | None = None, gap_offsets: Array | None = None
+) -> Array:
     """``x_dot = f(x, u)`` for state ``(N, 10)`` and control ``u (N, 5)``: body-axis forces along z and y
     (N) and moments about x, y, z (N m), in the order of the coordinates (heave, slip, roll, pitch, yaw).
 
-    ``active`` ``(N, 2, 4)``: optional actuator lift and guidance forces per magnet (see ``rhs_3dof``)."""
+    ``active`` ``(N, 2, 4)``: optional actuator lift and guidance forces per magnet (see ``rhs_3dof``);
+    ``gap_offsets`` ``(N, 4, 4)``: optional guideway irregularity (see ``magnet_forces_5dof``)."""
     phi, theta = x[:, 2], x[:, 3]
     w, v, omega = x[:, 5], x[:, 6], x[:, 7:10]
     p = omega[:, 0]
     l_mat = direction_cosines(phi, theta, x[:, 4])
-    force, moment = body_loads_5dof(x, vehicle, active)
+    force, moment = body_loads_5dof(x, vehicle, active, gap_offsets)
     m, g = vehicle.mass[:, 0], vehicle.gravity[:, 0]
     c = vehicle.damping
     u = np.zeros((len(x), 5)) if u is None else u
