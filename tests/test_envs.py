@@ -126,18 +126,20 @@ def test_reset_state_option_sets_the_offset_exactly():
     assert np.count_nonzero(obs) == 1
 
 
-def test_uncontrolled_flutter_grows_at_the_eigenvalue_rate():
-    """Passive 5-DOF vehicle from a tiny offset: the observation norm grows at max Re(s)."""
-    env = MaglevEnv(vehicle="5dof", zeta=0.01, envelope=1.0)
-    offset = np.zeros(10)
-    offset[:5] = [1e-7, 1e-7, 1e-6, 1e-6, 1e-6]
+def test_uncontrolled_rollout_grows_at_the_eigenvalue_rate(env_id):
+    """Passive vehicle from a tiny offset: the observation norm grows at max Re(s) of the operating point."""
+    env = gym.make(env_id, envelope=1.0).unwrapped
+    nx, nq = env.vehicle.nx, env.vehicle.nq
+    offset = np.zeros(nx)
+    offset[:nq] = 1e-6 * env.scales.displacement[0]
     obs, info = env.reset(options={"state": offset})
     norms = [np.linalg.norm(obs)]
-    for _ in range(400):
-        obs, *_ = env.step(np.zeros(8, np.float32))
+    zero = np.zeros(env.action_space.shape, np.float32)
+    while norms[-1] < 1e-2 and len(norms) < 500:  # stay in the linear range
+        obs, *_ = env.step(zero)
         norms.append(np.linalg.norm(obs))
     t = np.arange(len(norms)) * env.config.control_dt
-    late = t > 2.0
+    late = t > 0.5 * t[-1]
     rate = np.polyfit(t[late], np.log(np.maximum.accumulate(np.array(norms))[late]), 1)[0]
     assert rate == pytest.approx(info["spectral_abscissa"], rel=0.1)
 
