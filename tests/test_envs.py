@@ -54,6 +54,17 @@ def test_make_with_module_prefix_and_time_limit():
     assert env.unwrapped.config.control_dt * env.spec.max_episode_steps == pytest.approx(5.0)
 
 
+def test_make_with_module_prefix_in_a_fresh_process():
+    """Without importing maglev_env first: the prefix imports it and registers the ids."""
+    import subprocess
+    import sys
+
+    code = "import gymnasium as gym; env = gym.make('maglev_env:Maglev5DOF-v0'); print(env.observation_space.shape)"
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "(10,)"
+
+
 def test_seeded_rollouts_are_identical(env_id):
     rng = np.random.default_rng(0)
     env_a, env_b = gym.make(env_id), gym.make(env_id)
@@ -100,10 +111,14 @@ def test_bad_actions_raise_value_errors(action, fragment):
 
 
 def test_actions_outside_the_box_are_clipped():
-    env_a, env_b = gym.make("Maglev3DOF-v0").unwrapped, gym.make("Maglev3DOF-v0").unwrapped
-    env_a.reset(seed=1)
-    env_b.reset(seed=1)
-    np.testing.assert_array_equal(env_a.step(np.full(4, 5.0, np.float32))[0], env_b.step(np.ones(4, np.float32))[0])
+    envs = [gym.make("Maglev3DOF-v0").unwrapped for _ in range(3)]
+    for env in envs:
+        env.reset(seed=1)
+    big = envs[0].step(np.full(4, 5.0, np.float32))[0]
+    one = envs[1].step(np.ones(4, np.float32))[0]
+    zero = envs[2].step(np.zeros(4, np.float32))[0]
+    np.testing.assert_array_equal(big, one)
+    assert not np.array_equal(one, zero)  # the action does act
 
 
 def test_unknown_kwargs_list_the_valid_ones():

@@ -12,7 +12,7 @@ import maglev_env
 ENV_IDS = sorted(maglev_env.ENV_IDS)
 # Short episodes that end both ways (envelope terminations and time-limit truncations), with sensor noise and
 # latency so every random draw and buffer is exercised.
-KWARGS = {"envelope": 0.08, "observation_noise": 0.01, "observation_delay": 2, "initial_perturbation": 0.04}
+KWARGS = {"envelope": 0.08, "observation_noise": 0.01, "observation_delay": 2, "initial_perturbation": 0.03}
 STEPS, N = 60, 3
 
 
@@ -39,11 +39,20 @@ def test_native_vector_env_equals_sync_vector_env(env_id, mode):
         out_n, out_s = native.step(actions), sync.step(actions)
         for a, b in zip(out_n[:4], out_s[:4], strict=True):
             np.testing.assert_array_equal(a, b)
+        info_n, info_s = out_n[4], out_s[4]
+        for key in ("time", "failure", "classification", "spectral_abscissa", "reward/control"):
+            if key not in info_s:  # no sub-env reported it this step (all were resetting)
+                assert not info_n[f"_{key}"].any(), key
+                continue
+            np.testing.assert_array_equal(info_n[f"_{key}"], info_s[f"_{key}"], err_msg=key)
+            mask = info_s[f"_{key}"]
+            np.testing.assert_array_equal(info_n[key][mask], info_s[key][mask], err_msg=key)
         done = out_n[2] | out_n[3]
         ends += int(done.sum())
         if mode == AutoresetMode.SAME_STEP and done.any():
             for i in np.flatnonzero(done):
                 np.testing.assert_array_equal(out_n[4]["final_obs"][i], out_s[4]["final_obs"][i])
+                assert out_n[4]["final_info"]["failure"][i] == out_s[4]["final_info"]["failure"][i]
         if mode == AutoresetMode.DISABLED and done.any():
             obs_n, _ = native.reset(options={"reset_mask": done})
             obs_s, _ = sync.reset(options={"reset_mask": done})
@@ -52,7 +61,7 @@ def test_native_vector_env_equals_sync_vector_env(env_id, mode):
 
 
 def test_vector_env_terminations_and_truncations_both_happen():
-    native, _ = paired("Maglev5DOF-v0", AutoresetMode.NEXT_STEP)
+    native, _ = paired("Maglev3DOFDivergence-v0", AutoresetMode.NEXT_STEP)
     native.reset(seed=0)
     terminated = truncated = 0
     for _ in range(STEPS):
@@ -190,3 +199,23 @@ def test_guideway_irregularity_moves_a_vehicle_at_rest():
 
     assert peak(0.0) < 1e-9  # the equilibrium holds (to the root finder's residual)
     assert peak(0.0005) > 0.01
+
+
+def test_vector_env_reset_argument_checks():
+    env = gym.make_vec(
+        "Maglev3DOF-v0", num_envs=2, autoreset_mode=AutoresetMode.DISABLED, envelope=0.02, initial_perturbation=0.009
+    )
+    with pytest.raises(ValueError, match="reset_mask'\\] must be a bool array of shape \\(2,\\)"):
+        env.reset(options={"reset_mask": np.array([0, 1])})
+    with pytest.raises(ValueError, match="seed must be an int or a list of 2 seeds"):
+        env.reset(seed=[1, 2, 3])
+    env.reset(seed=[7, None])
+    zero = np.zeros((2, 4), np.float32)
+    for _ in range(200):
+        _, _, term, trunc, _ = env.step(zero)
+        if (term | trunc).any():
+            break
+    with pytest.raises(ValueError, match="ended; with autoreset_mode=DISABLED reset them first"):
+        env.step(zero)
+    env.reset(options={"reset_mask": term | trunc})
+    env.step(zero)

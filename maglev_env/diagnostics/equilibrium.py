@@ -37,6 +37,12 @@ def find_equilibrium(system: BatchedSystem, x_guess: Array | None = None) -> Arr
         guess[0] = first.x[0]
         solution = root(accelerations, guess, method="hybr", options={"xtol": 1e-13})
         candidates = [solution.x, guess]
+        if np.max(np.abs(accelerations(solution.x))) > 1e-8:
+            # hybr can stall near the soft (slip, yaw) directions: try it from the design position and
+            # Levenberg-Marquardt from both starts, and keep the smallest residual.
+            for start in (guess, x[i, :nq]):
+                candidates.append(root(accelerations, start, method="hybr", options={"xtol": 1e-13}).x)
+                candidates.append(root(accelerations, start, method="lm", options={"xtol": 1e-14, "ftol": 1e-14}).x)
         best = min(candidates, key=lambda q: np.max(np.abs(accelerations(q))))
         if np.max(np.abs(accelerations(best))) > 1e-8:
             reason = " ".join(solution.message.split())

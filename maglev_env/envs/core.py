@@ -33,10 +33,11 @@ from maglev_env.physics.vehicle_3dof import DEFAULT_PRESET_3DOF, build_vehicle_3
 from maglev_env.physics.vehicle_5dof import DEFAULT_PRESET_5DOF, build_vehicle_5dof
 
 VEHICLES = {
-    "3dof": (Vehicle3DOFParams, build_vehicle_3dof, DEFAULT_PRESET_3DOF, "h0"),
-    "5dof": (Vehicle5DOFParams, build_vehicle_5dof, DEFAULT_PRESET_5DOF, "z0"),
+    "3dof": (Vehicle3DOFParams, build_vehicle_3dof, DEFAULT_PRESET_3DOF, ("h0", "g0", "h0")),
+    "5dof": (Vehicle5DOFParams, build_vehicle_5dof, DEFAULT_PRESET_5DOF, ("z0", "y0", "z0", "z0", "y0")),
 }
-"""Vehicle name -> (parameter class, builder, default force preset, static vertical gap field)."""
+"""Vehicle name -> (parameter class, builder, default force preset, the static gap each coordinate closes:
+heave, roll and pitch the vertical gap, slip and yaw the lateral one)."""
 FAILURES = ("none", "contact", "left_force_map", "non-finite state", "envelope")
 """``info["failure"]`` values (index 0: the episode goes on)."""
 
@@ -83,6 +84,20 @@ def validate_randomization(vehicle: str, spec: dict[str, Any] | None) -> dict[st
     return out
 
 
+def check_randomization_bounds(
+    vehicle: str, base: CommonParams, spec: dict[str, tuple[float, float]], preset: str | None
+) -> None:
+    """Build the vehicle at both bounds of every randomised parameter, so a range the force map (or the
+    equilibrium) cannot serve fails at construction, not at some later reset."""
+    _, build, default_preset, _ = VEHICLES[vehicle]
+    for name, bounds in spec.items():
+        for value in bounds:
+            try:
+                build(dataclasses.replace(base, **{name: value}), preset or default_preset)
+            except ValueError as exc:
+                raise ValueError(f"randomize[{name!r}] = {bounds}: the bound {value!r} is not usable: {exc}") from exc
+
+
 def draw_params(rng: np.random.Generator, base: CommonParams, spec: dict[str, tuple[float, float]]) -> CommonParams:
     """``base`` with each randomised parameter drawn uniformly from its range (in sorted name order)."""
     if not spec:
@@ -94,7 +109,7 @@ class TaskBatch:
     """N operating points of one vehicle model with one task configuration."""
 
     def __init__(self, vehicle: str, params: Sequence[CommonParams], config: TaskConfig, preset: str | None) -> None:
-        _, build, default_preset, gap_field = VEHICLES[vehicle]
+        _, build, default_preset, gap_fields = VEHICLES[vehicle]
         self.vehicle_name = vehicle
         self.config = config
         self.preset = preset
@@ -109,7 +124,7 @@ class TaskBatch:
         arms = np.array([self._arms(p) for p in self.params])  # (N, nq)
         k_heave = stiffness_matrix(self.vehicle, self.x_eq)[:, 0, 0]
         omega_ref = np.sqrt(np.abs(k_heave) / self.vehicle.mass[:, 0])[:, np.newaxis]
-        gaps = np.array([[getattr(p, gap_field)] for p in self.params])
+        gaps = np.array([[getattr(p, name) for name in gap_fields] for p in self.params])
         self.scales = task_scales(gaps, arms, omega_ref)
         if config.action_mode == "per_magnet":
             self.system = ActuatedVehicle(self.vehicle)

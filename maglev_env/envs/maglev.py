@@ -8,7 +8,14 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from maglev_env.envs.core import FAILURES, TaskBatch, draw_params, split_kwargs, validate_randomization
+from maglev_env.envs.core import (
+    FAILURES,
+    TaskBatch,
+    check_randomization_bounds,
+    draw_params,
+    split_kwargs,
+    validate_randomization,
+)
 from maglev_env.envs.task import OBSERVATION_BOUND, DelayLine, reward_terms
 
 
@@ -41,7 +48,8 @@ def initial_offset(rng: np.random.Generator, task: TaskBatch, row: int, options:
             )
         return offset
     offset = np.zeros(nx)
-    offset[:nq] = rng.normal(0.0, task.config.initial_perturbation, nq) * task.scales.displacement[row]
+    draw = np.clip(rng.normal(0.0, 1.0, nq), -2.0, 2.0) * task.config.initial_perturbation
+    offset[:nq] = draw * task.scales.displacement[row]
     return offset
 
 
@@ -65,8 +73,8 @@ class MaglevEnv(gym.Env):
 
     ## Observation Space
     ``Box(-10, 10, (2 n_dof,), float32)``: the displacement of each degree of freedom from the equilibrium,
-    divided by the motion that closes the static vertical gap at a magnet (translations / h0; roll / (h0 /
-    b); pitch and yaw / (h0 / a)), then the velocities divided by that scale times the heave natural
+    divided by the motion that closes its static gap at a magnet (heave / h0, slip / g0, roll / (h0 / b);
+    5-DOF: pitch / (z0 / a), yaw / (y0 / a)), then the velocities divided by that scale times the heave natural
     frequency. Index order: heave, slip, roll (, pitch, yaw), then their rates. Optional Gaussian noise
     (``observation_noise``) and latency (``observation_delay`` agent steps), drawn from the env's seed.
 
@@ -76,8 +84,8 @@ class MaglevEnv(gym.Env):
 
     ## Starting State
     The equilibrium plus Gaussian displacements of standard deviation ``initial_perturbation`` (scaled
-    units) in every degree of freedom, velocities zero; ``options={"state": dx}`` sets the offset from the
-    equilibrium exactly (SI, shape ``(n_state,)``).
+    units, truncated at two standard deviations) in every degree of freedom, velocities zero;
+    ``options={"state": dx}`` sets the offset from the equilibrium exactly (SI, shape ``(n_state,)``).
 
     ## Episode End
     Termination when any scaled displacement leaves ``envelope`` (default 0.5: half the static gap), a gap
@@ -113,6 +121,7 @@ class MaglevEnv(gym.Env):
         params, config = split_kwargs(vehicle, kwargs)
         self.randomize = validate_randomization(vehicle, randomize)
         self.vehicle_name, self.base_params, self.config, self.preset = vehicle, params, config, preset
+        check_randomization_bounds(vehicle, params, self.randomize, preset)
         self._resolve(params)
         nq = self.vehicle.nq
         self.action_space = spaces.Box(-1.0, 1.0, (self.task.nu,), np.float32)
@@ -135,6 +144,8 @@ class MaglevEnv(gym.Env):
             "classification": str(self.task.classification[0]),
             "spectral_abscissa": float(self.task.spectral_abscissa[0]),
         }
+        if getattr(self, "_renderer", None) is not None:
+            self._renderer.params = params
 
     def _observation(self) -> np.ndarray:
         observed = self.task.observe(self._x)

@@ -21,9 +21,11 @@ class SB3VecEnv(VecEnv):
     """SB3 ``VecEnv`` over a :class:`MaglevVectorEnv` in ``SAME_STEP`` autoreset mode."""
 
     def __init__(self, venv: MaglevVectorEnv) -> None:
-        venv = getattr(venv, "unwrapped", venv)
         if not isinstance(venv, MaglevVectorEnv):
-            raise ValueError(f"SB3VecEnv wraps a MaglevVectorEnv, got {type(venv).__name__}")
+            raise ValueError(
+                f"SB3VecEnv wraps an unwrapped MaglevVectorEnv (use SB3's VecEnv wrappers on top), got "
+                f"{type(venv).__name__}"
+            )
         if venv.autoreset_mode != AutoresetMode.SAME_STEP:
             raise ValueError(
                 f"SB3VecEnv needs autoreset_mode=SAME_STEP (SB3 resets in the step), got {venv.autoreset_mode}; "
@@ -35,10 +37,25 @@ class SB3VecEnv(VecEnv):
 
     def reset(self) -> VecEnvObs:
         seeds = self._seeds if any(s is not None for s in self._seeds) else None
-        obs, _ = self.venv.reset(seed=seeds)
+        options = [o for o in self._options if o]
+        if options and any(o != options[0] for o in self._options):
+            raise ValueError("SB3VecEnv takes one options dict for all sub-environments (set_options(dict))")
+        obs, info = self.venv.reset(seed=seeds, options=options[0] if options else None)
+        self.reset_infos = self._unbatch(info, np.ones(self.num_envs, dtype=bool))
         self._reset_seeds()
         self._reset_options()
         return obs
+
+    def _unbatch(self, info: dict[str, Any], rows: np.ndarray) -> list[dict[str, Any]]:
+        """Per-env dicts of a vector info (keys present where their ``_key`` mask is set)."""
+        out: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        for key, value in info.items():
+            if key.startswith("_") or key in ("final_obs", "final_info"):
+                continue
+            mask = info.get(f"_{key}", rows)
+            for i in np.flatnonzero(mask):
+                out[i][key] = value[i]
+        return out
 
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = np.asarray(actions, dtype=np.float32).reshape(self.venv.action_space.shape)
@@ -46,13 +63,16 @@ class SB3VecEnv(VecEnv):
     def step_wait(self) -> VecEnvStepReturn:
         obs, reward, terminated, truncated, info = self.venv.step(self._actions)
         done = terminated | truncated
-        infos: list[dict[str, Any]] = []
+        # SB3's convention: the info of a finished env is its last step's, the reset's goes to reset_infos.
+        infos = self._unbatch(info, np.ones(self.num_envs, dtype=bool))
+        if done.any():
+            final = self._unbatch(info["final_info"], done)
+            for i in np.flatnonzero(done):
+                self.reset_infos[i] = infos[i]
+                infos[i] = final[i]
+                infos[i]["terminal_observation"] = info["final_obs"][i]
         for i in range(self.num_envs):
-            item = {key: value[i] for key, value in info.items() if not key.startswith("_") and key != "final_obs"}
-            item["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
-            if done[i]:
-                item["terminal_observation"] = info["final_obs"][i]
-            infos.append(item)
+            infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
         return obs, reward.astype(np.float32), done, infos
 
     def close(self) -> None:

@@ -46,7 +46,8 @@ class TaskConfig:
     envelope: float = 0.5
     """An episode ends when any scaled displacement exceeds this: 0.5 = half the static gap at a magnet."""
     initial_perturbation: float = 0.05
-    """Standard deviation of the random initial displacements, in scaled units (5 % of the static gap)."""
+    """Standard deviation of the random initial displacements, in scaled units (5 % of the static gap);
+    draws are truncated at two standard deviations, which must stay inside ``envelope``."""
     observation_noise: float = 0.0
     """Standard deviation of Gaussian sensor noise on the observations (scaled units)."""
     observation_delay: int = 0
@@ -58,7 +59,7 @@ class TaskConfig:
 
     def __post_init__(self) -> None:
         _check("control_dt", self.control_dt, 0.0, 1.0)
-        if not isinstance(self.substeps, (int, np.integer)) or self.substeps < 1:
+        if isinstance(self.substeps, bool) or not isinstance(self.substeps, (int, np.integer)) or self.substeps < 1:
             raise ParameterError("substeps", f"substeps must be a positive integer, got {self.substeps!r}")
         if self.action_mode not in ACTION_MODES:
             raise ParameterError("action_mode", f"action_mode {self.action_mode!r} is not one of {list(ACTION_MODES)}")
@@ -68,9 +69,19 @@ class TaskConfig:
             _check(name, getattr(self, name), 0.0, 1e6, low_open=False)
         _check("envelope", self.envelope, 0.0, 1.0)
         _check("initial_perturbation", self.initial_perturbation, 0.0, 1.0, low_open=False)
+        if 2.0 * self.initial_perturbation >= self.envelope:
+            raise ParameterError(
+                "initial_perturbation",
+                f"initial_perturbation = {self.initial_perturbation!r} "
+                f"draws up to twice that, which must stay below envelope = {self.envelope!r}",
+            )
         _check("observation_noise", self.observation_noise, 0.0, 10.0, low_open=False)
         _check("irregularity", self.irregularity, 0.0, 0.01, low_open=False)
-        if not isinstance(self.observation_delay, (int, np.integer)) or not 0 <= self.observation_delay <= 100:
+        if (
+            isinstance(self.observation_delay, bool)
+            or not isinstance(self.observation_delay, (int, np.integer))
+            or not 0 <= self.observation_delay <= 100
+        ):
             raise ParameterError(
                 "observation_delay", f"observation_delay must be an integer in [0, 100], got {self.observation_delay!r}"
             )
@@ -88,13 +99,15 @@ class Scales(NamedTuple):
     """Physical scales that make observations O(1) without a running normaliser, ``(N, nq)`` each."""
 
     displacement: Array
-    """Coordinate change that closes the static gap at a magnet (m, or rad: gap / arm)."""
+    """Coordinate change that closes its static gap at a magnet (m, or rad: gap / arm): the vertical gap for
+    heave, roll and pitch, the lateral gap for slip and yaw."""
     velocity: Array
     """displacement x the heave natural frequency (m/s or rad/s)."""
 
 
 def task_scales(static_gap: Array, arms: Array, omega_ref: Array) -> Scales:
-    """``static_gap (N, 1)`` (m), ``arms (N, nq)`` (1 for translations, m for rotations), ``omega_ref (N, 1)``."""
+    """``static_gap (N, nq)``: the gap each coordinate closes (m); ``arms (N, nq)`` (1 for translations, m for
+    rotations); ``omega_ref (N, 1)``."""
     displacement = static_gap / arms
     return Scales(displacement, displacement * omega_ref)
 

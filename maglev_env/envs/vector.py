@@ -15,7 +15,14 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from maglev_env.envs.core import FAILURES, TaskBatch, draw_params, split_kwargs, validate_randomization
+from maglev_env.envs.core import (
+    FAILURES,
+    TaskBatch,
+    check_randomization_bounds,
+    draw_params,
+    split_kwargs,
+    validate_randomization,
+)
 from maglev_env.envs.maglev import initial_offset, validated_action
 from maglev_env.envs.task import OBSERVATION_BOUND, DelayLine, reward_terms
 
@@ -49,6 +56,7 @@ class MaglevVectorEnv(VectorEnv):
         randomize = kwargs.pop("randomize", None)
         params, config = split_kwargs(vehicle, kwargs)
         self.randomize, self.base_params = validate_randomization(vehicle, randomize), params
+        check_randomization_bounds(vehicle, params, self.randomize, preset)
         self.num_envs = int(num_envs)
         self.config, self.max_episode_steps = config, max_episode_steps
         self.task = TaskBatch(vehicle, [params] * self.num_envs, config, preset)
@@ -100,7 +108,8 @@ class MaglevVectorEnv(VectorEnv):
             observed = np.clip(observed + noise, -OBSERVATION_BOUND, OBSERVATION_BOUND).astype(np.float32)
         return self._delay.push(observed, rows)
 
-    def _infos(self, failure: np.ndarray, terms: dict[str, np.ndarray] | None) -> dict[str, Any]:
+    def _infos(self, failure: np.ndarray, terms: dict[str, np.ndarray] | None, rows: np.ndarray) -> dict[str, Any]:
+        """Infos with the keys of the single env's info, masked (``_key``) to ``rows``."""
         infos: dict[str, Any] = {
             "time": self._substeps_done * self.config.physics_dt,
             "failure": np.array([FAILURES[c] if c else None for c in failure], dtype=object),
@@ -108,33 +117,57 @@ class MaglevVectorEnv(VectorEnv):
             "spectral_abscissa": self.task.spectral_abscissa.copy(),
         }
         for name, value in (terms or {}).items():
-            infos[f"reward/{name}"] = value
+            infos[f"reward/{name}"] = value.copy()
         for key in list(infos):
-            infos[f"_{key}"] = np.ones(self.num_envs, dtype=bool)
+            infos[f"_{key}"] = rows.copy()
         return infos
+
+    @staticmethod
+    def _overwrite(infos: dict[str, Any], fresh: dict[str, Any], rows: np.ndarray) -> None:
+        """Replace ``rows`` of ``infos`` by ``fresh`` (a reset's info): keys it lacks become unmasked there."""
+        for key in [k for k in infos if not k.startswith("_")]:
+            if key in fresh:
+                infos[key][rows] = fresh[key][rows]
+                infos[f"_{key}"][rows] = True
+            else:
+                infos[f"_{key}"][rows] = False
 
     # -- API -----------------------------------------------------------------------------------------------
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
         options = dict(options or {})
         mask = options.pop("reset_mask", None)
+        if mask is not None:
+            mask = np.asarray(mask)
+            if mask.dtype != bool or mask.shape != (self.num_envs,) or not mask.any():
+                raise ValueError(
+                    f"options['reset_mask'] must be a bool array of shape ({self.num_envs},) with at "
+                    f"least one True, got {mask!r}"
+                )
         if seed is not None:
             seeds = [seed + i for i in range(self.num_envs)] if isinstance(seed, (int, np.integer)) else list(seed)
             if len(seeds) != self.num_envs:
                 raise ValueError(f"seed must be an int or a list of {self.num_envs} seeds, got {len(seeds)}")
             for i, s in enumerate(seeds):
-                if mask is None or mask[i]:
+                if s is not None and (mask is None or mask[i]):
                     self._rngs[i] = seeding.np_random(s)[0]
-        rows = np.arange(self.num_envs) if mask is None else np.flatnonzero(np.asarray(mask, dtype=bool))
+        rows = np.arange(self.num_envs) if mask is None else np.flatnonzero(mask)
         self._reset_rows(rows, options)
         observation = self._last_observation.copy()
         observation[rows] = self._observation(rows)
         self._last_observation = observation
-        return observation.copy(), self._infos(np.zeros(self.num_envs, dtype=int), None)
+        mask_rows = np.zeros(self.num_envs, dtype=bool)
+        mask_rows[rows] = True
+        return observation.copy(), self._infos(np.zeros(self.num_envs, dtype=int), None, mask_rows)
 
     def step(self, actions: Any):
         actions = np.asarray(actions)
         if actions.shape != self.action_space.shape:
             raise ValueError(f"actions have shape {actions.shape}; expected {self.action_space.shape}")
+        if self.autoreset_mode == AutoresetMode.DISABLED and self._needs_reset.any():
+            raise ValueError(
+                f"sub-environments {np.flatnonzero(self._needs_reset).tolist()} ended; with autoreset_mode=DISABLED "
+                "reset them first: reset(options={'reset_mask': mask})"
+            )
         a = np.stack([validated_action(actions[i], self.single_action_space.shape) for i in range(self.num_envs)])
         n = self.num_envs
         resetting = self._needs_reset.copy() if self.autoreset_mode == AutoresetMode.NEXT_STEP else np.zeros(n, bool)
@@ -152,20 +185,26 @@ class MaglevVectorEnv(VectorEnv):
         terminated = failure > 0
         truncated = ~resetting & (self._elapsed >= self.max_episode_steps if self.max_episode_steps else False)
         done = terminated | truncated
-        infos = self._infos(failure, terms)
+        infos = self._infos(failure, terms, ~resetting)
         observation = np.zeros((n, self.single_observation_space.shape[0]), np.float32)
         observation[stepping] = self._observation(stepping)
         if resetting.any():
             rows = np.flatnonzero(resetting)
             self._reset_rows(rows, None)
             observation[rows] = self._observation(rows)
+            self._overwrite(infos, self._infos(np.zeros(n, dtype=int), None, resetting), rows)
         if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
             rows = np.flatnonzero(done)
+            final = self._infos(failure, terms, done)
             infos["final_obs"] = np.array([observation[i].copy() if done[i] else None for i in range(n)], dtype=object)
             infos["_final_obs"] = done.copy()
+            infos["final_info"], infos["_final_info"] = final, done.copy()
             self._reset_rows(rows, None)
             observation[rows] = self._observation(rows)
+            self._overwrite(infos, self._infos(np.zeros(n, dtype=int), None, done), rows)
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
             self._needs_reset = done
+        elif self.autoreset_mode == AutoresetMode.DISABLED:
+            self._needs_reset |= done
         self._last_observation = observation
         return observation.copy(), np.asarray(reward, dtype=np.float64), terminated, truncated, infos
