@@ -60,3 +60,15 @@ def test_simulate_rejects_bad_times(kwargs, fragment):
 def test_simulate_rejects_nan_initial_state():
     with pytest.raises(ValueError, match="x0 holds NaN"):
         simulate(LinearSystem(np.zeros((1, 2, 2))), np.array([[np.nan, 0.0]]), 1.0)
+
+
+def test_first_order_lag_is_the_exact_solution():
+    from maglev_env.physics.actuators import first_order_lag
+
+    f0, cmd, tau, dt = np.array([[0.3]]), np.array([[1.0]]), 0.005, 0.001
+    mean, end = first_order_lag(f0, cmd, dt, tau)
+    assert end[0, 0] == pytest.approx(1.0 + (0.3 - 1.0) * np.exp(-dt / tau), rel=1e-14)
+    # The mean is the integral of the exact response over the step, divided by dt (midpoint rule, fine).
+    t = (np.arange(100000) + 0.5) * dt / 100000
+    assert mean[0, 0] == pytest.approx(np.mean(1.0 + (0.3 - 1.0) * np.exp(-t / tau)), rel=1e-9)
+    assert first_order_lag(f0, cmd, dt, 0.0)[1][0, 0] == 1.0

@@ -18,7 +18,6 @@ from maglev_env.diagnostics.stability import analyse
 from maglev_env.envs.task import (
     IRREGULARITY_WAVELENGTHS,
     TaskConfig,
-    actuator_response,
     irregularity_amplitudes,
     irregularity_offsets,
     observe,
@@ -27,6 +26,7 @@ from maglev_env.envs.task import (
 )
 from maglev_env.forces.base import Array
 from maglev_env.params import CommonParams, Vehicle3DOFParams, Vehicle5DOFParams
+from maglev_env.physics.actuators import first_order_lag
 from maglev_env.physics.common import ActuatedVehicle
 from maglev_env.physics.integrators import rk4_step
 from maglev_env.physics.vehicle_3dof import DEFAULT_PRESET_3DOF, build_vehicle_3dof
@@ -199,16 +199,16 @@ class TaskBatch:
             live = failure == 0
             if not live.any():
                 break
-            new_force = actuator_response(force, command, dt, config.actuator_lag)
+            mean_force, new_force = first_order_lag(force, command, dt, config.actuator_lag)
             if disturbed:
                 # The irregularity under each magnet, held at the substep's midpoint.
                 midpoint = time + (k + 0.5) * dt
                 offsets = irregularity_offsets(
                     phases, self.irregularity_amplitudes, self.speed, midpoint, self.magnet_x, self.magnet_side
                 )
-                x_next = rk4_step(lambda xx, uu, o=offsets: self.system.rhs(xx, uu, gap_offsets=o), x, new_force, dt)
+                x_next = rk4_step(lambda xx, uu, o=offsets: self.system.rhs(xx, uu, gap_offsets=o), x, mean_force, dt)
             else:
-                x_next = rk4_step(self.system.rhs, x, new_force, dt)
+                x_next = rk4_step(self.system.rhs, x, mean_force, dt)
             finite = np.all(np.isfinite(x_next), axis=1)
             events = np.where(finite, self.vehicle.gap_events(np.where(finite[:, None], x_next, x)), 0)
             advance = live & finite

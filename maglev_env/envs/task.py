@@ -137,13 +137,6 @@ def outside_envelope(observation: Array, config: TaskConfig) -> Array:
     return np.abs(observation[:, :nq]).max(axis=1) > config.envelope
 
 
-def actuator_response(force: Array, command: Array, dt: float, lag: float) -> Array:
-    """Exact first-order lag over ``dt`` with the command held: ``tau f_dot + f = command``."""
-    if lag == 0.0:
-        return command.copy()
-    return command + (force - command) * np.exp(-dt / lag)
-
-
 class DelayLine:
     """Sensor latency for N rows: ``push`` returns each row's observation from ``delay`` pushes ago."""
 
