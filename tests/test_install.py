@@ -61,6 +61,12 @@ def test_installed_wheel_loads_every_force_model(wheel, tmp_path):
         "make_force_model('tabulated', table='image_l_corner.csv')\n"
         "from maglev_env.physics import build_vehicle_3dof\n"
         "from maglev_env.diagnostics import analyse\n"
+        "import gymnasium as gym\n"
+        "env = gym.make('Maglev5DOF-v0'); env.reset(seed=0); env.step(env.action_space.sample())\n"
+        "from maglev_env.baselines import LQRController; LQRController(env)\n"
+        "leaks = [n for n, m in sys.modules.items() if n.startswith('maglev_env') and getattr(m, '__file__', None)\n"
+        "         and not pathlib.Path(m.__file__).is_relative_to(sys.argv[1])]\n"
+        "assert not leaks, f'modules not from the wheel: {leaks}'\n"
         "print(analyse(build_vehicle_3dof())[0].classification)\n"
     )
     env = {**os.environ, "PYTHONPATH": str(target)}
