@@ -65,3 +65,19 @@ def test_zero_controller_batches():
     env = gym.make("Maglev3DOF-v0")
     action, state = ZeroController(env).predict(np.zeros((7, 6), np.float32))
     assert action.shape == (7, 4) and state is None and not action.any()
+
+
+def test_required_passive_damping_brackets_the_papers_thresholds():
+    from maglev_env.baselines import required_damping_for_env
+    from maglev_env.diagnostics import analyse
+    from maglev_env.physics import build_vehicle_3dof
+
+    env = gym.make("Maglev3DOF-v0")
+    zeta = required_damping_for_env(env)
+    assert 0.02 < zeta < 0.05  # claim a3: unstable at 0.02, stable at 0.05
+    params = env.unwrapped.task.params[0]
+    model = env.unwrapped.task.vehicle.force_model
+    just_below = analyse(build_vehicle_3dof(params.replace(zeta=zeta - 1e-3), model))[0]
+    just_above = analyse(build_vehicle_3dof(params.replace(zeta=zeta + 1e-3), model))[0]
+    assert just_below.classification != "stable" and just_above.classification == "stable"
+    assert required_damping_for_env(gym.make("Maglev3DOFDivergence-v0")) == float("inf")  # divergence

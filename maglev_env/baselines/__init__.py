@@ -1,9 +1,18 @@
 """Classical baselines with stable-baselines3's ``predict`` interface (issue 5, first part)."""
 
 from maglev_env.baselines.base import Controller, ZeroController
+from maglev_env.baselines.damping import required_damping_for_env, required_damping_ratio
 from maglev_env.baselines.lqr import LQRController, lqr_design
 
 BASELINES = {"zero": ZeroController, "lqr": LQRController}
 """Baselines by name (each built from an environment: ``BASELINES[name](env)``)."""
 
-__all__ = ["BASELINES", "Controller", "LQRController", "ZeroController", "lqr_design"]
+__all__ = [
+    "BASELINES",
+    "Controller",
+    "LQRController",
+    "ZeroController",
+    "lqr_design",
+    "required_damping_for_env",
+    "required_damping_ratio",
+]
