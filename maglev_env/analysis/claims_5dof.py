@@ -146,11 +146,9 @@ def check_b1(model: ForceModel, runs: dict[str, Runs], base: Vehicle5DOFParams |
     return results
 
 
-def _mode_share(report: StabilityReport, dofs: tuple[str, ...]) -> tuple[float, str]:
+def _flutter_modes(report: StabilityReport) -> str:
     modes = [m for m in report.modes if m.kind == "flutter"]
-    share = min((min(m.participation[d] for d in dofs) for m in modes if set(dofs) <= set(m.dominant)), default=0.0)
-    text = "; ".join(f"{m.frequency_hz:.2f} Hz {'+'.join(m.dominant)} (Re {m.eigenvalue.real:+.2f})" for m in modes)
-    return share, text
+    return "; ".join(f"{m.frequency_hz:.2f} Hz {'+'.join(m.dominant)} (Re {m.eigenvalue.real:+.2f})" for m in modes)
 
 
 def check_b2(model: ForceModel, runs: dict[str, Runs], base: Vehicle5DOFParams | None = None) -> list[ClaimResult]:
@@ -160,7 +158,7 @@ def check_b2(model: ForceModel, runs: dict[str, Runs], base: Vehicle5DOFParams |
     others = {"heave", "roll", "pitch"}
     slip_yaw = [m for m in modes if {"slip", "yaw"} & set(m.dominant) and not others & set(m.dominant)]
     ok = r25.classification == "flutter" and bool(modes) and len(slip_yaw) == len(modes)
-    _, text = _mode_share(r25, ("slip", "yaw"))
+    text = _flutter_modes(r25)
     results = [
         boolean_claim(
             "b2.modes",

@@ -183,34 +183,39 @@ class EDSForceModel:
         d2s = ds * (1.0 - 2.0 * s) / t.edge_length
         return -t.edge_saturation * s, -t.edge_saturation * ds, -t.edge_saturation * d2s
 
-    def quasi_static(self, h: Array, g: Array, cond: ForceConditions) -> tuple[Array, ...]:
-        """Quasi-static lift and guidance and their gap derivatives (before lag and drag)."""
-        st = self.static_map.evaluate(h, g)
+    def quasi_static(self, h: Array, g: Array, cond: ForceConditions, *, derivatives: bool = True) -> tuple[Array, ...]:
+        """Quasi-static lift and guidance and their gap derivatives (before lag and drag); with
+        ``derivatives=False`` the four derivatives are ``None`` and not computed (the step without lag)."""
+        st = self.static_map.evaluate(h, g, derivatives=derivatives)
         lift, guidance = st.lift, st.guidance
         lift_dh, lift_dg, guidance_dh, guidance_dg = st.lift_dh, st.lift_dg, st.guidance_dh, st.guidance_dg
         if self.terms.edge_fraction > 0.0:
             # U_edge = e(g) U(h, g), e = E - 1;  F_L = -dU_edge/dh,  F_G = -dU_edge/dg.
             e, de, d2e = self._edge_shape(g)
-            u = self.static_map.lift_potential(h, g)
+            u = self.static_map.lift_potential(h, g, second_order=derivatives)
             lift = lift - e * u.u_h
             guidance = guidance - (de * u.u + e * u.u_g)
-            lift_dh = lift_dh - e * u.u_hh
-            lift_dg = lift_dg - (de * u.u_h + e * u.u_hg)
-            guidance_dh = guidance_dh - (de * u.u_h + e * u.u_hg)
-            guidance_dg = guidance_dg - (d2e * u.u + 2.0 * de * u.u_g + e * u.u_gg)
+            if derivatives:
+                lift_dh = lift_dh - e * u.u_hh
+                lift_dg = lift_dg - (de * u.u_h + e * u.u_hg)
+                guidance_dh = guidance_dh - (de * u.u_h + e * u.u_hg)
+                guidance_dg = guidance_dg - (d2e * u.u + 2.0 * de * u.u_g + e * u.u_gg)
         s = cond.speed_factor
         lift, guidance = s * lift, s * guidance
-        lift_dh, lift_dg, guidance_dh, guidance_dg = s * lift_dh, s * lift_dg, s * guidance_dh, s * guidance_dg
+        if derivatives:
+            lift_dh, lift_dg, guidance_dh, guidance_dg = s * lift_dh, s * lift_dg, s * guidance_dh, s * guidance_dg
         if self.terms.circulation != 0.0:
             c = cond.circulation
             guidance = guidance + c * (h - cond.h_ref)
             lift = lift - c * (g - cond.g_ref)
-            guidance_dh = guidance_dh + c
-            lift_dg = lift_dg - c
+            if derivatives:
+                guidance_dh = guidance_dh + c
+                lift_dg = lift_dg - c
         return lift, guidance, lift_dh, lift_dg, guidance_dh, guidance_dg
 
     def forces(self, h: Array, g: Array, h_rate: Array, g_rate: Array, cond: ForceConditions) -> MagnetForces:
-        lift, guidance, lift_dh, lift_dg, guidance_dh, guidance_dg = self.quasi_static(h, g, cond)
+        lagged = self.terms.lift_lag_factor > 0.0 or self.terms.guidance_lag_factor > 0.0
+        lift, guidance, lift_dh, lift_dg, guidance_dh, guidance_dg = self.quasi_static(h, g, cond, derivatives=lagged)
         if self.terms.lift_lag_factor > 0.0:
             lift = lift - cond.lift_lag * (lift_dh * h_rate + lift_dg * g_rate)
         if self.terms.guidance_lag_factor > 0.0:

@@ -166,19 +166,21 @@ class SplineForceMap:
     def has_drag(self) -> bool:
         return self._drag is not None
 
-    def evaluate(self, h: Array, g: Array) -> StaticForces:
-        """Lift, guidance and their first derivatives at gaps ``h, g`` (any matching shape)."""
+    def evaluate(self, h: Array, g: Array, *, derivatives: bool = True) -> StaticForces:
+        """Lift, guidance and (unless ``derivatives=False``, then ``None``) their first derivatives at gaps
+        ``h, g`` (any matching shape)."""
         shape = np.shape(h)
         hf, gf = np.ravel(h), np.ravel(g)
+        lift, guidance = self._lift.ev(hf, gf).reshape(shape), self._guidance.ev(hf, gf).reshape(shape)
+        if not derivatives:
+            return StaticForces(lift, guidance, None, None, None, None)  # type: ignore[arg-type]
         values = (
-            self._lift.ev(hf, gf),
-            self._guidance.ev(hf, gf),
             self._lift.ev(hf, gf, dx=1),
             self._lift.ev(hf, gf, dy=1),
             self._guidance.ev(hf, gf, dx=1),
             self._guidance.ev(hf, gf, dy=1),
         )
-        return StaticForces(*(v.reshape(shape) for v in values))
+        return StaticForces(lift, guidance, *(v.reshape(shape) for v in values))
 
     def drag(self, h: Array, g: Array) -> Array:
         """Tabulated drag (N); only for tables that carry a ``drag_N`` column."""
@@ -186,20 +188,15 @@ class SplineForceMap:
             raise ValueError(f"force table {self.table.source!r} has no drag_N column")
         return self._drag.ev(np.ravel(h), np.ravel(g)).reshape(np.shape(h))
 
-    def lift_potential(self, h: Array, g: Array) -> LiftPotential:
-        """U(h, g) = int_h^inf F_L(h', g) dh' and its derivatives (for the edge term, physics note 4.4)."""
+    def lift_potential(self, h: Array, g: Array, *, second_order: bool = True) -> LiftPotential:
+        """U(h, g) = int_h^inf F_L(h', g) dh' and its derivatives (for the edge term, physics note 4.4); the
+        second derivatives are ``None`` with ``second_order=False``."""
         shape = np.shape(h)
         hf, gf = np.ravel(h), np.ravel(g)
         s = self._potential
-        values = (
-            s.ev(hf, gf),
-            s.ev(hf, gf, dx=1),
-            s.ev(hf, gf, dy=1),
-            s.ev(hf, gf, dx=2),
-            s.ev(hf, gf, dx=1, dy=1),
-            s.ev(hf, gf, dy=2),
-        )
-        return LiftPotential(*(v.reshape(shape) for v in values))
+        orders = [(0, 0), (1, 0), (0, 1)] + ([(2, 0), (1, 1), (0, 2)] if second_order else [])
+        values = [s.ev(hf, gf, dx=dx, dy=dy).reshape(shape) for dx, dy in orders]
+        return LiftPotential(*values, *([None] * (6 - len(values))))  # type: ignore[arg-type]
 
 
 def _lift_potential_grid(table: ForceTable) -> Array:

@@ -20,6 +20,17 @@ def as_params_tuple(params: object, kind: type) -> tuple:
     return items
 
 
+def offset_gaps(
+    gaps: tuple[Array, Array, Array, Array], gap_offsets: Array | None
+) -> tuple[Array, Array, Array, Array]:
+    """Close the gaps by the guideway irregularity ``gap_offsets`` ``(N, 4, n_magnets)``: floor rise, wall
+    intrusion and their rates (m, m/s)."""
+    if gap_offsets is None:
+        return gaps
+    h, g, h_rate, g_rate = gaps
+    return h - gap_offsets[:, 0], g - gap_offsets[:, 1], h_rate - gap_offsets[:, 2], g_rate - gap_offsets[:, 3]
+
+
 def column(rows: Sequence[CommonParams], name: str) -> Array:
     """Parameter (or property) ``name`` of every row, as an ``(N, 1)`` array."""
     return np.array([[getattr(p, name)] for p in rows], dtype=float)

@@ -47,6 +47,7 @@ from maglev_env.physics.common import (
     column,
     equilibrium_mass,
     force_conditions,
+    offset_gaps,
     structural_damping,
 )
 from maglev_env.state import DOF_3DOF
@@ -114,10 +115,7 @@ def magnet_forces_3dof(x: Array, vehicle: Vehicle3DOF, gap_offsets: Array | None
     ``gap_offsets`` ``(N, 4, 2)``: optional guideway irregularity under each magnet, (floor rise, wall
     intrusion, and their rates) in m and m/s; it closes the gaps by that much.
     """
-    h, g, h_rate, g_rate = gaps_3dof(x, vehicle)
-    if gap_offsets is not None:
-        h, g = h - gap_offsets[:, 0], g - gap_offsets[:, 1]
-        h_rate, g_rate = h_rate - gap_offsets[:, 2], g_rate - gap_offsets[:, 3]
+    h, g, h_rate, g_rate = offset_gaps(gaps_3dof(x, vehicle), gap_offsets)
     return vehicle.force_model.forces(h, g, h_rate, g_rate, vehicle.conditions)
 
 

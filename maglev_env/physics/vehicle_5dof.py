@@ -55,6 +55,7 @@ from maglev_env.physics.common import (
     column,
     equilibrium_mass,
     force_conditions,
+    offset_gaps,
     structural_damping,
 )
 from maglev_env.state import DOF_5DOF
@@ -143,10 +144,7 @@ def gaps_5dof(x: Array, vehicle: Vehicle5DOF) -> tuple[Array, Array, Array, Arra
 
 def magnet_forces_5dof(x: Array, vehicle: Vehicle5DOF, gap_offsets: Array | None = None) -> MagnetForces:
     """Per-magnet forces ``(N, 4)`` at state ``x``; ``gap_offsets`` ``(N, 4, 4)`` as in ``magnet_forces_3dof``."""
-    h, g, h_rate, g_rate = gaps_5dof(x, vehicle)
-    if gap_offsets is not None:
-        h, g = h - gap_offsets[:, 0], g - gap_offsets[:, 1]
-        h_rate, g_rate = h_rate - gap_offsets[:, 2], g_rate - gap_offsets[:, 3]
+    h, g, h_rate, g_rate = offset_gaps(gaps_5dof(x, vehicle), gap_offsets)
     return vehicle.force_model.forces(h, g, h_rate, g_rate, vehicle.conditions)
 
 
