@@ -201,3 +201,19 @@ def test_check_env_with_rendering():
 def test_unknown_render_mode_is_rejected():
     with pytest.raises(ValueError, match=r"render_mode 'ascii' is not supported; valid: \['rgb_array', 'human'\]"):
         MaglevEnv(render_mode="ascii")
+
+
+def test_each_coordinate_is_scaled_by_the_gap_it_closes():
+    """Heave, roll and pitch close the vertical gap, slip and yaw the lateral one (at the magnets' arms)."""
+    env3 = gym.make("Maglev3DOF-v0").unwrapped
+    p = env3.params
+    assert env3.scales.displacement[0] == pytest.approx([p.h0, p.g0, p.h0 / p.magnet_half_span])
+    env5 = gym.make("Maglev5DOF-v0").unwrapped
+    q = env5.params
+    a, b = q.fore_aft_arm, q.magnet_half_span
+    assert env5.scales.displacement[0] == pytest.approx([q.z0, q.y0, q.z0 / b, q.z0 / a, q.y0 / a])
+    # The envelope (0.5) is half the lateral gap in slip: an offset of 0.8 g0 leaves it within a step.
+    offset = np.zeros(6)
+    offset[1] = 0.8 * p.g0
+    env3.reset(options={"state": offset})
+    assert env3.step(np.zeros(4, np.float32))[4]["failure"] == "envelope"

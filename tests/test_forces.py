@@ -259,3 +259,16 @@ def test_quasi_static_derivatives_equal_finite_differences(dipole_full):
     for name, analytic in (("lift_dh", lift_dh), ("lift_dg", lift_dg), ("guid_dh", guid_dh), ("guid_dg", guid_dg)):
         scale = np.abs(fd[name]).max()
         assert analytic == pytest.approx(fd[name], abs=1e-6 * scale), name
+
+
+def test_guidance_lag_alone_still_lags_the_guidance(dipole_conservative):
+    lagged = EDSForceModel("lag", dipole_conservative.static_map, terms=MotionTerms(guidance_lag_factor=1.0))
+    c = cond(lagged, 1)
+    h, g = np.full((1, 1), 10 * MM), np.full((1, 1), 12 * MM)
+    rate = np.full((1, 1), 0.02)
+    still = lagged.forces(h, g, 0 * rate, 0 * rate, c)
+    moving = lagged.forces(h, g, rate, rate, c)
+    st = dipole_conservative.static_map.evaluate(h, g)
+    expected = -c.guidance_lag * c.speed_factor * (st.guidance_dh + st.guidance_dg) * rate
+    assert moving.guidance - still.guidance == pytest.approx(expected, rel=1e-10)
+    assert moving.lift == pytest.approx(still.lift, rel=1e-15)  # no lift lag
