@@ -90,9 +90,9 @@ def test_info_carries_the_open_loop_diagnostics_and_reward_terms(env_id):
     assert info["classification"] == report.classification != "stable"
     assert info["spectral_abscissa"] == pytest.approx(report.spectral_abscissa)
     _, reward, _, _, info = env.step(np.zeros(env.action_space.shape, np.float32))
-    terms = [info[k] for k in ("reward/displacement", "reward/velocity", "reward/control")]
+    terms = [info[k] for k in ("reward/displacement", "reward/velocity", "reward/control", "reward/failure")]
     assert reward == pytest.approx(sum(terms))
-    assert info["reward/control"] == 0.0
+    assert info["reward/control"] == 0.0 == info["reward/failure"]
 
 
 @pytest.mark.parametrize(
@@ -216,4 +216,8 @@ def test_each_coordinate_is_scaled_by_the_gap_it_closes():
     offset = np.zeros(6)
     offset[1] = 0.8 * p.g0
     env3.reset(options={"state": offset})
-    assert env3.step(np.zeros(4, np.float32))[4]["failure"] == "envelope"
+    _, reward, terminated, _, info = env3.step(np.zeros(4, np.float32))
+    assert terminated and info["failure"] == "envelope"
+    # The terminating step pays the failure penalty on top of the quadratic cost.
+    assert info["reward/failure"] == -env3.config.failure_penalty == -100.0
+    assert reward == pytest.approx(sum(info[f"reward/{k}"] for k in ("displacement", "velocity", "control", "failure")))

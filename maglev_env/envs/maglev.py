@@ -79,8 +79,9 @@ class MaglevEnv(gym.Env):
     (``observation_noise``) and latency (``observation_delay`` agent steps), drawn from the env's seed.
 
     ## Rewards
-    ``-(w_d |obs_q|^2 + w_v |obs_v|^2 + w_u |action|^2)`` per step, each term in ``info["reward/<term>"]``
-    (``displacement``, ``velocity``, ``control``); weights are constructor arguments.
+    ``-(w_d |obs_q|^2 + w_v |obs_v|^2 + w_u |action|^2)`` per step, and ``-failure_penalty`` (default 100) at
+    a terminating failure; each term in ``info["reward/<term>"]`` (``displacement``, ``velocity``,
+    ``control``, ``failure``); weights and penalty are constructor arguments.
 
     ## Starting State
     The equilibrium plus Gaussian displacements of standard deviation ``initial_perturbation`` (scaled
@@ -216,7 +217,7 @@ class MaglevEnv(gym.Env):
         )
         self._substeps_done += int(steps[0])
         self._record()
-        terms = reward_terms(self.task.observe(self._x), a[np.newaxis], self.config)
+        terms = reward_terms(self.task.observe(self._x), a[np.newaxis], failure, self.config)
         reward = float(sum(v[0] for v in terms.values()))
         code = int(failure[0])
         return self._observation(), reward, code > 0, False, self._info(FAILURES[code] if code else None, terms)

@@ -43,6 +43,10 @@ class TaskConfig:
     """Reward weight on the scaled velocities."""
     weight_control: float = 0.01
     """Reward weight on the normalised actuator commands."""
+    failure_penalty: float = 100.0
+    """Subtracted from the reward at the step an episode terminates by failure (contact, envelope, ...).
+    Without it the cost-only reward pays an agent to crash early: a short episode accrues less cost. 100
+    is about twenty times what the passive vehicle accrues in a 5 s episode that it survives."""
     envelope: float = 0.5
     """An episode ends when any scaled displacement exceeds this: 0.5 = half the static gap at a magnet."""
     initial_perturbation: float = 0.05
@@ -65,7 +69,7 @@ class TaskConfig:
             raise ParameterError("action_mode", f"action_mode {self.action_mode!r} is not one of {list(ACTION_MODES)}")
         _check("max_force_fraction", self.max_force_fraction, 0.0, 10.0)
         _check("actuator_lag", self.actuator_lag, 0.0, 1.0, low_open=False)
-        for name in ("weight_displacement", "weight_velocity", "weight_control"):
+        for name in ("weight_displacement", "weight_velocity", "weight_control", "failure_penalty"):
             _check(name, getattr(self, name), 0.0, 1e6, low_open=False)
         _check("envelope", self.envelope, 0.0, 1.0)
         _check("initial_perturbation", self.initial_perturbation, 0.0, 1.0, low_open=False)
@@ -120,14 +124,16 @@ def observe(x: Array, x_eq: Array, scales: Scales) -> Array:
     return np.clip(np.hstack([dq, dv]), -OBSERVATION_BOUND, OBSERVATION_BOUND).astype(np.float32)
 
 
-def reward_terms(observation: Array, action: Array, config: TaskConfig) -> dict[str, Array]:
-    """The quadratic regulation cost, term by term ``(N,)`` (negative: higher is better)."""
+def reward_terms(observation: Array, action: Array, failure: Array, config: TaskConfig) -> dict[str, Array]:
+    """The quadratic regulation cost, term by term ``(N,)`` (negative: higher is better), and the failure
+    penalty where ``failure`` (``(N,)`` codes, 0 = none) is set."""
     nq = observation.shape[1] // 2
     obs = observation.astype(np.float64)
     return {
         "displacement": -config.weight_displacement * np.sum(obs[:, :nq] ** 2, axis=1),
         "velocity": -config.weight_velocity * np.sum(obs[:, nq:] ** 2, axis=1),
         "control": -config.weight_control * np.sum(np.asarray(action, np.float64) ** 2, axis=1),
+        "failure": np.where(np.asarray(failure) > 0, -config.failure_penalty, 0.0),
     }
 
 

@@ -178,7 +178,7 @@ class MaglevVectorEnv(VectorEnv):
         self._substeps_done[stepping] += steps[stepping]
         self._elapsed[stepping] += 1
         failure[resetting] = 0
-        terms = reward_terms(self.task.observe(self._x), a, self.config)
+        terms = reward_terms(self.task.observe(self._x), a, failure, self.config)
         for value in terms.values():
             value[resetting] = 0.0
         reward = sum(terms.values())
