@@ -17,3 +17,10 @@ ROTATIONS = frozenset({"roll", "pitch", "yaw"})
 def is_rotation(dof: str) -> bool:
     """True for angular coordinates."""
     return dof in ROTATIONS
+
+
+def display_unit(dof: str) -> tuple[float, str]:
+    """``(SI value of one display unit, unit name)``: degrees for angles, millimetres for translations."""
+    from maglev_env.units import DEG, MM
+
+    return (DEG, "deg") if is_rotation(dof) else (MM, "mm")

@@ -9,8 +9,8 @@ import numpy as np
 
 from maglev_env.diagnostics.sweeps import StabilityMap
 from maglev_env.forces.base import Array
-from maglev_env.state import is_rotation
-from maglev_env.units import DEG, MM
+from maglev_env.state import display_unit
+from maglev_env.units import MM
 
 LENGTH_PARAMETERS = {"h0", "g0", "z0", "y0", "zc", "leg_length", "sheet_thickness"}
 
@@ -100,7 +100,7 @@ def plot_time_histories(
     fig, axes = plt.subplots(len(dof_names), 1, figsize=(7, 2.2 * len(dof_names)), sharex=True)
     axes = np.atleast_1d(axes)
     for i, (ax, dof) in enumerate(zip(axes, dof_names, strict=True)):
-        scale, unit = (DEG, "deg") if is_rotation(dof) else (MM, "mm")
+        scale, unit = display_unit(dof)
         for label, q in runs:
             ax.plot(t, q[:, i] / scale, lw=0.9, label=label)
         ax.set_ylabel(f"{dof} ({unit})")

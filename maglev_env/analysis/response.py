@@ -9,8 +9,7 @@ import numpy as np
 from scipy.signal import find_peaks
 
 from maglev_env.forces.base import Array
-from maglev_env.state import is_rotation
-from maglev_env.units import DEG, MM
+from maglev_env.state import display_unit
 
 RUNAWAY_RATE = 0.1
 """A motion ``grows`` if its envelope grows faster than this (1/s) in its linear range, ``decays`` if it
@@ -34,7 +33,7 @@ class DofResponse:
 
     def to_dict(self, dof: str) -> dict[str, Any]:
         """JSON form in the command-line units (mm or degrees)."""
-        scale = DEG if is_rotation(dof) else MM
+        scale, _ = display_unit(dof)
         return {
             "peak_first_second": self.peak_first_second / scale,
             "peak_last_second": self.peak_last_second / scale,

@@ -1,7 +1,7 @@
 """Classical baselines with stable-baselines3's ``predict`` interface (issue 5, first part)."""
 
 from maglev_env.baselines.base import Controller, ZeroController
-from maglev_env.baselines.damping import required_damping_for_env, required_damping_ratio
+from maglev_env.baselines.damping import passive_damping_kwargs, required_damping_for_env, required_damping_ratio
 from maglev_env.baselines.lqr import LQRController, lqr_design
 
 BASELINES = {"zero": ZeroController, "lqr": LQRController}
@@ -13,6 +13,7 @@ __all__ = [
     "LQRController",
     "ZeroController",
     "lqr_design",
+    "passive_damping_kwargs",
     "required_damping_for_env",
     "required_damping_ratio",
 ]

@@ -24,7 +24,13 @@ class ZeroController:
     """No active force: the passive vehicle at its damping ratio."""
 
     def __init__(self, env: Any) -> None:
-        self.action_shape = env.unwrapped.action_space.shape if hasattr(env, "unwrapped") else env.action_space.shape
+        env = getattr(env, "unwrapped", env)
+        self.action_shape = getattr(env, "single_action_space", env.action_space).shape
+        self.observation_size = getattr(env, "single_observation_space", env.observation_space).shape[-1]
+
+    def linearization(self, row: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """``(pi(0), J)``: zero."""
+        return np.zeros(self.action_shape), np.zeros((*self.action_shape, self.observation_size))
 
     def predict(self, observation, state=None, episode_start=None, deterministic=False):
         observation = np.asarray(observation)

@@ -13,29 +13,51 @@ from maglev_env.diagnostics.sweeps import builder_for
 
 MAX_DAMPING_RATIO = 2.0
 """The largest damping ratio the parameters accept."""
+DESIGN_DECAY_RATE = 0.2
+"""Decay rate (1/s) the ``passive-damping`` baseline designs for: the least stable mode decays at least
+this fast (over a 5 s episode, by e^-1), a margin a designer would keep over the bare stability boundary."""
 
 
-def required_damping_ratio(params: Any, force_model: Any, *, xtol: float = 1e-5) -> float:
-    """Smallest zeta that makes the operating point stable (``math.inf`` if none up to 2 does: a
-    divergence, which no damping removes).
+def required_damping_ratio(params: Any, force_model: Any, *, decay_rate: float = 0.0, xtol: float = 1e-5) -> float:
+    """Smallest zeta at which every mode decays at least at ``decay_rate`` (1/s; 0: the stability boundary),
+    ``math.inf`` if none up to 2 does (a divergence, which no damping removes).
 
-    Brent's method on the spectral abscissa as a function of zeta; it assumes the abscissa falls through 0
-    once (true for the paper's operating points; a sweep would show otherwise).
+    Brent's method on the spectral abscissa as a function of zeta; it assumes the abscissa falls through
+    ``-decay_rate`` once (true for the paper's operating points; a sweep would show otherwise).
     """
     build = builder_for(params)
 
-    def abscissa(zeta: float) -> float:
-        return analyse(build(dataclasses.replace(params, zeta=zeta), force_model))[0].spectral_abscissa
+    def margin(zeta: float) -> float:
+        return analyse(build(dataclasses.replace(params, zeta=zeta), force_model))[0].spectral_abscissa + decay_rate
 
     low = params.zeta
-    if abscissa(low) < 0.0:
+    if margin(low) < 0.0:
         return float(low)
-    if abscissa(MAX_DAMPING_RATIO) >= 0.0:
+    if margin(MAX_DAMPING_RATIO) >= 0.0:
         return math.inf
-    return float(brentq(abscissa, low, MAX_DAMPING_RATIO, xtol=xtol))
+    return float(brentq(margin, low, MAX_DAMPING_RATIO, xtol=xtol))
 
 
-def required_damping_for_env(env: Any) -> float:
-    """:func:`required_damping_ratio` at an environment's operating point and force model."""
+def required_damping_for_env(env: Any, decay_rate: float = 0.0) -> float:
+    """:func:`required_damping_ratio` at an environment's (nominal) operating point and force model."""
     task = env.unwrapped.task
-    return required_damping_ratio(task.params[0], task.vehicle.force_model)
+    return required_damping_ratio(task.params[0], task.vehicle.force_model, decay_rate=decay_rate)
+
+
+def passive_damping_kwargs(env: Any, decay_rate: float = DESIGN_DECAY_RATE) -> tuple[float, dict[str, Any]]:
+    """The ``passive-damping`` baseline: ``(required zeta, env kwargs)`` of the same environment with its
+    structural damping raised to that zeta and no active force (the policy is :class:`ZeroController`).
+
+    A randomised zeta range is shifted by the same amount. Where no damping suffices (divergence) the
+    vehicle gets the largest damping the parameters accept, so the comparison shows it still fails.
+    """
+    unwrapped = env.unwrapped
+    nominal = unwrapped.base_params.zeta
+    required = required_damping_ratio(unwrapped.base_params, unwrapped.task.vehicle.force_model, decay_rate=decay_rate)
+    target = min(required, MAX_DAMPING_RATIO)
+    kwargs: dict[str, Any] = {"zeta": target}
+    if "zeta" in unwrapped.randomize:
+        low, high = unwrapped.randomize["zeta"]
+        shift = target - nominal
+        kwargs["randomize"] = {**unwrapped.randomize, "zeta": (low + shift, min(high + shift, MAX_DAMPING_RATIO))}
+    return required, kwargs

@@ -60,14 +60,64 @@ def lqr_design(task: Any, row: int = 0, control_weight: float | None = None) -> 
     return LQRDesign(a, b, q, r, p, k)
 
 
+def task_of(env: Any) -> Any:
+    """The :class:`~maglev_env.envs.core.TaskBatch` behind a single env, a vector env or an ``SB3VecEnv``
+    (through any SB3 ``VecEnv`` wrappers)."""
+    while hasattr(env, "venv"):
+        env = env.venv
+    task = getattr(getattr(env, "unwrapped", env), "task", None)
+    if task is None:
+        raise ValueError(f"{type(env).__name__} is not a maglev_env environment (it has no task)")
+    return task
+
+
 class LQRController:
-    """``a = clip(-K o, -1, 1)``: LQR on the linearised plant, saturated at the actuator limits."""
+    """``a = clip(-K o, -1, 1)``: LQR on the linearised plant, saturated at the actuator limits.
+
+    Gain-scheduled: the gain of each sub-environment is designed for its current operating point, read from
+    the environment at every ``predict`` (under domain randomisation each episode draws a new one; designs are
+    cached by operating point). ``design`` is the nominal (first row's) design at construction.
+    """
+
+    MAX_CACHED = 4096
 
     def __init__(self, env: Any, control_weight: float | None = None) -> None:
-        task = env.unwrapped.task
-        self.design = lqr_design(task, 0, control_weight)
+        self.env, self.control_weight = env, control_weight
+        self._cache: dict[Any, LQRDesign] = {}
+        self._scheduled_for: tuple | None = None
+        self._gains = np.zeros((0, 0, 0))
+        self.design = self.design_for(task_of(env), 0)
+
+    def design_for(self, task: Any, row: int) -> LQRDesign:
+        """The (cached) design of one row's operating point."""
+        key = task.params[row]
+        if key not in self._cache:
+            if len(self._cache) >= self.MAX_CACHED:
+                self._cache.clear()
+            self._cache[key] = lqr_design(task, row, self.control_weight)
+        return self._cache[key]
+
+    def gains(self) -> Array:
+        """``(N, n_u, n_obs)``: the gain of every sub-environment at its current operating point."""
+        task = task_of(self.env)
+        if task.params is not self._scheduled_for:
+            self._gains = np.stack([self.design_for(task, row).k for row in range(task.n)])
+            self._scheduled_for = task.params
+        return self._gains
+
+    def linearization(self, row: int = 0) -> tuple[Array, Array]:
+        """``(pi(0), J)`` of sub-environment ``row``: ``(0, -K)``."""
+        k = self.gains()[row]
+        return np.zeros(k.shape[0]), -k
 
     def predict(self, observation, state=None, episode_start=None, deterministic=False):
         observation = np.asarray(observation, dtype=np.float64)
-        action = -observation @ self.design.k.T
+        gains = self.gains()
+        batch = observation.reshape(-1, observation.shape[-1])
+        if batch.shape[0] != gains.shape[0]:
+            raise ValueError(
+                f"LQRController got {batch.shape[0]} observations for an environment of {gains.shape[0]} "
+                "sub-environments; build it from the environment it acts on"
+            )
+        action = -np.einsum("nuo,no->nu", gains, batch).reshape(*observation.shape[:-1], -1)
         return np.clip(action, -1.0, 1.0).astype(np.float32), state

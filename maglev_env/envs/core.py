@@ -6,6 +6,7 @@ object with N rows, so both run exactly the same arithmetic.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 from collections.abc import Sequence
 from typing import Any
@@ -170,6 +171,21 @@ class TaskBatch:
         displacement[rows], velocity[rows] = fresh.scales.displacement, fresh.scales.velocity
         self.scales = type(self.scales)(displacement, velocity)
         self._set_magnet_positions()
+
+    ROW_FIELDS = ("x_eq", "classification", "spectral_abscissa", "force_scale", "magnet_x", "speed")
+
+    def select(self, rows: Sequence[int]) -> TaskBatch:
+        """The task of the given rows (repeats allowed), without solving anything again."""
+        index = np.asarray(rows, dtype=int)
+        out = copy.copy(self)
+        out.vehicle = self.vehicle.select(index)
+        out.params = out.vehicle.params
+        out.system = ActuatedVehicle(out.vehicle) if self.config.action_mode == "per_magnet" else out.vehicle
+        for name in self.ROW_FIELDS:
+            setattr(out, name, getattr(self, name)[index])
+        out.scales = type(self.scales)(self.scales.displacement[index], self.scales.velocity[index])
+        out.n = index.size
+        return out
 
     def _arms(self, p: CommonParams) -> list[float]:
         """Length that turns each coordinate into motion at a magnet (1 for translations)."""

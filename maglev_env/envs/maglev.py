@@ -148,6 +148,11 @@ class MaglevEnv(gym.Env):
         if getattr(self, "_renderer", None) is not None:
             self._renderer.params = params
 
+    @property
+    def state(self) -> np.ndarray:
+        """The true physical state ``(n_state,)`` (SI; the equilibrium is ``x_eq[0]``), a copy."""
+        return self._x[0].copy()
+
     def _observation(self) -> np.ndarray:
         observed = self.task.observe(self._x)
         if self.config.observation_noise > 0.0:

@@ -76,6 +76,11 @@ class MaglevVectorEnv(VectorEnv):
         self._last_observation = np.zeros((self.num_envs, 2 * nq), np.float32)
         self._phases = np.zeros((self.num_envs, 2, 2, 12))
 
+    @property
+    def state(self) -> np.ndarray:
+        """The true physical states ``(num_envs, n_state)`` (SI; equilibria in ``task.x_eq``), a copy."""
+        return self._x.copy()
+
     # -- helpers -------------------------------------------------------------------------------------------
     def _reset_rows(self, rows: np.ndarray, options: dict[str, Any] | None) -> None:
         if self.randomize and len(rows):

@@ -1,0 +1,1 @@
+"""Evaluation of policies: seeded rollouts, metrics, closed-loop eigenvalues, comparison reports."""

@@ -1,0 +1,181 @@
+"""Eigenvalues of the closed loop, for any policy, LQR and a trained PPO network alike.
+
+The plant is what the environment executes between two agent steps: ``substeps`` RK4 steps with the
+first-order actuators following a held command (:meth:`~maglev_env.envs.core.TaskBatch.advance`). Its
+linearisation at the equilibrium is the discrete map ``z+ = Phi z + Gamma a`` on ``z = (x - x_eq, f)``
+(state and actuator forces), by central differences of that same function (no second model). A policy is
+linearised at the zero observation, ``a ~ pi(0) + J o`` with ``o = T (x - x_eq)``; for a stable-baselines3
+policy ``J`` is the Jacobian of its deterministic action by torch autograd, otherwise by central differences
+of ``predict``. The closed loop ``Phi + Gamma J T`` has eigenvalues ``mu``, reported as the equivalent
+continuous ``s = ln(mu) / dt`` (so they sit beside the open-loop eigenvalues of the ``rhs``, and the
+actuator poles appear at ``-1/tau``). Sensor noise is left out; an observation delay is not modelled yet
+(:func:`closed_loop` refuses it).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy.optimize import brentq
+
+from maglev_env.diagnostics.linearize import linearize
+from maglev_env.forces.base import Array
+
+RELATIVE_STEP = 1e-5
+"""Central-difference step, relative to each coordinate's scale (state, force, action)."""
+
+
+def discrete_plant(task: Any, row: int = 0) -> tuple[Array, Array]:
+    """``(Phi, Gamma)`` of one agent step of one row, ``z = (x - x_eq, f)``: ``(nx + nu)^2`` and ``(nx + nu, nu)``."""
+    nx, nu = task.vehicle.nx, task.nu
+    scale_x = np.concatenate([task.scales.displacement[row], task.scales.velocity[row]])
+    scales = np.concatenate([scale_x, task.force_scale[row], np.ones(nu)])  # z then a
+    n_in = nx + 2 * nu
+    steps = RELATIVE_STEP * scales
+    perturbed = np.concatenate([np.diag(steps), -np.diag(steps)])  # (2 n_in, n_in)
+    batch = task.select([row] * 2 * n_in)
+    x = batch.x_eq + perturbed[:, :nx]
+    force, action = perturbed[:, nx : nx + nu], perturbed[:, nx + nu :]
+    x_next, f_next, failure, _ = batch.advance(x, force, action)
+    if failure.any():
+        raise RuntimeError("the linearisation step left the equilibrium's neighbourhood; this is a bug")
+    out = np.hstack([x_next - batch.x_eq, f_next])  # (2 n_in, nx + nu)
+    jacobian = ((out[:n_in] - out[n_in:]) / (2.0 * steps[:, np.newaxis])).T  # (nx + nu, n_in)
+    return jacobian[:, : nx + nu], jacobian[:, nx + nu :]
+
+
+def policy_jacobian(policy: Any, n_obs: int, *, row: int = 0, step: float = 1e-4) -> tuple[Array, Array]:
+    """``(pi(0), J)`` of a policy's deterministic action at the zero observation: ``(nu,)``, ``(nu, n_obs)``.
+
+    A baseline's own ``linearization(row)`` (exact), torch autograd through an SB3 policy (``policy.policy``
+    of a model), or central differences of ``predict`` on a batch of observations for anything else.
+    """
+    if hasattr(policy, "linearization"):
+        bias, jacobian = policy.linearization(row)
+        return np.asarray(bias, dtype=float), np.asarray(jacobian, dtype=float)
+    network = getattr(policy, "policy", None)
+    if network is not None and hasattr(network, "get_distribution"):
+        import torch
+
+        def mean_action(o: torch.Tensor) -> torch.Tensor:
+            return network.get_distribution(o.unsqueeze(0)).distribution.mean[0]
+
+        zero = torch.zeros(n_obs, dtype=torch.float32, device=network.device)
+        with torch.enable_grad():
+            jacobian = torch.autograd.functional.jacobian(mean_action, zero)
+        with torch.no_grad():
+            bias = mean_action(zero)
+        return bias.cpu().numpy().astype(float), jacobian.cpu().numpy().astype(float)
+    eye = np.eye(n_obs)
+    batch = np.concatenate([step * eye, -step * eye, np.zeros((1, n_obs))]).astype(np.float64)
+    actions = np.asarray(policy.predict(batch, deterministic=True)[0], dtype=float)
+    return actions[-1], ((actions[:n_obs] - actions[n_obs : 2 * n_obs]) / (2.0 * step)).T
+
+
+def continuous_equivalent(multipliers: Array, dt: float) -> Array:
+    """``s = ln(mu) / dt`` (principal branch: frequencies up to the Nyquist rate ``pi / dt``)."""
+    return np.log(multipliers.astype(complex)) / dt
+
+
+@dataclass(frozen=True)
+class ClosedLoop:
+    """Open- and closed-loop eigenvalues of one operating point under one policy."""
+
+    open_loop: Array
+    """Eigenvalues of the vehicle's ``rhs`` linearisation (continuous, 1/s; no actuators)."""
+    closed_loop: Array
+    """Continuous equivalents of the sampled closed loop's multipliers (1/s; includes actuator poles)."""
+    multipliers: Array
+    """Eigenvalues of ``Phi + Gamma J T`` (stable inside the unit circle)."""
+    bias: Array
+    """``pi(0)``: the policy's action at the equilibrium (0 for a symmetric controller)."""
+    gain: Array
+    """``J`` (normalised action per observation unit)."""
+    gain_margin: tuple[float, float]
+    """``(low, high)``: the closed loop stays stable when ``J`` is scaled by any factor in this range around
+    1 (``nan`` on both sides if it is not stable at 1; ``inf`` if no upper limit was found up to 1000)."""
+    control_dt: float
+
+    @property
+    def stable(self) -> bool:
+        return bool(np.abs(self.multipliers).max() < 1.0)
+
+    @property
+    def spectral_abscissa(self) -> float:
+        """Largest real part of the closed loop (1/s)."""
+        return float(self.closed_loop.real.max())
+
+    def to_dict(self) -> dict[str, Any]:
+        def modes(values: Array) -> list[dict[str, float]]:
+            keep = sorted((s for s in values if s.imag >= 0.0), key=lambda s: -s.real)
+            return [
+                {
+                    "eigenvalue": [float(s.real), float(s.imag)],
+                    "frequency_hz": float(abs(s) / (2.0 * np.pi)),
+                    "damping_ratio": float(-s.real / abs(s)) if abs(s) > 0 else 1.0,
+                }
+                for s in keep
+            ]
+
+        low, high = self.gain_margin
+        return {
+            "stable": self.stable,
+            "open_loop_spectral_abscissa": float(self.open_loop.real.max()),
+            "closed_loop_spectral_abscissa": self.spectral_abscissa,
+            "spectral_radius": float(np.abs(self.multipliers).max()),
+            "gain_margin": {"low": low, "high": high},
+            "bias_max_abs": float(np.abs(self.bias).max()),
+            "open_loop": modes(self.open_loop),
+            "closed_loop": modes(self.closed_loop),
+        }
+
+
+def _spectral_radius(phi: Array, coupling: Array, factor: float) -> float:
+    return float(np.abs(np.linalg.eigvals(phi + factor * coupling)).max())
+
+
+def gain_margin(phi: Array, coupling: Array, *, high: float = 1000.0) -> tuple[float, float]:
+    """Range of gain factors ``k`` around 1 for which ``Phi + k Gamma J T`` is stable (spectral radius < 1)."""
+
+    def excess(log_k: float) -> float:
+        return _spectral_radius(phi, coupling, float(np.exp(log_k))) - 1.0
+
+    if excess(0.0) >= 0.0:
+        return (float("nan"), float("nan"))
+    grid = np.linspace(0.0, np.log(high), 60)
+    up = next((i for i, v in enumerate(grid) if excess(v) >= 0.0), None)
+    upper = float(np.exp(brentq(excess, grid[up - 1], grid[up]))) if up else float("inf")
+    if excess(np.log(1e-6)) < 0.0:
+        return (0.0, upper)
+    grid = np.linspace(0.0, np.log(1e-6), 60)
+    down = next(i for i, v in enumerate(grid) if excess(v) >= 0.0)
+    return (float(np.exp(brentq(excess, grid[down], grid[down - 1]))), upper)
+
+
+def closed_loop(task: Any, policy: Any, row: int = 0) -> ClosedLoop:
+    """Linearise the sampled closed loop of ``policy`` on one row of a task (see the module docstring)."""
+    if task.config.observation_delay:
+        raise ValueError(
+            f"closed_loop does not model an observation delay yet (observation_delay = "
+            f"{task.config.observation_delay}); analyse the configuration without it"
+        )
+    nx, nu = task.vehicle.nx, task.nu
+    phi, gamma = discrete_plant(task, row)
+    scale_x = np.concatenate([task.scales.displacement[row], task.scales.velocity[row]])
+    bias, jacobian = policy_jacobian(policy, nx, row=row)
+    observe = np.hstack([np.diag(1.0 / scale_x), np.zeros((nx, nu))])  # o = T (x - x_eq)
+    coupling = gamma @ jacobian @ observe
+    multipliers = np.linalg.eigvals(phi + coupling)
+    a, _ = linearize(task.vehicle.select([row]), task.x_eq[row : row + 1])
+    dt = task.config.control_dt
+    return ClosedLoop(
+        open_loop=np.linalg.eigvals(a[0]),
+        closed_loop=continuous_equivalent(multipliers, dt),
+        multipliers=multipliers,
+        bias=bias,
+        gain=jacobian,
+        gain_margin=gain_margin(phi, coupling),
+        control_dt=dt,
+    )

@@ -1,0 +1,95 @@
+"""Closed-loop eigenvalues: the sampled plant against the continuous one, policy Jacobians, gain margins."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import maglev_env
+from maglev_env.baselines import LQRController, ZeroController
+from maglev_env.diagnostics import linearize
+from maglev_env.evaluation.closed_loop import closed_loop, discrete_plant, gain_margin, policy_jacobian
+
+ENV_IDS = sorted(maglev_env.ENV_IDS)
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_sampled_open_loop_has_the_continuous_eigenvalues_and_the_actuator_poles(env_id):
+    """ln(eig(Phi)) / dt of the RK4 map over one agent step equals eig(A) of the rhs, plus -1/tau per actuator."""
+    env = gym.make(env_id)
+    task = env.unwrapped.task
+    loop = closed_loop(task, ZeroController(env))
+    a, _ = linearize(task.vehicle, task.x_eq)
+    expected = np.concatenate([np.linalg.eigvals(a[0]), np.full(task.nu, -1.0 / task.config.actuator_lag)])
+    got = np.sort_complex(loop.closed_loop)
+    np.testing.assert_allclose(got, np.sort_complex(expected), rtol=1e-5, atol=1e-4)
+    assert loop.stable is False and np.isnan(loop.gain_margin[0])
+
+
+def test_discrete_input_matrix_matches_the_held_force_through_the_lag():
+    """Gamma's actuator rows: a unit command moves the force by (1 - exp(-dt / tau)) of the limit in one step."""
+    env = gym.make("Maglev3DOF-v0")
+    task = env.unwrapped.task
+    phi, gamma = discrete_plant(task)
+    nx, nu = task.vehicle.nx, task.nu
+    decay = np.exp(-task.config.control_dt / task.config.actuator_lag)
+    np.testing.assert_allclose(gamma[nx:], np.diag((1.0 - decay) * task.force_scale[0]), rtol=1e-6)
+    np.testing.assert_allclose(phi[nx:, nx:], decay * np.eye(nu), rtol=1e-6, atol=1e-12)
+    np.testing.assert_allclose(phi[nx:, :nx], 0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+def test_lqr_sampled_closed_loop_is_stable_at_the_papers_operating_points(env_id):
+    env = gym.make(env_id)
+    loop = closed_loop(env.unwrapped.task, LQRController(env))
+    assert loop.stable and loop.spectral_abscissa < -1.0
+    low, high = loop.gain_margin
+    assert low < 1.0 < high
+
+
+def test_gain_margin_of_a_scalar_loop():
+    """|1.2 - 0.5 k| < 1 for k in (0.4, 4.4)."""
+    low, high = gain_margin(np.array([[1.2]]), np.array([[-0.5]]))
+    assert low == pytest.approx(0.4, rel=1e-6) and high == pytest.approx(4.4, rel=1e-6)
+    low, high = gain_margin(np.array([[0.5]]), np.array([[-0.1]]))
+    assert low == 0.0 and high == pytest.approx(15.0, rel=1e-6)
+
+
+def test_ppo_jacobian_by_autograd_equals_central_differences():
+    from stable_baselines3 import PPO
+
+    env = gym.make("Maglev5DOF-v0")
+    model = PPO("MlpPolicy", env, seed=0, device="cpu", policy_kwargs={"net_arch": [16, 16]})
+    bias, jacobian = policy_jacobian(model, 10)
+    assert jacobian.shape == (8, 10)
+
+    import copy
+
+    import torch
+
+    double = copy.deepcopy(model.policy).double()
+
+    class Numeric:  # the same network in float64, seen only through predict (no autograd)
+        def predict(self, obs, deterministic=True):
+            with torch.no_grad():
+                latent = double.mlp_extractor.forward_actor(torch.as_tensor(obs, dtype=torch.float64))
+                return double.action_net(latent).numpy(), None
+
+    fd_bias, fd = policy_jacobian(Numeric(), 10, step=1e-5)
+    np.testing.assert_allclose(bias, fd_bias, atol=1e-6)
+    np.testing.assert_allclose(jacobian, fd, rtol=1e-4, atol=1e-6)
+
+
+def test_lqr_jacobian_is_minus_its_gain():
+    env = gym.make("Maglev3DOF-v0")
+    controller = LQRController(env)
+    bias, jacobian = policy_jacobian(controller, 6)
+    np.testing.assert_array_equal(jacobian, -controller.design.k)
+    assert not bias.any()
+
+
+def test_closed_loop_refuses_an_observation_delay():
+    env = gym.make("Maglev3DOF-v0", observation_delay=2)
+    with pytest.raises(ValueError, match="observation delay"):
+        closed_loop(env.unwrapped.task, LQRController(env))
