@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed-stamp
 # torch first, pinned to the CPU wheel on this machine's disk: any other torch request downloads gigabytes.
 TORCH := torch==2.13.0
 
-.PHONY: install demo test test-fast lint tables calibrate clean
+.PHONY: install demo reproduce test test-fast lint tables calibrate clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -17,7 +17,11 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)
 
-demo: install  ## regenerate the paper's 3-DOF results into results/ and print the claims table
+demo: install  ## train a short PPO on Maglev5DOF-v0 and compare it with the passive vehicle and LQR (< 10 min)
+	$(BIN)/maglev train --config configs/ppo/maglev5dof-demo.yaml --out runs --overwrite
+	$(BIN)/maglev compare --config configs/compare/maglev5dof-demo.yaml --ppo-model runs/maglev5dof-demo/model.zip --out results/compare
+
+reproduce: install  ## regenerate the paper's 3-DOF and 5-DOF results into results/ and print the claims table
 	$(BIN)/maglev reproduce --out results
 
 test: install  ## the whole suite, on both cores

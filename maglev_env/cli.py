@@ -1,4 +1,4 @@
-"""The ``maglev`` command line: stability, simulate, map, reproduce.
+"""The ``maglev`` command line: stability, simulate, map, reproduce, train, evaluate, compare.
 
 Gaps are in millimetres and angles in degrees here (the paper's units); everything is converted to SI at
 this boundary (:mod:`maglev_env.units`). Bad arguments exit with status 2 and a one-line message naming
@@ -18,7 +18,7 @@ import numpy as np
 
 from maglev_env import __version__
 from maglev_env.params import ParameterError, Vehicle3DOFParams
-from maglev_env.state import is_rotation
+from maglev_env.state import display_unit, is_rotation
 from maglev_env.units import DEG, MM
 
 MODELS = ("3dof", "5dof")
@@ -226,7 +226,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         print(f"{'dof':<6} {'peak 0-1 s':>12} {'peak last 1 s':>14} {'growth 1/s':>11}  trend")
         for dof, r in responses.items():
             d = r.to_dict(dof)
-            unit = "deg" if is_rotation(dof) else "mm"
+            _, unit = display_unit(dof)
             print(
                 f"{dof:<6} {d['peak_first_second']:>9.4g} {unit:<3}{d['peak_last_second']:>11.4g} {unit:<3}"
                 f"{d['growth_rate']:>+10.4f}  {d['trend']}"
@@ -311,6 +311,92 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     return 1 if failed and args.strict else 0
 
 
+def _int_at_least(minimum: int, what: str):
+    """An argparse type: an integer >= ``minimum``."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = None
+        if value is None or value < minimum:
+            raise argparse.ArgumentTypeError(f"expected a {what} integer, got {text!r}")
+        return value
+
+    return parse
+
+
+_positive_int = _int_at_least(1, "positive")
+_non_negative_int = _int_at_least(0, "non-negative")
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from maglev_env.training.config import TrainConfig, load_config
+    from maglev_env.training.ppo import load_run_config, train
+
+    if args.resume is not None:
+        if args.config is not None:
+            raise CliError("--config", "a resumed run keeps its own config.yaml; give --resume alone")
+        config = load_run_config(args.resume)
+    elif args.config is None:
+        raise CliError("--config", "required (or --resume RUN_DIR to continue a run)")
+    else:
+        config = load_config(args.config, TrainConfig)
+    overrides = {}
+    if args.total_timesteps is not None:
+        overrides["total_timesteps"] = args.total_timesteps
+    if args.seed is not None:
+        if args.resume is not None:
+            raise CliError("--seed", "a resumed run keeps its seed")
+        overrides["seed"] = args.seed
+    if overrides:
+        config = TrainConfig.model_validate({**config.model_dump(), **overrides})
+    run_dir = train(
+        config,
+        args.out,
+        resume=args.resume,
+        overwrite=args.overwrite,
+        progress=not args.no_progress,
+        command=["maglev", *sys.argv[1:]],
+    )
+    print(f"run folder: {run_dir}  (model: {run_dir / 'model.zip'})")
+    return 0
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    from maglev_env.evaluation.rollout import evaluate
+
+    evaluation = evaluate(args.policy, args.env, args.episodes, args.seed, progress=not args.json)
+    summary = evaluation.summary()
+    if args.json:
+        _emit(summary)
+        return 0
+    last = args.seed + args.episodes - 1
+    print(f"{summary['policy']} on {args.env}: {summary['episodes']} episodes (seeds {args.seed}..{last})")
+    print(
+        f"mean return {summary['mean_return']:.4g}   failure rate {summary['failure_rate']:.3g}   "
+        f"control energy {summary['control_energy']:.4g} s   settling {summary['settling_time_s']} s"
+    )
+    for dof, rms in summary["rms"].items():
+        print(f"  {dof:<6} rms {rms:9.4g} {summary['units'][dof]:<3}  peak {summary['peak'][dof]:9.4g}")
+    return 0
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from maglev_env.evaluation.compare import compare
+    from maglev_env.training.config import CompareConfig, load_config
+
+    config = load_config(args.config, CompareConfig)
+    if args.ppo_model is not None:
+        config = CompareConfig.model_validate({**config.model_dump(), "ppo_model": str(args.ppo_model)})
+    document = compare(config, args.out, progress=not args.json)
+    if args.json:
+        _emit(document)
+    else:
+        print(Path(args.out, "report.md").read_text())
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="maglev", description=__doc__.split("\n\n")[0])
     parser.add_argument("--version", action="version", version=f"maglev_env {__version__}")
@@ -341,6 +427,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print the claims as JSON")
     p.add_argument("--strict", action="store_true", help="exit 1 if any required claim fails (known gaps included)")
     p.set_defaults(func=cmd_reproduce)
+
+    p = sub.add_parser("train", help="train PPO on a maglev env from a YAML config")
+    p.add_argument("--config", type=Path, default=None, help="training config, e.g. configs/ppo/maglev5dof.yaml")
+    p.add_argument("--total-timesteps", type=_positive_int, default=None, help="override total_timesteps")
+    p.add_argument("--seed", type=_non_negative_int, default=None, help="override the seed")
+    p.add_argument("--out", default="runs", help="parent folder of the run folder (default runs/)")
+    p.add_argument("--resume", type=Path, default=None, help="continue runs/<run> from its last checkpoint")
+    p.add_argument("--overwrite", action="store_true", help="start an existing run folder again")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_train)
+
+    p = sub.add_parser("evaluate", help="seeded episodes of one policy, with motion and control metrics")
+    p.add_argument("--policy", required=True, help="zero, passive-damping, lqr, or PATH/model.zip")
+    p.add_argument("--env", default="Maglev5DOF-v0", help="registered env id (default Maglev5DOF-v0)")
+    p.add_argument("--episodes", type=_positive_int, default=20, help="number of episodes (default 20)")
+    p.add_argument("--seed", type=_non_negative_int, default=0, help="episode i uses seed + i (default 0)")
+    p.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    p.set_defaults(func=cmd_evaluate)
+
+    p = sub.add_parser("compare", help="passive vs passive-damping vs LQR vs PPO: report, JSON and plots")
+    p.add_argument("--config", type=Path, required=True, help="e.g. configs/compare/maglev5dof.yaml")
+    p.add_argument("--out", default="results/compare", help="output folder (default results/compare/)")
+    p.add_argument("--ppo-model", type=Path, default=None, help="override the config's ppo_model")
+    p.add_argument("--json", action="store_true", help="print results.json instead of the report")
+    p.set_defaults(func=cmd_compare)
     return parser
 
 

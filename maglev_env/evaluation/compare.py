@@ -1,0 +1,320 @@
+"""Passive vs passive-damping vs LQR vs PPO on the same seeded episodes: ``maglev compare``.
+
+Writes ``results.json`` (every metric, the closed-loop eigenvalues, config, seed, versions), ``report.md``
+(the tables and the issue's targets, judged) and PNGs: ``histories_<scenario>.png`` (the motions of one
+episode under each controller), ``metrics_<scenario>.png`` (bar charts) and ``eigenvalues.png`` (open- vs
+closed-loop eigenvalues at the first scenario's nominal operating point). The closed loop of every
+scenario is linearised at its operating point without randomisation and noise.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+import maglev_env
+from maglev_env.evaluation.closed_loop import ClosedLoop, closed_loop
+from maglev_env.evaluation.rollout import Evaluation, PolicyHandle, evaluate, resolve_policy
+from maglev_env.state import display_unit
+from maglev_env.training.config import CompareConfig, ConfigError, dump_config
+
+LABELS = {"zero": "passive", "passive-damping": "passive damping", "lqr": "LQR", "ppo": "PPO"}
+COLOURS = {"zero": "tab:red", "passive-damping": "tab:orange", "lqr": "tab:blue", "ppo": "tab:green"}
+NO_CONTACT_TARGET = 0.95
+RMS_RATIO_TARGET = 1.5
+ACTUATOR_POLE_CUTOFF = -100.0
+"""Eigenvalues left of this (1/s) are the actuators' (-1/tau = -200 1/s at the default lag); not plotted."""
+
+
+def scaled_rms(evaluation: Evaluation) -> float:
+    """RMS of the scaled displacements (every dof, step and episode): one number for "how much it moves"."""
+    return float(np.sqrt(np.nanmean(evaluation.scaled**2)))
+
+
+def _handles(config: CompareConfig, kwargs: dict[str, Any]) -> dict[str, PolicyHandle]:
+    handles = {}
+    for name in config.policies:
+        if name == "ppo":
+            if config.ppo_model is None:
+                raise ConfigError("policies lists 'ppo' but ppo_model (the trained model.zip) is not set")
+            handles[name] = resolve_policy(config.ppo_model, config.env.id, kwargs)
+        else:
+            handles[name] = resolve_policy(name, config.env.id, kwargs)
+    return handles
+
+
+def _closed_loop(handle: PolicyHandle, env_id: str, kwargs: dict[str, Any]) -> ClosedLoop | str:
+    """Closed loop at the nominal operating point (randomisation and noise off), or why it was skipped."""
+    nominal = {k: v for k, v in handle.env_kwargs.items() if k not in ("randomize", "observation_noise")}
+    if nominal.get("observation_delay"):
+        return "skipped: observation delay is not modelled by the closed-loop linearisation"
+    env = gym.make(env_id, **nominal)
+    try:
+        return closed_loop(env.unwrapped.task, handle.controller(env))
+    finally:
+        env.close()
+
+
+def targets(results: dict[str, dict[str, Any]], evaluations: dict[str, Evaluation]) -> dict[str, Any]:
+    """The issue's PPO targets on one scenario (only where PPO, LQR and the passive vehicle were run)."""
+    if not {"ppo", "lqr", "zero"} <= set(evaluations):
+        return {}
+    passive = np.array([f is not None for f in evaluations["zero"].failures])
+    ppo_ok = np.array([f is None for f in evaluations["ppo"].failures])
+    survival = float(ppo_ok[passive].mean()) if passive.any() else None
+    ratio = results["ppo"]["rms_scaled"] / results["lqr"]["rms_scaled"]
+    return {
+        "passive_failed_episodes": int(passive.sum()),
+        "ppo_survival_where_passive_fails": survival,
+        "no_contact_target": NO_CONTACT_TARGET,
+        "no_contact_met": survival is not None and survival >= NO_CONTACT_TARGET,
+        "ppo_over_lqr_rms": ratio,
+        "rms_ratio_target": RMS_RATIO_TARGET,
+        "rms_within_target": ratio <= RMS_RATIO_TARGET,
+        "ppo_beats_lqr_rms": ratio <= 1.0,
+    }
+
+
+def compare(config: CompareConfig, out: str | Path, *, progress: bool = True) -> dict[str, Any]:
+    """Run every policy on every scenario and write the report into ``out``; returns ``results.json``'s content."""
+    from maglev_env.training.ppo import git_revision
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    document: dict[str, Any] = {
+        "config": config.model_dump(mode="json"),
+        "seed": config.seed,
+        "version": maglev_env.__version__,
+        "git_revision": git_revision(),
+        "scenarios": {},
+    }
+    kept: dict[str, dict[str, Evaluation]] = {}
+    loops: dict[str, ClosedLoop] = {}
+    for scenario, spec in config.scenarios.items():
+        kwargs = {**config.env.kwargs, **spec.kwargs}
+        handles = _handles(config, kwargs)
+        evaluations, results = {}, {}
+        for name, handle in handles.items():
+            evaluation = evaluate(handle, config.env.id, config.episodes, config.seed, progress=progress)
+            summary = evaluation.summary()
+            summary["rms_scaled"] = scaled_rms(evaluation)
+            loop = _closed_loop(handle, config.env.id, kwargs)
+            summary["closed_loop"] = loop.to_dict() if isinstance(loop, ClosedLoop) else loop
+            if isinstance(loop, ClosedLoop) and scenario == next(iter(config.scenarios)):
+                loops[name] = loop
+            evaluations[name], results[name] = evaluation, summary
+        kept[scenario] = evaluations
+        document["scenarios"][scenario] = {
+            "description": spec.description,
+            "env_kwargs": kwargs,
+            "policies": results,
+            "targets": targets(results, evaluations),
+        }
+        _plot_histories(evaluations, config.history_episode, out / f"histories_{scenario}.png", scenario)
+        _plot_metrics(results, out / f"metrics_{scenario}.png", scenario)
+    if loops:
+        _plot_eigenvalues(loops, out / "eigenvalues.png")
+    _write(out / "results.json", json.dumps(document, indent=2, default=_json_default) + "\n")
+    _write(out / "report.md", report_markdown(document))
+    _write(out / "config.yaml", dump_config(config))
+    return document
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, tuple):
+        return list(value)
+    raise TypeError(f"{type(value).__name__} is not JSON serialisable")
+
+
+def _write(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def _fmt(value: Any, digits: int = 3) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value)
+    return f"{value:.{digits}g}"
+
+
+def _percent(value: float | None) -> str:
+    return "-" if value is None else f"{100.0 * value:.0f} %"
+
+
+def report_markdown(document: dict[str, Any]) -> str:
+    """``report.md``: per scenario, the metrics table, the closed loop and the targets."""
+    config = document["config"]
+    lines = [
+        f"# Controller comparison on {config['env']['id']}",
+        "",
+        f"{config['episodes']} episodes per controller, seeds {config['seed']}.."
+        f"{config['seed'] + config['episodes'] - 1} (the same for every controller); maglev_env "
+        f"{document['version']}, git {document['git_revision']}.",
+        "RMS and peak motion are over every step of every episode (mm or degrees); `rms (scaled)` is the RMS of "
+        "the displacements in observation units (1 = the static gap closed). Settling: every scaled displacement "
+        "within 1 % of its gap from then on (mean over the episodes that settle). Control energy: the integral "
+        "of the squared normalised commands (s), mean per episode.",
+        "",
+    ]
+    for scenario, block in document["scenarios"].items():
+        policies = block["policies"]
+        dofs = list(next(iter(policies.values()))["rms"])
+        units = next(iter(policies.values()))["units"]
+        lines += [f"## Scenario `{scenario}`", ""]
+        if block["description"]:
+            lines += [block["description"], ""]
+        lines += [f"Environment arguments: `{json.dumps(block['env_kwargs'])}`", ""]
+        header = ["controller", "failure rate", "mean return", "rms (scaled)"]
+        header += [f"rms {d} ({units[d]})" for d in dofs]
+        header += ["settling (s)", "settled", "control energy (s)"]
+        lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+        for name, r in policies.items():
+            label = LABELS.get(name, name)
+            if name == "passive-damping":
+                label += f" (zeta = {_fmt(r['design'].get('zeta'))})"
+            row = [label, _fmt(r["failure_rate"]), _fmt(r["mean_return"]), _fmt(r["rms_scaled"])]
+            row += [_fmt(r["rms"][d]) for d in dofs]
+            row += [_fmt(r["settling_time_s"]), _fmt(r["settled_fraction"]), _fmt(r["control_energy"])]
+            lines.append("| " + " | ".join(row) + " |")
+        lines.append("")
+        loops = {n: r["closed_loop"] for n, r in policies.items() if isinstance(r.get("closed_loop"), dict)}
+        if loops:
+            lines += [
+                "Closed loop at the nominal operating point (sampled at the agent rate, actuator lag included; "
+                "PPO linearised by autograd): spectral abscissa (1/s), the least damped mode, and the range of "
+                "gain factors on the policy's Jacobian that keep it stable.",
+                "",
+                "| controller | stable | open-loop abscissa | closed-loop abscissa | least damped mode | gain margin |",
+                "|---|---|---|---|---|---|",
+            ]
+            for name, loop in loops.items():
+                worst = loop["closed_loop"][0]
+                margin = loop["gain_margin"]
+                lines.append(
+                    f"| {LABELS.get(name, name)} | {loop['stable']} | {_fmt(loop['open_loop_spectral_abscissa'])} | "
+                    f"{_fmt(loop['closed_loop_spectral_abscissa'])} | {_fmt(worst['frequency_hz'])} Hz, "
+                    f"zeta {_fmt(worst['damping_ratio'])} | {_fmt(margin['low'])} - {_fmt(margin['high'])} |"
+                )
+            lines.append("")
+        t = block["targets"]
+        if t:
+            lines += [
+                "Targets (issue 5):",
+                "",
+                f"- PPO has no contact or divergence in {_percent(t['ppo_survival_where_passive_fails'])} of the "
+                f"{t['passive_failed_episodes']} episodes where the passive vehicle fails (target >= "
+                f"{_percent(t['no_contact_target'])}): **{'met' if t['no_contact_met'] else 'not met'}**.",
+                f"- PPO's scaled RMS motion is {_fmt(t['ppo_over_lqr_rms'])} x LQR's (target <= "
+                f"{t['rms_ratio_target']}): **{'met' if t['rms_within_target'] else 'not met'}**"
+                f"{'; PPO beats LQR' if t['ppo_beats_lqr_rms'] else ''}.",
+                "",
+            ]
+        lines += [f"![histories](histories_{scenario}.png)", "", f"![metrics](metrics_{scenario}.png)", ""]
+    lines += ["![eigenvalues](eigenvalues.png)", ""]
+    return "\n".join(lines)
+
+
+def _pyplot():
+    from maglev_env.analysis.plots import _pyplot
+
+    return _pyplot()
+
+
+def _save(fig: Any, path: Path) -> None:
+    from maglev_env.analysis.plots import save_atomic
+
+    save_atomic(fig, path)
+    _pyplot().close(fig)
+
+
+def _plot_histories(evaluations: dict[str, Evaluation], episode: int, path: Path, scenario: str) -> None:
+    plt = _pyplot()
+    first = next(iter(evaluations.values()))
+    episode = min(episode, first.episodes - 1)
+    dofs = first.dof_names
+    fig, axes = plt.subplots(len(dofs), 1, figsize=(8, 1.9 * len(dofs)), sharex=True)
+    for name, ev in evaluations.items():
+        t = np.arange(ev.displacement.shape[1]) * ev.control_dt
+        for k, (ax, dof) in enumerate(zip(axes, dofs, strict=True)):
+            scale, _ = display_unit(dof)
+            ax.plot(t, ev.displacement[episode, :, k] / scale, lw=0.9, color=COLOURS.get(name), label=LABELS.get(name))
+    for ax, dof in zip(axes, dofs, strict=True):
+        ax.set_ylabel(f"{dof} ({display_unit(dof)[1]})")
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("time (s)")
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, fontsize=8, ncol=len(labels), loc="upper center", bbox_to_anchor=(0.5, 0.975))
+    fig.suptitle(f"{first.env_id}, scenario {scenario}: episode seed {first.seed + episode}", y=0.998)
+    fig.tight_layout(rect=(0, 0, 1, 0.955))
+    _save(fig, path)
+
+
+def _plot_metrics(results: dict[str, dict[str, Any]], path: Path, scenario: str) -> None:
+    plt = _pyplot()
+    names = list(results)
+    dofs = list(results[names[0]]["rms"])
+    fig, axes = plt.subplots(1, 3, figsize=(12, 3.6))
+    width = 0.8 / len(names)
+    for i, name in enumerate(names):
+        rms = [results[name]["rms"][d] for d in dofs]
+        axes[0].bar(np.arange(len(dofs)) + i * width, rms, width, color=COLOURS.get(name), label=LABELS.get(name))
+    axes[0].set_xticks(np.arange(len(dofs)) + 0.4 - width / 2, [f"{d}\n({display_unit(d)[1]})" for d in dofs])
+    axes[0].set_yscale("log")
+    axes[0].set_title("RMS motion")
+    axes[0].legend(fontsize=8)
+    colours = [COLOURS.get(n) for n in names]
+    labels = [LABELS.get(n, n) for n in names]
+    axes[1].bar(labels, [results[n]["failure_rate"] for n in names], color=colours)
+    axes[1].set_ylim(0, 1.05)
+    axes[1].set_title("failure rate")
+    axes[2].bar(labels, [results[n]["control_energy"] for n in names], color=colours)
+    axes[2].set_title("control energy (s)")
+    for ax in axes[1:]:
+        ax.tick_params(axis="x", labelrotation=20)
+    fig.suptitle(f"scenario {scenario}")
+    fig.tight_layout()
+    _save(fig, path)
+
+
+def _plot_eigenvalues(loops: dict[str, ClosedLoop], path: Path) -> None:
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 5))
+    first = next(iter(loops.values()))
+    ax.scatter(first.open_loop.real, first.open_loop.imag, marker="x", color="k", s=40, label="open loop (passive)")
+    markers = {"zero": "+", "passive-damping": "s", "lqr": "o", "ppo": "^"}
+    for name, loop in loops.items():
+        if name == "zero":
+            continue
+        s = loop.closed_loop
+        ax.scatter(
+            s.real,
+            s.imag,
+            marker=markers.get(name, "o"),
+            facecolors="none",
+            edgecolors=COLOURS.get(name),
+            s=36,
+            label=f"{LABELS.get(name, name)} (abscissa {loop.spectral_abscissa:+.2f} 1/s)",
+        )
+    ax.axvline(0.0, color="grey", lw=0.8)
+    ax.set_xlabel("Re s (1/s)")
+    ax.set_ylabel("Im s (rad/s)")
+    # Zoom on the vehicle's modes: the actuator poles (near -1/tau) would squash them against the axis.
+    shown = np.concatenate([loop.closed_loop.real for loop in loops.values()])
+    shown = shown[shown > ACTUATOR_POLE_CUTOFF]
+    ax.set_xlim(min(shown.min(), first.open_loop.real.min()) * 1.2 - 1.0, max(3.0, first.open_loop.real.max() * 1.3))
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    ax.set_title("eigenvalues at the nominal operating point (actuator poles near -1/tau not shown)", fontsize=10)
+    fig.tight_layout()
+    _save(fig, path)

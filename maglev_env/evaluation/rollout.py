@@ -1,0 +1,240 @@
+"""One evaluation loop for every policy: seeded episodes, run side by side in the native vector env.
+
+Episode ``i`` is reset with seed ``seed + i`` (the same draws for every policy, as Gymnasium's vector envs
+seed sub-environments), and every episode runs to its end (failure or the time limit). Metrics are computed
+from the true state, not the (possibly noisy) observation.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+import maglev_env
+from maglev_env.baselines import LQRController, ZeroController, passive_damping_kwargs
+from maglev_env.forces.base import Array
+from maglev_env.state import display_unit
+
+POLICY_NAMES = ("zero", "passive-damping", "lqr")
+"""Baselines by name; anything else is a path to a trained stable-baselines3 ``model.zip``."""
+SETTLING_BAND = 0.2
+"""Settled: every scaled displacement within this fraction of ``initial_perturbation`` (default: 1 % of the
+gap it closes) from then on."""
+
+
+def make_vector_env(env_id: str, num_envs: int, kwargs: dict[str, Any] | None = None) -> Any:
+    """The native vector env of a registered id (``ValueError`` for an unknown id)."""
+    if env_id not in maglev_env.ENV_IDS:
+        raise ValueError(f"env id {env_id!r} is not one of {sorted(maglev_env.ENV_IDS)}")
+    return gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **(kwargs or {}))
+
+
+@dataclass
+class PolicyHandle:
+    """A policy ready for an environment: what to call, on which env kwargs, and what was designed."""
+
+    name: str
+    env_kwargs: dict[str, Any]
+    design: dict[str, Any] = field(default_factory=dict)
+    model: Any = None
+    """The SB3 model of a trained policy (``None`` for baselines)."""
+
+    def controller(self, env: Any) -> Any:
+        if self.model is not None:
+            return self.model
+        if self.name == "lqr":
+            return LQRController(env)
+        return ZeroController(env)
+
+
+def load_ppo(path: str | Path) -> Any:
+    """A trained PPO model from ``model.zip`` (``ValueError`` if the file is missing)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"policy {str(path)!r} is neither a baseline {list(POLICY_NAMES)} nor an existing model.zip")
+    from stable_baselines3 import PPO
+
+    return PPO.load(path, device="cpu")
+
+
+def resolve_policy(policy: str, env_id: str, env_kwargs: dict[str, Any] | None = None) -> PolicyHandle:
+    """``zero``, ``passive-damping``, ``lqr`` or a model path, at an environment configuration."""
+    kwargs = dict(env_kwargs or {})
+    if policy == "passive-damping":
+        probe = make_vector_env(env_id, 1, kwargs)
+        required, extra = passive_damping_kwargs(probe)
+        probe.close()
+        design = {"required_zeta": required, "zeta": extra["zeta"], "attainable": math.isfinite(required)}
+        return PolicyHandle(policy, {**kwargs, **extra}, design)
+    if policy in POLICY_NAMES:
+        return PolicyHandle(policy, kwargs)
+    return PolicyHandle("ppo", kwargs, {"path": str(policy)}, model=load_ppo(policy))
+
+
+@dataclass
+class Evaluation:
+    """Per-episode records of one policy on one set of seeded episodes (SI inside)."""
+
+    policy: str
+    env_id: str
+    seed: int
+    dof_names: tuple[str, ...]
+    control_dt: float
+    returns: Array
+    lengths: Array
+    failures: list[str | None]
+    displacement: Array
+    """``(E, T + 1, nq)`` offsets from the equilibrium (m, rad), NaN after an episode ended."""
+    scaled: Array
+    """``(E, T + 1, nq)`` the same in observation units."""
+    actions: Array
+    """``(E, T, nu)`` normalised commands, NaN after an episode ended."""
+    initial_perturbation: float
+    design: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def episodes(self) -> int:
+        return len(self.returns)
+
+    def settling_times(self) -> Array:
+        """Per episode: time (s) after which the scaled motion stays in the band; NaN if it fails or never does."""
+        band = SETTLING_BAND * self.initial_perturbation
+        out = np.full(self.episodes, np.nan)
+        for e in range(self.episodes):
+            if self.failures[e] is not None:
+                continue
+            outside = np.flatnonzero(np.abs(self.scaled[e, : self.lengths[e] + 1]).max(axis=1) > band)
+            if outside.size == 0:
+                out[e] = 0.0
+            elif outside[-1] < self.lengths[e]:
+                out[e] = (outside[-1] + 1) * self.control_dt
+        return out
+
+    def summary(self) -> dict[str, Any]:
+        """The ``--json`` document: ``episodes``, ``mean_return``, ``failure_rate``, ``rms`` and ``peak`` per dof
+        (mm or degrees, over every step of every episode), ``settling_time_s`` (mean over the episodes that
+        settle; ``null`` if none does), ``control_energy`` (mean over episodes of the integral of the squared
+        normalised commands, s), and details."""
+        rms, peak = {}, {}
+        for k, dof in enumerate(self.dof_names):
+            scale, _ = display_unit(dof)
+            values = self.displacement[:, :, k]
+            rms[dof] = float(np.sqrt(np.nanmean(values**2)) / scale)
+            peak[dof] = float(np.nanmax(np.abs(values)) / scale)
+        settling = self.settling_times()
+        settled = np.isfinite(settling)
+        energy = np.nansum(self.actions**2, axis=(1, 2)) * self.control_dt
+        reasons: dict[str, int] = {}
+        for failure in self.failures:
+            if failure is not None:
+                reasons[failure] = reasons.get(failure, 0) + 1
+        return {
+            "policy": self.policy,
+            "env": self.env_id,
+            "seed": self.seed,
+            "episodes": self.episodes,
+            "mean_return": float(np.mean(self.returns)),
+            "std_return": float(np.std(self.returns)),
+            "failure_rate": float(np.mean([f is not None for f in self.failures])),
+            "failures": reasons,
+            "mean_length_s": float(np.mean(self.lengths) * self.control_dt),
+            "rms": rms,
+            "peak": peak,
+            "units": {dof: display_unit(dof)[1] for dof in self.dof_names},
+            "settling_time_s": float(np.mean(settling[settled])) if settled.any() else None,
+            "settled_fraction": float(np.mean(settled)),
+            "control_energy": float(np.mean(energy)),
+            "design": self.design,
+            "version": maglev_env.__version__,
+        }
+
+
+def evaluate(
+    policy: str | PolicyHandle,
+    env_id: str,
+    episodes: int = 20,
+    seed: int = 0,
+    env_kwargs: dict[str, Any] | None = None,
+    *,
+    progress: bool = False,
+) -> Evaluation:
+    """Run ``episodes`` seeded episodes of a policy (a name or model path, built at ``env_kwargs``; or a
+    :class:`PolicyHandle`, which carries its own env kwargs)."""
+    if not isinstance(episodes, (int, np.integer)) or episodes < 1:
+        raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
+    if not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+    handle = policy if isinstance(policy, PolicyHandle) else resolve_policy(policy, env_id, env_kwargs)
+    env = make_vector_env(env_id, episodes, handle.env_kwargs)
+    controller = handle.controller(env)
+    task_config = env.config
+    steps = env.max_episode_steps
+    nq = env.task.vehicle.nq
+    displacement = np.full((episodes, steps + 1, nq), np.nan)
+    scaled = np.full_like(displacement, np.nan)
+    actions = np.full((episodes, steps, env.single_action_space.shape[0]), np.nan)
+    returns, lengths = np.zeros(episodes), np.zeros(episodes, dtype=int)
+    failures: list[str | None] = [None] * episodes
+    live = np.ones(episodes, dtype=bool)
+
+    def record(k: int) -> None:
+        x = env.state
+        displacement[live, k] = (x - env.task.x_eq)[live, :nq]
+        scaled[live, k] = env.task.observe(x)[live, :nq]
+
+    obs, _ = env.reset(seed=int(seed))
+    record(0)
+    bar = _progress(steps, f"evaluate {handle.name}", progress)
+    for k in range(steps):
+        action, _ = controller.predict(obs, deterministic=True)
+        action = np.asarray(action, dtype=np.float32).reshape(env.action_space.shape)
+        actions[live, k] = np.clip(action[live], -1.0, 1.0)
+        obs, reward, terminated, truncated, info = env.step(action)
+        returns[live] += reward[live]
+        lengths[live] += 1
+        record(k + 1)
+        ended = live & (terminated | truncated)
+        for e in np.flatnonzero(ended & terminated):
+            failures[e] = str(info["failure"][e])
+        live &= ~ended
+        bar.update(1)
+        if not live.any():
+            break
+    bar.close()
+    env.close()
+    return Evaluation(
+        handle.name,
+        env_id,
+        int(seed),
+        tuple(env.task.vehicle.dof_names),
+        task_config.control_dt,
+        returns,
+        lengths,
+        failures,
+        displacement,
+        scaled,
+        actions,
+        task_config.initial_perturbation,
+        handle.design,
+    )
+
+
+class _NoBar:
+    def update(self, n: int) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
+def _progress(total: int, description: str, enabled: bool) -> Any:
+    if not enabled:
+        return _NoBar()
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, desc=description, unit="step", leave=False, mininterval=0.5)

@@ -1,0 +1,156 @@
+"""Typed YAML configurations for training and comparison (issue 5).
+
+``yaml.safe_load`` (nothing is eval'ed) then pydantic models with ``extra="forbid"``: an unknown or
+misspelt key, a wrong type or an out-of-range value is a :class:`ConfigError` naming the key and the file.
+Environment keyword arguments (``env.kwargs``) are checked by building the environment once, where the
+environment's own validation names the bad argument.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+
+class ConfigError(ValueError):
+    """A configuration file that cannot be used; the message names the file and the key."""
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class EnvSpec(_Strict):
+    """Which environment, and how it differs from the registered one."""
+
+    id: str = "Maglev5DOF-v0"
+    kwargs: dict[str, Any] = Field(default_factory=dict)
+    """Constructor arguments on top of the registered ones (SI): e.g. ``observation_noise``, ``randomize``."""
+
+    @field_validator("id")
+    @classmethod
+    def _registered(cls, value: str) -> str:
+        from maglev_env import ENV_IDS
+
+        if value not in ENV_IDS:
+            raise ValueError(f"env id {value!r} is not one of {sorted(ENV_IDS)}")
+        return value
+
+
+class PolicySpec(_Strict):
+    """The actor-critic network (SB3 ``MlpPolicy``)."""
+
+    net_arch: list[int] = Field(default_factory=lambda: [64, 64])
+    activation: Literal["tanh", "relu"] = "tanh"
+    log_std_init: float = -1.0
+    """Initial log standard deviation of the Gaussian actions (-1: about 0.37 of the actuator limit)."""
+    ortho_init: bool = True
+
+
+class PPOSpec(_Strict):
+    """stable-baselines3 PPO hyperparameters (same names and meanings)."""
+
+    learning_rate: float = Field(3e-4, gt=0)
+    n_steps: int = Field(128, ge=1)
+    """Rollout length per sub-environment: a rollout holds ``n_steps * num_envs`` transitions."""
+    batch_size: int = Field(256, ge=2)
+    n_epochs: int = Field(10, ge=1)
+    gamma: float = Field(0.99, gt=0, le=1)
+    gae_lambda: float = Field(0.95, ge=0, le=1)
+    clip_range: float = Field(0.2, gt=0)
+    ent_coef: float = Field(0.0, ge=0)
+    vf_coef: float = Field(0.5, ge=0)
+    max_grad_norm: float = Field(0.5, gt=0)
+    target_kl: float | None = None
+    normalize_advantage: bool = True
+    policy: PolicySpec = Field(default_factory=PolicySpec)
+
+
+class TrainConfig(_Strict):
+    """``maglev train --config``: what to train, for how long, and what to keep."""
+
+    name: str = Field("run", pattern=r"^[A-Za-z0-9_.-]+$")
+    """Run folder name under ``--out`` (letters, digits, ``_.-``)."""
+    env: EnvSpec = Field(default_factory=EnvSpec)
+    num_envs: int = Field(16, ge=1, le=65536)
+    total_timesteps: int = Field(200_000, ge=1)
+    seed: int = Field(0, ge=0)
+    ppo: PPOSpec = Field(default_factory=PPOSpec)
+    checkpoint_every: int = Field(50_000, ge=1)
+    """Save a checkpoint (model and counters) every this many timesteps."""
+    torch_threads: int = Field(1, ge=1)
+    """Torch intra-op threads: 1 is fastest for small MLPs on few cores."""
+    tensorboard: bool = True
+    device: Literal["cpu", "auto"] = "cpu"
+
+
+class ScenarioSpec(_Strict):
+    """One comparison condition: environment arguments on top of ``env`` (e.g. noise, randomisation)."""
+
+    kwargs: dict[str, Any] = Field(default_factory=dict)
+    description: str = ""
+
+
+class CompareConfig(_Strict):
+    """``maglev compare --config``: which controllers, on which seeded episodes, under which conditions."""
+
+    env: EnvSpec = Field(default_factory=EnvSpec)
+    episodes: int = Field(20, ge=1, le=10_000)
+    seed: int = Field(10_000, ge=0)
+    """Episode ``i`` is reset with seed ``seed + i`` for every controller."""
+    policies: list[str] = Field(default_factory=lambda: ["zero", "passive-damping", "lqr", "ppo"])
+    ppo_model: str | None = None
+    """Path of a trained ``model.zip`` (relative paths from the working directory); needed if ``ppo`` is listed."""
+    scenarios: dict[str, ScenarioSpec] = Field(default_factory=lambda: {"nominal": ScenarioSpec()})
+    history_episode: int = Field(0, ge=0)
+    """Which episode's time histories to plot."""
+
+    @field_validator("policies")
+    @classmethod
+    def _known_policies(cls, value: list[str]) -> list[str]:
+        allowed = {"zero", "passive-damping", "lqr", "ppo"}
+        unknown = [p for p in value if p not in allowed]
+        if unknown or not value:
+            raise ValueError(f"policies must be a non-empty list from {sorted(allowed)}, got {value}")
+        return value
+
+
+def _format_errors(error: ValidationError) -> str:
+    lines = []
+    for item in error.errors():
+        key = ".".join(str(part) for part in item["loc"]) or "(top level)"
+        if item["type"] == "extra_forbidden":
+            lines.append(f"  {key}: unknown key")
+        else:
+            lines.append(f"  {key}: {item['msg']}")
+    return "\n".join(lines)
+
+
+def load_config(path: str | Path, model: type[_Strict]) -> Any:
+    """Read ``path`` (YAML) into ``model``; :class:`ConfigError` naming every bad key."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"config file {str(path)!r} does not exist")
+    try:
+        data = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML: {exc}") from None
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: the top level must be a mapping of keys, got {type(data).__name__}")
+    try:
+        return model.model_validate(data)
+    except ValidationError as exc:
+        allowed = ", ".join(model.model_fields)
+        raise ConfigError(
+            f"{path}: invalid {model.__name__}:\n{_format_errors(exc)}\n(top-level keys: {allowed})"
+        ) from None
+
+
+def dump_config(config: _Strict) -> str:
+    """The resolved configuration as YAML (every default written out)."""
+    return yaml.safe_dump(config.model_dump(mode="json"), sort_keys=False)

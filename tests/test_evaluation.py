@@ -1,0 +1,139 @@
+"""The evaluation loop (batched episodes vs single envs), its metrics, the baselines it builds, the CLI."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import maglev_env
+from maglev_env.baselines import LQRController, ZeroController, lqr_design
+from maglev_env.cli import main
+from maglev_env.diagnostics import analyse
+from maglev_env.evaluation.rollout import SETTLING_BAND, Evaluation, evaluate, resolve_policy
+
+ENV_IDS = sorted(maglev_env.ENV_IDS)
+SHORT = {"max_episode_steps": 60}
+CONTRACT = {"episodes", "mean_return", "failure_rate", "rms", "peak", "settling_time_s", "control_energy"}
+
+
+@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("policy", ["zero", "passive-damping", "lqr"])
+def test_every_baseline_evaluates_on_every_id(env_id, policy):
+    summary = evaluate(policy, env_id, episodes=2, seed=1, env_kwargs=SHORT).summary()
+    assert set(summary) >= CONTRACT
+    dofs = gym.make(env_id).unwrapped.vehicle.dof_names
+    assert list(summary["rms"]) == list(dofs) == list(summary["peak"])
+    assert all(0.0 <= summary["rms"][d] <= summary["peak"][d] for d in dofs)
+    assert summary["episodes"] == 2 and 0.0 <= summary["failure_rate"] <= 1.0
+    assert (summary["control_energy"] == 0.0) == (policy != "lqr")
+
+
+@pytest.mark.parametrize("policy", ["zero", "lqr"])
+def test_batched_episodes_equal_single_env_episodes(policy):
+    """Episode i of the evaluation is exactly the single env reset with seed + i under the same policy."""
+    env_id, seed, n = "Maglev5DOF-v0", 7, 3
+    evaluation = evaluate(policy, env_id, episodes=n, seed=seed, env_kwargs=SHORT)
+    for i in range(n):
+        env = gym.make(env_id, max_episode_steps=SHORT["max_episode_steps"])
+        controller = LQRController(env) if policy == "lqr" else ZeroController(env)
+        obs, _ = env.reset(seed=seed + i)
+        total, steps, done, q = 0.0, 0, False, []
+        while not done:
+            action, _ = controller.predict(obs, deterministic=True)
+            obs, reward, terminated, truncated, _ = env.step(action)
+            total, steps, done = total + reward, steps + 1, terminated or truncated
+            q.append(env.unwrapped.state[:5] - env.unwrapped.x_eq[0, :5])
+        assert evaluation.lengths[i] == steps
+        assert evaluation.returns[i] == pytest.approx(total, rel=1e-12, abs=1e-15)
+        np.testing.assert_allclose(evaluation.displacement[i, 1 : steps + 1], np.array(q), rtol=1e-12, atol=1e-18)
+
+
+def test_metrics_of_a_known_record():
+    """Settling, RMS, peak, energy and failure rate of hand-made records."""
+    t = 5
+    scaled = np.zeros((2, t + 1, 1))
+    scaled[0, :3, 0] = [0.04, 0.02, 0.011]  # leaves the band (0.2 x 0.05 = 0.01) after step 2
+    scaled[1, :, 0] = 0.05  # never settles
+    displacement = scaled * 0.01  # m
+    actions = np.full((2, t, 1), 0.5)
+    ev = Evaluation(
+        "test",
+        "x",
+        0,
+        ("heave",),
+        0.01,
+        np.array([-1.0, -3.0]),
+        np.array([t, t]),
+        [None, "contact"],
+        displacement,
+        scaled,
+        actions,
+        0.05,
+    )
+    assert pytest.approx(0.01) == SETTLING_BAND * 0.05
+    np.testing.assert_allclose(ev.settling_times(), [0.03, np.nan])
+    s = ev.summary()
+    assert s["settling_time_s"] == pytest.approx(0.03) and s["settled_fraction"] == 0.5
+    assert s["failure_rate"] == 0.5 and s["failures"] == {"contact": 1} and s["mean_return"] == -2.0
+    assert s["peak"]["heave"] == pytest.approx(0.5)  # mm
+    expected_rms = np.sqrt(np.mean(displacement**2)) * 1e3
+    assert s["rms"]["heave"] == pytest.approx(expected_rms)
+    assert s["control_energy"] == pytest.approx(5 * 0.25 * 0.01)
+
+
+def test_passive_damping_designs_the_margin_it_claims():
+    handle = resolve_policy("passive-damping", "Maglev5DOF-v0")
+    zeta = handle.design["zeta"]
+    assert handle.design["attainable"] and 0.01 < zeta < 0.1
+    env = gym.make("Maglev5DOF-v0", **handle.env_kwargs)
+    assert analyse(env.unwrapped.vehicle)[0].spectral_abscissa == pytest.approx(-0.2, abs=1e-3)
+    divergence = resolve_policy("passive-damping", "Maglev3DOFDivergence-v0")
+    assert divergence.design["required_zeta"] == math.inf and divergence.design["zeta"] == 2.0
+    randomised = resolve_policy("passive-damping", "Maglev5DOF-v0", {"randomize": {"zeta": (0.0, 0.02)}})
+    low, high = randomised.env_kwargs["randomize"]["zeta"]
+    assert low == pytest.approx(zeta - 0.01) and high == pytest.approx(zeta + 0.01)
+
+
+def test_lqr_is_gain_scheduled_on_each_episodes_operating_point():
+    spec = {"zeta": (0.0, 0.03), "speed": (30.0, 42.0)}
+    venv = gym.make_vec("Maglev3DOF-v0", num_envs=3, vectorization_mode="vector_entry_point", randomize=spec)
+    obs, _ = venv.reset(seed=11)
+    controller = LQRController(venv)
+    gains = controller.gains()
+    assert not np.allclose(gains[0], gains[1])
+    for row in range(3):
+        params = venv.task.params[row]
+        single = gym.make("Maglev3DOF-v0", zeta=params.zeta, speed=params.speed).unwrapped
+        np.testing.assert_allclose(gains[row], lqr_design(single.task).k, rtol=1e-7, atol=1e-9)
+    action, _ = controller.predict(obs)
+    np.testing.assert_allclose(action, np.clip(-np.einsum("nuo,no->nu", gains, obs), -1, 1), rtol=1e-6)
+    venv.reset(seed=12)
+    assert not np.allclose(controller.gains()[0], gains[0])  # a new episode, a new design
+
+
+def test_evaluate_cli_prints_the_json_contract(capsys):
+    code = main(["evaluate", "--policy", "lqr", "--env", "Maglev3DOF-v0", "--episodes", "2", "--seed", "4", "--json"])
+    assert code == 0
+    document = json.loads(capsys.readouterr().out)
+    assert set(document) >= CONTRACT and document["episodes"] == 2 and document["failure_rate"] == 0.0
+    assert set(document["rms"]) == {"heave", "slip", "roll"}
+
+
+@pytest.mark.parametrize(
+    ("argv", "fragment"),
+    [
+        (["--policy", "pid"], "neither a baseline"),
+        (["--policy", "zero", "--env", "Maglev9DOF-v0"], "not one of"),
+        (["--policy", "zero", "--episodes", "0"], "positive integer"),
+        (["--policy", "zero", "--seed", "-1"], "non-negative integer"),
+    ],
+)
+def test_evaluate_cli_rejects_bad_arguments(argv, fragment, capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["evaluate", *argv])
+    assert info.value.code == 2
+    assert fragment in capsys.readouterr().err

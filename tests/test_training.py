@@ -1,0 +1,150 @@
+"""Typed configs, PPO training with checkpoints and resume, and the train / compare command lines."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import yaml
+
+from maglev_env.cli import main
+from maglev_env.training.config import CompareConfig, ConfigError, TrainConfig, load_config
+from maglev_env.training.ppo import latest_checkpoint, train
+
+REPO = Path(__file__).resolve().parent.parent
+SMOKE = {
+    "name": "smoke",
+    "env": {"id": "Maglev3DOF-v0", "kwargs": {}},
+    "num_envs": 4,
+    "total_timesteps": 256,
+    "checkpoint_every": 128,
+    "seed": 3,
+    "ppo": {"n_steps": 32, "batch_size": 64, "n_epochs": 2},
+    "tensorboard": True,
+}
+
+
+def write(path: Path, data: object) -> Path:
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+@pytest.mark.parametrize("path", sorted((REPO / "configs").glob("*/*.yaml")), ids=lambda p: p.name)
+def test_every_shipped_config_loads_and_its_environments_build(path):
+    model = TrainConfig if path.parent.name == "ppo" else CompareConfig
+    config = load_config(path, model)
+    gym.make(config.env.id, **config.env.kwargs)
+    for spec in getattr(config, "scenarios", {}).values():
+        gym.make(config.env.id, **{**config.env.kwargs, **spec.kwargs})
+
+
+def test_config_loader_names_unknown_keys_and_bad_values(tmp_path):
+    bad = write(tmp_path / "bad.yaml", {"name": "x", "ppo": {"lerning_rate": 1e-3}, "num_envs": 0})
+    with pytest.raises(ConfigError) as info:
+        load_config(bad, TrainConfig)
+    message = str(info.value)
+    assert "ppo.lerning_rate: unknown key" in message
+    assert "num_envs: Input should be greater than or equal to 1" in message
+    assert str(bad) in message
+    with pytest.raises(ConfigError, match="does not exist"):
+        load_config(tmp_path / "missing.yaml", TrainConfig)
+    (tmp_path / "list.yaml").write_text("- 1\n- 2\n")
+    with pytest.raises(ConfigError, match="must be a mapping"):
+        load_config(tmp_path / "list.yaml", TrainConfig)
+    (tmp_path / "code.yaml").write_text("name: !!python/object/apply:os.system ['echo hacked']\n")
+    with pytest.raises(ConfigError, match="not valid YAML"):
+        load_config(tmp_path / "code.yaml", TrainConfig)
+    with pytest.raises(ConfigError, match=r"env\.id"):
+        load_config(write(tmp_path / "id.yaml", {"env": {"id": "CartPole-v1"}}), TrainConfig)
+    with pytest.raises(ConfigError, match="policies"):
+        load_config(write(tmp_path / "p.yaml", {"policies": ["zero", "pid"]}), CompareConfig)
+
+
+@pytest.fixture(scope="module")
+def smoke_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs")
+    run = train(TrainConfig.model_validate(SMOKE), out, progress=False, command=["test"])
+    return run
+
+
+def test_smoke_training_saves_everything_beside_the_model(smoke_run):
+    run = smoke_run
+    assert (run / "model.zip").is_file()
+    assert yaml.safe_load((run / "config.yaml").read_text()) == TrainConfig.model_validate(SMOKE).model_dump(
+        mode="json"
+    )
+    meta = json.loads((run / "meta.json").read_text())
+    assert meta["seed"] == 3 and meta["versions"]["maglev_env"] and meta["command"] == ["test"]
+    assert meta["sessions"][0]["to_timesteps"] == 256
+    path, steps = latest_checkpoint(run)
+    assert steps == 256 and path.name == "model_256.zip"
+    assert (run / "checkpoints" / "model_128.zip").is_file()
+    assert not list(run.rglob("*.tmp*"))
+    assert list((run / "tensorboard").rglob("events.out.tfevents.*"))
+
+
+def test_resume_continues_from_the_last_checkpoint(smoke_run, tmp_path):
+    from stable_baselines3 import PPO
+
+    run = tmp_path / "smoke"
+    # Copy the run so the module fixture stays as trained.
+    import shutil
+
+    shutil.copytree(smoke_run, run)
+    before = PPO.load(run / "model.zip", device="cpu")
+    config = TrainConfig.model_validate({**SMOKE, "total_timesteps": 512})
+    train(config, tmp_path, resume=run, progress=False)
+    after = PPO.load(run / "model.zip", device="cpu")
+    assert after.num_timesteps == 512
+    assert latest_checkpoint(run)[1] == 512
+    meta = json.loads((run / "meta.json").read_text())
+    assert [s["from_timesteps"] for s in meta["sessions"]] == [0, 256]
+    # The policy kept training from where it was, not from a fresh network.
+    obs = np.zeros((1, 6), np.float32)
+    assert not np.array_equal(before.predict(obs, deterministic=True)[0], after.predict(obs, deterministic=True)[0])
+    # Reloaded for evaluation, it acts on its env.
+    env = gym.make("Maglev3DOF-v0")
+    action, _ = after.predict(env.reset(seed=0)[0], deterministic=True)
+    assert env.action_space.contains(action.astype(np.float32))
+
+
+def test_train_refuses_to_overwrite_a_run_silently(smoke_run, capsys):
+    config = REPO / "configs" / "ppo" / "maglev5dof-demo.yaml"
+    with pytest.raises(SystemExit) as info:
+        main(["train", "--resume", str(smoke_run), "--config", str(config)])
+    assert info.value.code == 2
+    assert "--config" in capsys.readouterr().err
+    with pytest.raises(ValueError, match="already holds a run"):
+        train(TrainConfig.model_validate(SMOKE), smoke_run.parent, progress=False)
+
+
+def test_compare_writes_report_json_and_plots(smoke_run, tmp_path):
+    config = {
+        "env": {"id": "Maglev3DOF-v0", "kwargs": {"max_episode_steps": 40}},
+        "episodes": 3,
+        "seed": 5,
+        "policies": ["zero", "passive-damping", "lqr", "ppo"],
+        "ppo_model": str(smoke_run / "model.zip"),
+        "scenarios": {"nominal": {}, "noisy": {"kwargs": {"observation_noise": 0.01}}},
+    }
+    path = write(tmp_path / "compare.yaml", config)
+    out = tmp_path / "compare"
+    assert main(["compare", "--config", str(path), "--out", str(out), "--json"]) == 0
+    document = json.loads((out / "results.json").read_text())
+    assert set(document["scenarios"]) == {"nominal", "noisy"}
+    nominal = document["scenarios"]["nominal"]["policies"]
+    assert set(nominal) == {"zero", "passive-damping", "lqr", "ppo"}
+    assert nominal["lqr"]["closed_loop"]["stable"] is True
+    assert nominal["zero"]["closed_loop"]["stable"] is False
+    assert isinstance(nominal["ppo"]["closed_loop"]["gain_margin"]["low"], float)
+    assert document["config"]["seed"] == 5 and document["version"]
+    targets = document["scenarios"]["nominal"]["targets"]
+    assert targets["ppo_over_lqr_rms"] == pytest.approx(nominal["ppo"]["rms_scaled"] / nominal["lqr"]["rms_scaled"])
+    report = (out / "report.md").read_text()
+    assert "| LQR |" in report and "Scenario `noisy`" in report
+    for name in ("histories_nominal.png", "metrics_noisy.png", "eigenvalues.png"):
+        assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not list(out.glob(".*.tmp"))
