@@ -1,4 +1,4 @@
-"""The ``maglev`` command line: stability, simulate, map, reproduce, train, evaluate, compare.
+"""The ``maglev`` command line: stability, simulate, map, reproduce, train, evaluate, compare, bench.
 
 Gaps are in millimetres and angles in degrees here (the paper's units); everything is converted to SI at
 this boundary (:mod:`maglev_env.units`). Bad arguments exit with status 2 and a one-line message naming
@@ -397,6 +397,19 @@ def cmd_compare(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_bench(args: argparse.Namespace) -> int:
+    from maglev_env.bench import run, table
+
+    document = run(quick=args.quick, progress=True)
+    if args.out is not None:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = args.out.with_name(f".{args.out.name}.tmp")
+        tmp.write_text(json.dumps(document, indent=2) + "\n")
+        tmp.replace(args.out)
+    print(json.dumps(document, indent=2) if args.json else table(document))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="maglev", description=__doc__.split("\n\n")[0])
     parser.add_argument("--version", action="version", version=f"maglev_env {__version__}")
@@ -452,6 +465,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--ppo-model", type=Path, default=None, help="override the config's ppo_model")
     p.add_argument("--json", action="store_true", help="print results.json instead of the report")
     p.set_defaults(func=cmd_compare)
+
+    p = sub.add_parser("bench", help="steps/s, vector throughput, map speed, start-up, PPO share, beside Gymnasium's")
+    p.add_argument("--quick", action="store_true", help="a smoke run in seconds (small N, few steps)")
+    p.add_argument("--json", action="store_true", help="print the figures as JSON instead of the table")
+    p.add_argument("--out", type=Path, default=None, help="also write the JSON document to this file")
+    p.set_defaults(func=cmd_bench)
     return parser
 
 

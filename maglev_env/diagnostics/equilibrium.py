@@ -5,25 +5,76 @@ from __future__ import annotations
 import numpy as np
 from scipy.optimize import root
 
+from maglev_env.diagnostics.linearize import acceleration_jacobian
 from maglev_env.forces.base import Array
 from maglev_env.params import ParameterError
 from maglev_env.physics.base import BatchedSystem
 
 EQUILIBRIUM_TOL = 1.0e-12
+"""At rest: every acceleration below this fraction of g."""
+NEWTON_ITERATIONS = 30
+ACCEPT_TOL = 1.0e-8
+"""Largest acceleration (m/s^2, rad/s^2) accepted as an equilibrium."""
+
+
+def _accelerations(system: BatchedSystem, q: Array) -> Array:
+    return system.rhs(np.hstack([q, np.zeros_like(q)]))[:, system.nq :]
+
+
+def batched_newton(system: BatchedSystem, q: Array) -> Array:
+    """Newton's method on the accelerations at rest, all rows at once (one ``rhs`` call for the residuals
+    and one for the finite-difference Jacobians per iteration), halving a row's step while it does not
+    reduce that row's residual. Returns the coordinates reached; the caller checks the residuals."""
+    q = q.copy()
+    tol = EQUILIBRIUM_TOL * 9.81
+    f = _accelerations(system, q)
+    norm = np.abs(f).max(axis=1)
+    for _ in range(NEWTON_ITERATIONS):
+        live = np.flatnonzero(norm > tol)
+        if live.size == 0:
+            break
+        rows = system.select(live)
+        jacobian = acceleration_jacobian(rows, q[live])
+        try:
+            step = -np.linalg.solve(jacobian, f[live][:, :, np.newaxis])[:, :, 0]
+        except np.linalg.LinAlgError:
+            break  # a singular row: leave it to the per-row solvers
+        improved = np.zeros(live.size, dtype=bool)
+        for _halving in range(6):
+            trial = q[live] + step
+            f_trial = _accelerations(rows, trial)
+            norm_trial = np.abs(f_trial).max(axis=1)
+            accept = ~improved & np.isfinite(norm_trial) & (norm_trial < norm[live])
+            target = live[accept]
+            q[target], f[target], norm[target] = trial[accept], f_trial[accept], norm_trial[accept]
+            improved |= accept
+            if improved.all():
+                break
+            step = np.where(improved[:, np.newaxis], 0.0, 0.5 * step)
+        if not improved.any():
+            break
+    return q
 
 
 def find_equilibrium(system: BatchedSystem, x_guess: Array | None = None) -> Array:
-    """Equilibrium states ``(N, nx)`` (rates zero), one root solve per row that is not already at rest.
+    """Equilibrium states ``(N, nx)`` (rates zero).
 
     Rows whose accelerations at ``x_guess`` (default: the design position ``x = 0``) are already below
-    1e-12 of g are returned as they are; the rest are solved with ``scipy.optimize.root`` (hybr). A row
-    without an equilibrium raises ``ValueError`` saying which.
+    1e-12 of g are returned as they are; the rest go through a batched Newton iteration
+    (:func:`batched_newton`, all rows together), and any row it leaves above 1e-8 through per-row
+    ``scipy.optimize.root`` solves (hybr, then Levenberg-Marquardt). Newton converges to the nearest
+    equilibrium whatever its stability, so a divergent (saddle) equilibrium is found as well. A row without
+    an equilibrium raises ``ValueError`` saying which.
     """
     n, nx, nq = system.n_batch, system.nx, system.nq
     x = np.zeros((n, nx)) if x_guess is None else np.array(x_guess, dtype=float).reshape(n, nx)
     x[:, nq:] = 0.0
     residual = np.abs(system.rhs(x)[:, nq:]).max(axis=1)
-    for i in np.flatnonzero(residual > EQUILIBRIUM_TOL * 9.81):
+    moving = np.flatnonzero(residual > EQUILIBRIUM_TOL * 9.81)
+    if moving.size:
+        x[moving, :nq] = batched_newton(system.select(moving), x[moving, :nq])
+        residual[moving] = np.abs(_accelerations(system.select(moving), x[moving, :nq])).max(axis=1)
+    for i in np.flatnonzero(residual > ACCEPT_TOL):
         row = system.select([i])
 
         def accelerations(q: Array, row: BatchedSystem = row) -> Array:
@@ -37,14 +88,14 @@ def find_equilibrium(system: BatchedSystem, x_guess: Array | None = None) -> Arr
         guess[0] = first.x[0]
         solution = root(accelerations, guess, method="hybr", options={"xtol": 1e-13})
         candidates = [solution.x, guess]
-        if np.max(np.abs(accelerations(solution.x))) > 1e-8:
+        if np.max(np.abs(accelerations(solution.x))) > ACCEPT_TOL:
             # hybr can stall near the soft (slip, yaw) directions: try it from the design position and
             # Levenberg-Marquardt from both starts, and keep the smallest residual.
             for start in (guess, x[i, :nq]):
                 candidates.append(root(accelerations, start, method="hybr", options={"xtol": 1e-13}).x)
                 candidates.append(root(accelerations, start, method="lm", options={"xtol": 1e-14, "ftol": 1e-14}).x)
         best = min(candidates, key=lambda q: np.max(np.abs(accelerations(q))))
-        if np.max(np.abs(accelerations(best))) > 1e-8:
+        if np.max(np.abs(accelerations(best))) > ACCEPT_TOL:
             reason = " ".join(solution.message.split())
             raise ParameterError(
                 "mass",

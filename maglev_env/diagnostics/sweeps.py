@@ -66,20 +66,34 @@ def stability_map(
     All operating points are resolved into one vehicle batch, linearised at their equilibria in a single
     ``rhs`` call and eigen-decomposed with one ``numpy.linalg.eig`` call.
     """
-    names = [f.name for f in dataclasses.fields(base)]
-    if parameter not in names:
-        raise ValueError(f"cannot sweep {parameter!r}; sweepable parameters: {names}")
     values = np.asarray(values, dtype=float).ravel()
-    if values.size == 0:
-        raise ValueError("a sweep needs at least one value")
-    rows = [dataclasses.replace(base, **{parameter: float(v)}) for v in values]
+    return analyse_grid(base, {parameter: values}, force_model)
+
+
+def analyse_grid(
+    base: CommonParams,
+    axes: dict[str, Sequence[float] | Array],
+    force_model: str | Path | EDSForceModel | None = None,
+) -> StabilityMap:
+    """Eigen-analysis over the Cartesian grid of ``axes`` (``{parameter: values}``, SI; the first axis varies
+    slowest), batched as :func:`stability_map`. ``values`` of the result holds the grid points
+    ``(n_points, n_axes)`` (flattened to ``(n_points,)`` for one axis)."""
+    names = [f.name for f in dataclasses.fields(base)]
+    for parameter in axes:
+        if parameter not in names:
+            raise ValueError(f"cannot sweep {parameter!r}; sweepable parameters: {names}")
+    columns = [np.asarray(v, dtype=float).ravel() for v in axes.values()]
+    if not columns or any(c.size == 0 for c in columns):
+        raise ValueError("a sweep needs at least one value on every axis")
+    grid = np.stack([g.ravel() for g in np.meshgrid(*columns, indexing="ij")], axis=1)
+    rows = [dataclasses.replace(base, **dict(zip(axes, map(float, point), strict=True))) for point in grid]
     build = builder_for(base)
     vehicle = build(rows) if force_model is None else build(rows, force_model)
     a, _ = linearize(vehicle, find_equilibrium(vehicle))
     s, vectors = np.linalg.eig(a)
     return StabilityMap(
-        parameter=parameter,
-        values=values,
+        parameter=",".join(axes),
+        values=grid[:, 0] if grid.shape[1] == 1 else grid,
         eigenvalues=s,
         spectral_abscissa=spectral_abscissa(s),
         classification=classify(s),

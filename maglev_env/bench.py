@@ -1,0 +1,321 @@
+"""``maglev bench``: speed of the environments and diagnostics beside the ones users know, in one run.
+
+Every figure is the median of several repeats, measured in this process with ``time.perf_counter`` (cold and
+warm start in fresh subprocesses); ratios are between figures of the same run, since machines are shared
+and noisy. Nothing here is a test: the targets of issue 6 are printed beside the figures, not asserted.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+import tracemalloc
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+import maglev_env
+
+REFERENCE_IDS = ("CartPole-v1", "Pendulum-v1")
+
+
+@dataclass(frozen=True)
+class Plan:
+    """How much to measure: ``quick`` for a smoke run (seconds), the default for the figures (minutes)."""
+
+    single_steps: int
+    repeats: int
+    vector_sizes: tuple[int, ...]
+    vector_steps: int
+    sync_max: int
+    grid: int
+    ppo_timesteps: int
+
+    @classmethod
+    def make(cls, quick: bool) -> Plan:
+        if quick:
+            return cls(50, 2, (1, 16), 5, 16, 10, 512)
+        return cls(300, 3, (1, 16, 256, 4096), 10, 256, 100, 8192)
+
+
+def _median_rate(run: Callable[[], float], repeats: int) -> float:
+    """Median of ``repeats`` rates (each ``run()`` returns units per second)."""
+    return float(statistics.median(run() for _ in range(repeats)))
+
+
+def machine() -> dict[str, Any]:
+    """CPU model, core count and library versions."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as handle:
+            names = [line.split(":", 1)[1].strip() for line in handle if line.startswith("model name")]
+        cpu = names[0] if names else cpu
+    except OSError:
+        pass
+    import scipy
+
+    versions = {
+        "maglev_env": maglev_env.__version__,
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "scipy": scipy.__version__,
+        "gymnasium": gym.__version__,
+    }
+    for name in ("numba", "stable_baselines3", "torch"):
+        try:
+            versions[name] = __import__(name).__version__
+        except ImportError:
+            versions[name] = None
+    return {"cpu": cpu, "cores": os.cpu_count(), "platform": platform.platform(), "versions": versions}
+
+
+def single_env_rate(env_id: str, steps: int, repeats: int, seed: int = 0) -> float:
+    """Steps/s through ``gymnasium.make`` (default wrappers on) with pre-drawn random actions, resetting at
+    episode ends."""
+    env = gym.make(env_id)
+    env.action_space.seed(seed)
+    actions = [env.action_space.sample() for _ in range(steps)]
+
+    def run() -> float:
+        env.reset(seed=seed)
+        start = time.perf_counter()
+        for action in actions:
+            _, _, terminated, truncated, _ = env.step(action)
+            if terminated or truncated:
+                env.reset()
+        return steps / (time.perf_counter() - start)
+
+    run()  # warm-up (first-call allocations)
+    rate = _median_rate(run, repeats)
+    env.close()
+    return rate
+
+
+def vector_env_rate(env_id: str, num_envs: int, steps: int, repeats: int, mode: str, seed: int = 0) -> float:
+    """Total env-steps/s of ``gymnasium.make_vec(..., vectorization_mode=mode)`` with random actions."""
+    env = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode=mode)
+    env.action_space.seed(seed)
+    actions = [env.action_space.sample() for _ in range(steps)]
+
+    def run() -> float:
+        env.reset(seed=seed)
+        start = time.perf_counter()
+        for action in actions:
+            env.step(action)
+        return steps * num_envs / (time.perf_counter() - start)
+
+    run()
+    rate = _median_rate(run, repeats)
+    env.close()
+    return rate
+
+
+def vector_memory_mb(env_id: str, num_envs: int, steps: int = 3) -> float:
+    """Peak traced allocation (MB) of building the native vector env and stepping it."""
+    tracemalloc.start()
+    env = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point")
+    env.reset(seed=0)
+    action = np.zeros(env.action_space.shape, np.float32)
+    for _ in range(steps):
+        env.step(action)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    env.close()
+    return peak / 1e6
+
+
+def grid_rate(vehicle: str, n: int, repeats: int) -> dict[str, float]:
+    """Eigen-analyses per second (equilibrium, linearisation, eigenvalues, classification) of an n x n grid."""
+    from maglev_env.diagnostics.sweeps import analyse_grid
+    from maglev_env.params import Vehicle3DOFParams, Vehicle5DOFParams
+
+    if vehicle == "3dof":
+        base, axes = Vehicle3DOFParams(), {"h0": np.linspace(0.006, 0.04, n), "g0": np.linspace(0.008, 0.025, n)}
+    else:
+        base, axes = Vehicle5DOFParams(), {"z0": np.linspace(0.006, 0.03, n), "y0": np.linspace(0.006, 0.02, n)}
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        analyse_grid(base, axes)
+        times.append(time.perf_counter() - start)
+    seconds = float(statistics.median(times))
+    return {"points": n * n, "seconds": seconds, "analyses_per_s": n * n / seconds}
+
+
+STARTUP = (
+    "import time; t0 = time.perf_counter(); import gymnasium as gym, maglev_env; "
+    "env = gym.make({env_id!r}); env.reset(seed=0); env.step(env.action_space.sample()); "
+    "print(time.perf_counter() - t0)"
+)
+
+
+def startup_seconds(env_id: str = "Maglev5DOF-v0") -> dict[str, float]:
+    """``import maglev_env`` + ``make`` + first step in fresh interpreters: cold (empty bytecode and compile
+    caches) and warm (the same caches, second run); wall time of the whole subprocess and the in-process part."""
+    code = STARTUP.format(env_id=env_id)
+    with tempfile.TemporaryDirectory() as cache:
+        environ = {**os.environ, "PYTHONPYCACHEPREFIX": cache, "NUMBA_CACHE_DIR": cache}
+        out = {}
+        for label in ("cold", "warm"):
+            start = time.perf_counter()
+            result = subprocess.run(
+                [sys.executable, "-c", code], env=environ, capture_output=True, text=True, check=True
+            )
+            out[f"{label}_process_s"] = time.perf_counter() - start
+            out[f"{label}_in_process_s"] = float(result.stdout.strip().splitlines()[-1])
+    return out
+
+
+def ppo_env_share(env_id: str, timesteps: int, num_envs: int = 16) -> dict[str, float]:
+    """Fraction of a short SB3 PPO run's wall time spent stepping the environment."""
+    import torch
+    from stable_baselines3 import PPO
+
+    from maglev_env.envs.sb3 import SB3VecEnv
+
+    torch.set_num_threads(1)
+    venv = SB3VecEnv(
+        gym.make_vec(
+            env_id,
+            num_envs=num_envs,
+            vectorization_mode="vector_entry_point",
+            autoreset_mode=gym.vector.AutoresetMode.SAME_STEP,
+        )
+    )
+    spent = [0.0]
+    step_wait = venv.step_wait
+
+    def timed_step_wait():
+        start = time.perf_counter()
+        result = step_wait()
+        spent[0] += time.perf_counter() - start
+        return result
+
+    venv.step_wait = timed_step_wait  # type: ignore[method-assign]
+    model = PPO("MlpPolicy", venv, n_steps=max(timesteps // (2 * num_envs), 8), batch_size=64, seed=0, device="cpu")
+    spent[0] = 0.0
+    start = time.perf_counter()
+    model.learn(timesteps)
+    total = time.perf_counter() - start
+    return {"timesteps": timesteps, "wall_s": total, "env_s": spent[0], "env_share": spent[0] / total}
+
+
+def run(quick: bool = False, progress: bool = True) -> dict[str, Any]:
+    """Every measurement of the benchmark; the document ``--json`` prints."""
+    plan = Plan.make(quick)
+    log = (lambda text: print(text, file=sys.stderr, flush=True)) if progress else (lambda text: None)
+    document: dict[str, Any] = {"machine": machine(), "quick": quick, "plan": plan.__dict__}
+    maglev_ids = sorted(maglev_env.ENV_IDS)
+
+    single = {}
+    for env_id in (*maglev_ids, *REFERENCE_IDS):
+        log(f"single env: {env_id}")
+        single[env_id] = single_env_rate(env_id, plan.single_steps, plan.repeats)
+    pendulum = single["Pendulum-v1"]
+    document["single_env"] = {
+        "steps_per_s": single,
+        "ratio_to_pendulum": {k: v / pendulum for k, v in single.items()},
+    }
+
+    vector: dict[str, Any] = {}
+    for env_id in ("Maglev5DOF-v0", "Maglev3DOF-v0", "CartPole-v1"):
+        rows = {}
+        for n in plan.vector_sizes:
+            log(f"vector env: {env_id}, N = {n}")
+            steps = max(2, plan.vector_steps if n >= 256 else 4 * plan.vector_steps)
+            native = vector_env_rate(env_id, n, steps, plan.repeats, "vector_entry_point")
+            row = {"native": native}
+            if env_id != "CartPole-v1":
+                sync_n = min(n, plan.sync_max)
+                # SyncVectorEnv steps its sub-envs one after another, so its throughput does not grow with N;
+                # above sync_max it is measured at sync_max (building thousands of single envs takes minutes).
+                row["sync"] = vector_env_rate(env_id, sync_n, max(2, 512 // sync_n), plan.repeats, "sync")
+                row["sync_measured_at"] = sync_n
+                row["native_over_sync"] = native / row["sync"]
+            rows[str(n)] = row
+        vector[env_id] = rows
+    largest = max(plan.vector_sizes)
+    log(f"memory: Maglev5DOF-v0, N = {largest}")
+    document["vector_env"] = {
+        "env_steps_per_s": vector,
+        "memory_mb": {"Maglev5DOF-v0": {str(largest): vector_memory_mb("Maglev5DOF-v0", largest)}},
+    }
+
+    grids = {}
+    for vehicle in ("3dof", "5dof"):
+        log(f"stability map: {vehicle}, {plan.grid} x {plan.grid}")
+        grids[vehicle] = grid_rate(vehicle, plan.grid, 1)
+    document["stability_map"] = grids
+
+    log("start-up: fresh interpreters")
+    document["startup"] = startup_seconds()
+    log("PPO: environment share of wall time")
+    document["ppo"] = ppo_env_share("Maglev5DOF-v0", plan.ppo_timesteps)
+    document["targets"] = judge(document)
+    return document
+
+
+def judge(document: dict[str, Any]) -> dict[str, Any]:
+    """Issue 6's targets against the figures of this run (``None`` where the run did not measure it)."""
+    single = document["single_env"]["ratio_to_pendulum"]
+    vector = document["vector_env"]["env_steps_per_s"]["Maglev5DOF-v0"]
+    at_4096 = vector.get("4096")
+    memory = document["vector_env"]["memory_mb"]["Maglev5DOF-v0"].get("4096")
+    return {
+        "single_5dof_vs_pendulum >= 1": single["Maglev5DOF-v0"],
+        "single_3dof_vs_pendulum >= 1": single["Maglev3DOF-v0"],
+        "vector_5dof_4096 >= 1e6 env-steps/s": at_4096["native"] if at_4096 else None,
+        "vector_5dof_4096_over_sync >= 50": at_4096["native_over_sync"] if at_4096 else None,
+        "memory_5dof_4096 < 200 MB": memory,
+        "map_5dof_100x100 < 1 s": document["stability_map"]["5dof"]["seconds"]
+        if document["stability_map"]["5dof"]["points"] == 10_000
+        else None,
+        "warm_start < 1.5 s": document["startup"]["warm_process_s"],
+        "cold_start < 20 s": document["startup"]["cold_process_s"],
+        "ppo_env_share < 0.1": document["ppo"]["env_share"],
+    }
+
+
+def table(document: dict[str, Any]) -> str:
+    """The human-readable report."""
+    m = document["machine"]
+    lines = [
+        f"machine: {m['cpu']}, {m['cores']} cores; " + ", ".join(f"{k} {v}" for k, v in m["versions"].items() if v)
+    ]
+    lines.append("\nsingle env (gymnasium.make, random actions), steps/s and ratio to Pendulum-v1:")
+    for env_id, rate in document["single_env"]["steps_per_s"].items():
+        lines.append(f"  {env_id:<26} {rate:>12,.0f}   {document['single_env']['ratio_to_pendulum'][env_id]:>8.4f}x")
+    lines.append("\nvector env, total env-steps/s (native; SyncVectorEnv over the single env; ratio):")
+    for env_id, rows in document["vector_env"]["env_steps_per_s"].items():
+        for n, row in rows.items():
+            sync = (
+                f"{row['sync']:>12,.0f} (at N={row['sync_measured_at']})  {row['native_over_sync']:>7.1f}x"
+                if "sync" in row
+                else ""
+            )
+            lines.append(f"  {env_id:<16} N={n:>5} {row['native']:>12,.0f}   {sync}")
+    for env_id, sizes in document["vector_env"]["memory_mb"].items():
+        for n, mb in sizes.items():
+            lines.append(f"  peak traced memory {env_id} N={n}: {mb:.1f} MB")
+    lines.append("\nstability map (equilibrium + linearisation + eigenvalues + classification):")
+    for vehicle, g in document["stability_map"].items():
+        lines.append(f"  {vehicle}: {g['points']} points in {g['seconds']:.2f} s = {g['analyses_per_s']:,.0f} /s")
+    s = document["startup"]
+    lines.append(
+        f"\nstart-up (import + make + first step, fresh process): cold {s['cold_process_s']:.2f} s, "
+        f"warm {s['warm_process_s']:.2f} s"
+    )
+    p = document["ppo"]
+    lines.append(f"PPO ({p['timesteps']} steps): environment {p['env_share']:.0%} of {p['wall_s']:.1f} s")
+    lines.append("\ntargets (issue 6; figures of this run):")
+    for name, value in document["targets"].items():
+        lines.append(f"  {name:<40} {'-' if value is None else f'{value:,.4g}'}")
+    return "\n".join(lines)
