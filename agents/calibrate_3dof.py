@@ -17,7 +17,6 @@ import argparse
 import dataclasses
 import json
 import platform
-import subprocess
 import time
 from pathlib import Path
 
@@ -28,6 +27,7 @@ from scipy.optimize import differential_evolution
 import maglev_env
 from maglev_env.analysis.claims_3dof import figure_runs, linear_claims, nonlinear_claims, operating_point
 from maglev_env.forces import MotionTerms, make_force_model
+from maglev_env.io import git_revision
 from maglev_env.units import MM
 
 PRESET_PATH = Path(__file__).resolve().parents[1] / "data" / "presets" / "cai1995_3dof.json"
@@ -66,13 +66,6 @@ def objective(theta: np.ndarray, step_mm: float) -> float:
     return float(np.sum(np.maximum(0.0, TARGET_MARGIN - margins)))
 
 
-def git_revision() -> str:
-    try:
-        return subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="small population and few generations (smoke test)")
@@ -89,7 +82,7 @@ def main() -> None:
         document["calibration"] = {"claims": claim_record(model)}
         document["provenance"]["rechecked"] = {
             "date": time.strftime("%Y-%m-%d"),
-            "git_revision": git_revision(),
+            "git_revision": git_revision() or "unknown",
             "maglev_env_version": maglev_env.__version__,
         }
         write_atomic(args.out, document)
@@ -137,7 +130,7 @@ def main() -> None:
             "total_shortfall": float(result.fun),
             "target_margin": TARGET_MARGIN,
             "maglev_env_version": maglev_env.__version__,
-            "git_revision": git_revision(),
+            "git_revision": git_revision() or "unknown",
             "scipy_version": scipy.__version__,
             "python": platform.python_version(),
             "date": time.strftime("%Y-%m-%d"),

@@ -16,7 +16,6 @@ from __future__ import annotations
 import argparse
 import json
 import platform
-import subprocess
 import time
 from pathlib import Path
 
@@ -25,16 +24,10 @@ import scipy
 import maglev_env
 from maglev_env.analysis import claims_3dof, claims_5dof
 from maglev_env.forces import MotionTerms, load_preset, make_force_model
+from maglev_env.io import git_revision
 
 PRESET_PATH = Path(__file__).resolve().parents[1] / "data" / "presets" / "cai1995_5dof.json"
 TERMS = MotionTerms(lift_lag_factor=1.0, guidance_lag_factor=1.0)
-
-
-def git_revision() -> str:
-    try:
-        return subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
 
 
 def record(claims) -> list[dict]:
@@ -78,7 +71,7 @@ def main() -> None:
             "script": "agents/calibrate_5dof.py",
             "method": "formula values (design note 4.6), checked against the 5-DOF claims; no fit",
             "maglev_env_version": maglev_env.__version__,
-            "git_revision": git_revision(),
+            "git_revision": git_revision() or "unknown",
             "scipy_version": scipy.__version__,
             "python": platform.python_version(),
             "date": time.strftime("%Y-%m-%d"),

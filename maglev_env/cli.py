@@ -8,7 +8,6 @@ the argument. Contracts (names of flags and JSON fields) are relied on by other 
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -17,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from maglev_env import __version__
+from maglev_env.io import to_json, write_text_atomic
 from maglev_env.params import ParameterError, Vehicle3DOFParams
 from maglev_env.state import display_unit, is_rotation
 from maglev_env.units import DEG, MM
@@ -108,7 +108,7 @@ def _vehicle(args: argparse.Namespace, params: Any):
 
 
 def _emit(document: dict[str, Any]) -> None:
-    print(json.dumps(document, indent=2))
+    print(to_json(document), end="")
 
 
 def cmd_stability(args: argparse.Namespace) -> int:
@@ -402,11 +402,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
     document = run(quick=args.quick, progress=True)
     if args.out is not None:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        tmp = args.out.with_name(f".{args.out.name}.tmp")
-        tmp.write_text(json.dumps(document, indent=2) + "\n")
-        tmp.replace(args.out)
-    print(json.dumps(document, indent=2) if args.json else table(document))
+        write_text_atomic(args.out, to_json(document))
+    print(to_json(document) if args.json else table(document))
     return 0
 
 

@@ -56,6 +56,19 @@ def test_gain_margin_of_a_scalar_loop():
     assert low == 0.0 and high == pytest.approx(15.0, rel=1e-6)
 
 
+def test_gain_margin_of_a_conditionally_stable_loop():
+    """The stable factors can be two intervals; the margin is the one around 1."""
+    # Diagonal: |1.1 - 0.4k| < 1 and |-1.2 + 0.3k| < 1, stable for k in (2/3, 5.25).
+    low, high = gain_margin(np.diag([1.1, -1.2, 0.5]), np.diag([-0.4, 0.3, 0.0]))
+    assert low == pytest.approx(2 / 3, rel=1e-6) and high == pytest.approx(5.25, rel=1e-6)
+    # Trace 0 for every k, det(Phi + k C) = 8 k^2 - 8 k + 0.5: the multipliers are +-sqrt(-det), stable where
+    # |det| < 1, i.e. k in (0.5 - sqrt(0.3125), 0.25) and (0.75, 0.5 + sqrt(0.3125)): stable near k = 0 too,
+    # unstable between 0.25 and 0.75.
+    phi, coupling = np.array([[0.0, 1.0], [-0.5, 0.0]]), np.array([[4.0, -4.0], [6.0, -4.0]])
+    low, high = gain_margin(phi, coupling)
+    assert low == pytest.approx(0.75, rel=1e-6) and high == pytest.approx(0.5 + np.sqrt(0.3125), rel=1e-6)
+
+
 def test_ppo_jacobian_by_autograd_equals_central_differences():
     from stable_baselines3 import PPO
 

@@ -32,10 +32,13 @@ def test_every_baseline_evaluates_on_every_id(env_id, policy):
     assert (summary["control_energy"] == 0.0) == (policy != "lqr")
 
 
-@pytest.mark.parametrize("policy", ["zero", "lqr"])
-def test_batched_episodes_equal_single_env_episodes(policy):
-    """Episode i of the evaluation is exactly the single env reset with seed + i under the same policy."""
-    env_id, seed, n = "Maglev5DOF-v0", 7, 3
+@pytest.mark.parametrize(
+    ("env_id", "policy"), [("Maglev5DOF-v0", "zero"), ("Maglev5DOF-v0", "lqr"), ("Maglev3DOFDivergence-v0", "zero")]
+)
+def test_batched_episodes_equal_single_env_episodes(env_id, policy):
+    """Episode i of the evaluation is exactly the single env reset with seed + i under the same policy
+    (the divergence case ends its episodes early, each at its own step: the records stop there)."""
+    seed, n = 7, 3
     evaluation = evaluate(policy, env_id, episodes=n, seed=seed, env_kwargs=SHORT)
     for i in range(n):
         env = gym.make(env_id, max_episode_steps=SHORT["max_episode_steps"])
@@ -46,39 +49,43 @@ def test_batched_episodes_equal_single_env_episodes(policy):
             action, _ = controller.predict(obs, deterministic=True)
             obs, reward, terminated, truncated, _ = env.step(action)
             total, steps, done = total + reward, steps + 1, terminated or truncated
-            q.append(env.unwrapped.state[:5] - env.unwrapped.x_eq[0, :5])
+            nq = env.unwrapped.vehicle.nq
+            q.append(env.unwrapped.state[:nq] - env.unwrapped.x_eq[0, :nq])
         assert evaluation.lengths[i] == steps
+        assert np.isnan(evaluation.displacement[i, steps + 1 :]).all() and np.isnan(evaluation.actions[i, steps:]).all()
         assert evaluation.returns[i] == pytest.approx(total, rel=1e-12, abs=1e-15)
         np.testing.assert_allclose(evaluation.displacement[i, 1 : steps + 1], np.array(q), rtol=1e-12, atol=1e-18)
+    if env_id == "Maglev3DOFDivergence-v0":
+        assert evaluation.lengths.min() < SHORT["max_episode_steps"] and len(set(evaluation.lengths)) > 1
 
 
 def test_metrics_of_a_known_record():
     """Settling, RMS, peak, energy and failure rate of hand-made records."""
     t = 5
-    scaled = np.zeros((2, t + 1, 1))
-    scaled[0, :3, 0] = [0.04, 0.02, 0.011]  # leaves the band (0.2 x 0.05 = 0.01) after step 2
-    scaled[1, :, 0] = 0.05  # never settles
+    scaled = np.zeros((3, t + 1, 1))
+    scaled[0, :3, 0] = [0.04, 0.02, 0.011]  # leaves the band (0.01) after step 2
+    scaled[1, :, 0] = 0.05  # fails
+    scaled[2, :, 0] = 0.02  # survives but never settles
     displacement = scaled * 0.01  # m
-    actions = np.full((2, t, 1), 0.5)
+    actions = np.full((3, t, 1), 0.5)
     ev = Evaluation(
         "test",
         "x",
         0,
         ("heave",),
         0.01,
-        np.array([-1.0, -3.0]),
-        np.array([t, t]),
-        [None, "contact"],
+        np.array([-1.0, -3.0, -2.0]),
+        np.array([t, t, t]),
+        [None, "contact", None],
         displacement,
         scaled,
         actions,
-        0.05,
     )
-    assert pytest.approx(0.01) == SETTLING_BAND * 0.05
-    np.testing.assert_allclose(ev.settling_times(), [0.03, np.nan])
+    assert SETTLING_BAND == 0.01
+    np.testing.assert_allclose(ev.settling_times(), [0.03, np.nan, np.nan])
     s = ev.summary()
-    assert s["settling_time_s"] == pytest.approx(0.03) and s["settled_fraction"] == 0.5
-    assert s["failure_rate"] == 0.5 and s["failures"] == {"contact": 1} and s["mean_return"] == -2.0
+    assert s["settling_time_s"] == pytest.approx(0.03) and s["settled_fraction"] == pytest.approx(1 / 3)
+    assert s["failure_rate"] == pytest.approx(1 / 3) and s["failures"] == {"contact": 1} and s["mean_return"] == -2.0
     assert s["peak"]["heave"] == pytest.approx(0.5)  # mm
     expected_rms = np.sqrt(np.mean(displacement**2)) * 1e3
     assert s["rms"]["heave"] == pytest.approx(expected_rms)

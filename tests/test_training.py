@@ -87,28 +87,52 @@ def test_smoke_training_saves_everything_beside_the_model(smoke_run):
 
 
 def test_resume_continues_from_the_last_checkpoint(smoke_run, tmp_path):
+    import shutil
+
+    import torch
     from stable_baselines3 import PPO
 
     run = tmp_path / "smoke"
-    # Copy the run so the module fixture stays as trained.
-    import shutil
-
-    shutil.copytree(smoke_run, run)
-    before = PPO.load(run / "model.zip", device="cpu")
-    config = TrainConfig.model_validate({**SMOKE, "total_timesteps": 512})
-    train(config, tmp_path, resume=run, progress=False)
+    shutil.copytree(smoke_run, run)  # the module fixture stays as trained
+    trained = PPO.load(run / "model.zip", device="cpu")
+    # Resuming to where the run already is loads the checkpoint and trains nothing: the same weights.
+    train(TrainConfig.model_validate(SMOKE), tmp_path, resume=run, progress=False)
+    same = PPO.load(run / "model.zip", device="cpu")
+    for a, b in zip(trained.policy.parameters(), same.policy.parameters(), strict=True):
+        assert torch.equal(a, b)
+    assert same.num_timesteps == 256 and same._n_updates == trained._n_updates
+    # Resuming further trains on from those weights: two more rollouts of 128 steps.
+    train(TrainConfig.model_validate({**SMOKE, "total_timesteps": 512}), tmp_path, resume=run, progress=False)
     after = PPO.load(run / "model.zip", device="cpu")
-    assert after.num_timesteps == 512
+    assert after.num_timesteps == 512 and after._n_updates == trained._n_updates + 2 * SMOKE["ppo"]["n_epochs"]
     assert latest_checkpoint(run)[1] == 512
     meta = json.loads((run / "meta.json").read_text())
-    assert [s["from_timesteps"] for s in meta["sessions"]] == [0, 256]
-    # The policy kept training from where it was, not from a fresh network.
-    obs = np.zeros((1, 6), np.float32)
-    assert not np.array_equal(before.predict(obs, deterministic=True)[0], after.predict(obs, deterministic=True)[0])
-    # Reloaded for evaluation, it acts on its env.
+    assert [s["from_timesteps"] for s in meta["sessions"]] == [0, 256, 256]
     env = gym.make("Maglev3DOF-v0")
     action, _ = after.predict(env.reset(seed=0)[0], deterministic=True)
     assert env.action_space.contains(action.astype(np.float32))
+
+
+def test_checkpoints_hold_the_weights_of_their_timesteps(tmp_path):
+    """A checkpoint interval that is not a multiple of the rollout (128 steps) still saves at rollout
+    boundaries: each checkpoint's update count matches its timestep count."""
+    from stable_baselines3 import PPO
+
+    config = TrainConfig.model_validate({**SMOKE, "name": "odd", "checkpoint_every": 100, "total_timesteps": 384})
+    run = train(config, tmp_path, progress=False)
+    saved = sorted(run.glob("checkpoints/model_*.zip"), key=lambda p: int(p.stem.split("_")[1]))
+    assert [p.name for p in saved] == ["model_128.zip", "model_256.zip", "model_384.zip"]
+    for path in saved:
+        model = PPO.load(path, device="cpu")
+        assert model._n_updates == model.num_timesteps // 128 * SMOKE["ppo"]["n_epochs"]
+
+
+def test_a_bad_config_leaves_no_run_folder(tmp_path):
+    with pytest.raises(ValueError, match="bogus"):
+        train(TrainConfig.model_validate({**SMOKE, "env": {"id": "Maglev3DOF-v0", "kwargs": {"bogus": 1}}}), tmp_path)
+    with pytest.raises(ConfigError, match="batch_size"):
+        train(TrainConfig.model_validate({**SMOKE, "ppo": {"n_steps": 32, "batch_size": 100}}), tmp_path)
+    assert not (tmp_path / "smoke").exists()
 
 
 def test_train_refuses_to_overwrite_a_run_silently(smoke_run, capsys):
@@ -133,13 +157,18 @@ def test_compare_writes_report_json_and_plots(smoke_run, tmp_path):
     path = write(tmp_path / "compare.yaml", config)
     out = tmp_path / "compare"
     assert main(["compare", "--config", str(path), "--out", str(out), "--json"]) == 0
-    document = json.loads((out / "results.json").read_text())
+
+    def strict(constant):
+        raise ValueError(f"results.json holds {constant}, which is not JSON")
+
+    document = json.loads((out / "results.json").read_text(), parse_constant=strict)
     assert set(document["scenarios"]) == {"nominal", "noisy"}
     nominal = document["scenarios"]["nominal"]["policies"]
     assert set(nominal) == {"zero", "passive-damping", "lqr", "ppo"}
     assert nominal["lqr"]["closed_loop"]["stable"] is True
     assert nominal["zero"]["closed_loop"]["stable"] is False
-    assert isinstance(nominal["ppo"]["closed_loop"]["gain_margin"]["low"], float)
+    assert nominal["zero"]["closed_loop"]["gain_margin"] == {"low": None, "high": None}  # not stable at 1
+    assert 0.0 <= nominal["lqr"]["closed_loop"]["gain_margin"]["low"] < 1.0
     assert document["config"]["seed"] == 5 and document["version"]
     targets = document["scenarios"]["nominal"]["targets"]
     assert targets["ppo_over_lqr_rms"] == pytest.approx(nominal["ppo"]["rms_scaled"] / nominal["lqr"]["rms_scaled"])

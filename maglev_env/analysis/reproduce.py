@@ -8,7 +8,6 @@ Writes into the output folder: PNG figures in the style of Figs. 2-7 and 9-12, `
 from __future__ import annotations
 
 import json
-import subprocess
 import time
 from pathlib import Path
 from typing import Any
@@ -20,30 +19,11 @@ from maglev_env.analysis import claims_3dof, claims_5dof
 from maglev_env.analysis.plots import _pyplot, plot_stability_map, plot_time_histories, save_atomic
 from maglev_env.diagnostics.linearize import linearize
 from maglev_env.forces.registry import read_preset, resolve_force_model
+from maglev_env.io import git_revision, write_text_atomic
 from maglev_env.physics.vehicle_3dof import DEFAULT_PRESET_3DOF, build_vehicle_3dof
 from maglev_env.physics.vehicle_5dof import DEFAULT_PRESET_5DOF
 from maglev_env.state import DOF_3DOF, DOF_5DOF
 from maglev_env.units import MM
-
-
-def _git_revision() -> str:
-    try:
-        out = subprocess.run(
-            ["git", "rev-parse", "--short", "HEAD"],
-            capture_output=True,
-            text=True,
-            check=True,
-            cwd=Path(__file__).parent,
-        )
-        return out.stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-
-
-def write_text_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
 
 
 def plot_fig3(model, path: Path, offsets_mm: np.ndarray) -> Path:
@@ -176,7 +156,7 @@ def reproduce(
         "claims": claims,
         "presets": presets,
         "version": __version__,
-        "git_revision": _git_revision(),
+        "git_revision": git_revision() or "unknown",
         "date": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
         "quick": quick,
         "seed": None,

@@ -48,8 +48,9 @@ def passive_damping_kwargs(env: Any, decay_rate: float = DESIGN_DECAY_RATE) -> t
     """The ``passive-damping`` baseline: ``(required zeta, env kwargs)`` of the same environment with its
     structural damping raised to that zeta and no active force (the policy is :class:`ZeroController`).
 
-    A randomised zeta range is shifted by the same amount. Where no damping suffices (divergence) the
-    vehicle gets the largest damping the parameters accept, so the comparison shows it still fails.
+    A randomised zeta range is shifted by the same amount (its top clipped at the largest accepted damping).
+    Where no damping suffices (a divergence) the vehicle gets that largest damping, 2: it still diverges,
+    though so slowly that it may stay inside the envelope for an episode (the comparison shows how far).
     """
     unwrapped = env.unwrapped
     nominal = unwrapped.base_params.zeta

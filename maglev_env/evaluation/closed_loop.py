@@ -136,22 +136,33 @@ def _spectral_radius(phi: Array, coupling: Array, factor: float) -> float:
     return float(np.abs(np.linalg.eigvals(phi + factor * coupling)).max())
 
 
-def gain_margin(phi: Array, coupling: Array, *, high: float = 1000.0) -> tuple[float, float]:
-    """Range of gain factors ``k`` around 1 for which ``Phi + k Gamma J T`` is stable (spectral radius < 1)."""
+MARGIN_GRID = 400
+"""Gain factors scanned on each side of 1 (log-spaced: 1e-6..1 and 1..1000), about 3.5 % apart."""
+
+
+def gain_margin(phi: Array, coupling: Array, *, high: float = 1000.0, low: float = 1e-6) -> tuple[float, float]:
+    """Range of gain factors ``k`` around 1 for which ``Phi + k Gamma J T`` is stable (spectral radius < 1).
+
+    Scans outward from 1 on a log grid in each direction and stops at the first unstable factor, refining
+    that boundary with Brent's method, so a loop that is only conditionally stable (unstable again below
+    some factor) gets the boundary nearest 1. ``0`` below if it stays stable down to ``low``, ``inf`` above if
+    up to ``high``; ``nan`` on both sides if it is not stable at 1.
+    """
 
     def excess(log_k: float) -> float:
         return _spectral_radius(phi, coupling, float(np.exp(log_k))) - 1.0
 
     if excess(0.0) >= 0.0:
         return (float("nan"), float("nan"))
-    grid = np.linspace(0.0, np.log(high), 60)
-    up = next((i for i, v in enumerate(grid) if excess(v) >= 0.0), None)
-    upper = float(np.exp(brentq(excess, grid[up - 1], grid[up]))) if up else float("inf")
-    if excess(np.log(1e-6)) < 0.0:
-        return (0.0, upper)
-    grid = np.linspace(0.0, np.log(1e-6), 60)
-    down = next(i for i, v in enumerate(grid) if excess(v) >= 0.0)
-    return (float(np.exp(brentq(excess, grid[down], grid[down - 1]))), upper)
+    bounds = []
+    for end, unbounded in ((np.log(low), 0.0), (np.log(high), float("inf"))):
+        grid = np.linspace(0.0, end, MARGIN_GRID)
+        crossing = next((i for i in range(1, grid.size) if excess(grid[i]) >= 0.0), None)
+        if crossing is None:
+            bounds.append(unbounded)
+        else:
+            bounds.append(float(np.exp(brentq(excess, grid[crossing - 1], grid[crossing]))))
+    return (bounds[0], bounds[1])
 
 
 def closed_loop(task: Any, policy: Any, row: int = 0) -> ClosedLoop:
@@ -168,6 +179,8 @@ def closed_loop(task: Any, policy: Any, row: int = 0) -> ClosedLoop:
     observe = np.hstack([np.diag(1.0 / scale_x), np.zeros((nx, nu))])  # o = T (x - x_eq)
     coupling = gamma @ jacobian @ observe
     multipliers = np.linalg.eigvals(phi + coupling)
+    # Ideal actuators (no lag) leave dead-beat force states (multiplier 0, s = -inf): not modes; dropped.
+    multipliers = multipliers[np.abs(multipliers) > 1e-12]
     a, _ = linearize(task.vehicle.select([row]), task.x_eq[row : row + 1])
     dt = task.config.control_dt
     return ClosedLoop(

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 from pathlib import Path
 from typing import Any
 
@@ -21,6 +20,7 @@ import numpy as np
 import maglev_env
 from maglev_env.evaluation.closed_loop import ClosedLoop, closed_loop
 from maglev_env.evaluation.rollout import Evaluation, PolicyHandle, evaluate, resolve_policy
+from maglev_env.io import git_revision, to_json, write_text_atomic
 from maglev_env.state import display_unit
 from maglev_env.training.config import CompareConfig, ConfigError, dump_config
 
@@ -49,7 +49,7 @@ def _handles(config: CompareConfig, kwargs: dict[str, Any]) -> dict[str, PolicyH
     return handles
 
 
-def _closed_loop(handle: PolicyHandle, env_id: str, kwargs: dict[str, Any]) -> ClosedLoop | str:
+def _closed_loop(handle: PolicyHandle, env_id: str) -> ClosedLoop | str:
     """Closed loop at the nominal operating point (randomisation and noise off), or why it was skipped."""
     nominal = {k: v for k, v in handle.env_kwargs.items() if k not in ("randomize", "observation_noise")}
     if nominal.get("observation_delay"):
@@ -83,8 +83,6 @@ def targets(results: dict[str, dict[str, Any]], evaluations: dict[str, Evaluatio
 
 def compare(config: CompareConfig, out: str | Path, *, progress: bool = True) -> dict[str, Any]:
     """Run every policy on every scenario and write the report into ``out``; returns ``results.json``'s content."""
-    from maglev_env.training.ppo import git_revision
-
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     document: dict[str, Any] = {
@@ -104,7 +102,7 @@ def compare(config: CompareConfig, out: str | Path, *, progress: bool = True) ->
             evaluation = evaluate(handle, config.env.id, config.episodes, config.seed, progress=progress)
             summary = evaluation.summary()
             summary["rms_scaled"] = scaled_rms(evaluation)
-            loop = _closed_loop(handle, config.env.id, kwargs)
+            loop = _closed_loop(handle, config.env.id)
             summary["closed_loop"] = loop.to_dict() if isinstance(loop, ClosedLoop) else loop
             if isinstance(loop, ClosedLoop) and scenario == next(iter(config.scenarios)):
                 loops[name] = loop
@@ -120,24 +118,10 @@ def compare(config: CompareConfig, out: str | Path, *, progress: bool = True) ->
         _plot_metrics(results, out / f"metrics_{scenario}.png", scenario)
     if loops:
         _plot_eigenvalues(loops, out / "eigenvalues.png")
-    _write(out / "results.json", json.dumps(document, indent=2, default=_json_default) + "\n")
-    _write(out / "report.md", report_markdown(document))
-    _write(out / "config.yaml", dump_config(config))
+    write_text_atomic(out / "results.json", to_json(document))
+    write_text_atomic(out / "report.md", report_markdown(document))
+    write_text_atomic(out / "config.yaml", dump_config(config))
     return document
-
-
-def _json_default(value: Any) -> Any:
-    if isinstance(value, np.generic):
-        return value.item()
-    if isinstance(value, tuple):
-        return list(value)
-    raise TypeError(f"{type(value).__name__} is not JSON serialisable")
-
-
-def _write(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def _fmt(value: Any, digits: int = 3) -> str:
@@ -163,8 +147,8 @@ def report_markdown(document: dict[str, Any]) -> str:
         f"{document['version']}, git {document['git_revision']}.",
         "RMS and peak motion are over every step of every episode (mm or degrees); `rms (scaled)` is the RMS of "
         "the displacements in observation units (1 = the static gap closed). Settling: every scaled displacement "
-        "within 1 % of its gap from then on (mean over the episodes that settle). Control energy: the integral "
-        "of the squared normalised commands (s), mean per episode.",
+        "within 1 % of the gap it closes from then on (mean over the episodes that settle). Control energy: the "
+        "integral of the squared normalised commands (s), mean per episode.",
         "",
     ]
     for scenario, block in document["scenarios"].items():
@@ -199,7 +183,7 @@ def report_markdown(document: dict[str, Any]) -> str:
                 "|---|---|---|---|---|---|",
             ]
             for name, loop in loops.items():
-                worst = loop["closed_loop"][0]
+                worst = min(loop["closed_loop"], key=lambda mode: mode["damping_ratio"])
                 margin = loop["gain_margin"]
                 lines.append(
                     f"| {LABELS.get(name, name)} | {loop['stable']} | {_fmt(loop['open_loop_spectral_abscissa'])} | "
@@ -221,7 +205,9 @@ def report_markdown(document: dict[str, Any]) -> str:
                 "",
             ]
         lines += [f"![histories](histories_{scenario}.png)", "", f"![metrics](metrics_{scenario}.png)", ""]
-    lines += ["![eigenvalues](eigenvalues.png)", ""]
+    blocks = document["scenarios"].values()
+    if any(isinstance(r.get("closed_loop"), dict) for b in blocks for r in b["policies"].values()):
+        lines += ["![eigenvalues](eigenvalues.png)", ""]
     return "\n".join(lines)
 
 

@@ -19,18 +19,21 @@ import maglev_env
 from maglev_env.baselines import LQRController, ZeroController, passive_damping_kwargs
 from maglev_env.forces.base import Array
 from maglev_env.state import display_unit
+from maglev_env.training.config import RESERVED_ENV_KEYS
 
 POLICY_NAMES = ("zero", "passive-damping", "lqr")
 """Baselines by name; anything else is a path to a trained stable-baselines3 ``model.zip``."""
-SETTLING_BAND = 0.2
-"""Settled: every scaled displacement within this fraction of ``initial_perturbation`` (default: 1 % of the
-gap it closes) from then on."""
+SETTLING_BAND = 0.01
+"""Settled: every scaled displacement within this band (1 % of the gap it closes) from then on."""
 
 
 def make_vector_env(env_id: str, num_envs: int, kwargs: dict[str, Any] | None = None) -> Any:
     """The native vector env of a registered id (``ValueError`` for an unknown id)."""
     if env_id not in maglev_env.ENV_IDS:
         raise ValueError(f"env id {env_id!r} is not one of {sorted(maglev_env.ENV_IDS)}")
+    reserved = sorted(RESERVED_ENV_KEYS & set(kwargs or {}))
+    if reserved:
+        raise ValueError(f"{reserved} cannot be environment arguments of an evaluation (it sets them)")
     return gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **(kwargs or {}))
 
 
@@ -94,7 +97,6 @@ class Evaluation:
     """``(E, T + 1, nq)`` the same in observation units."""
     actions: Array
     """``(E, T, nu)`` normalised commands, NaN after an episode ended."""
-    initial_perturbation: float
     design: dict[str, Any] = field(default_factory=dict)
 
     @property
@@ -103,7 +105,7 @@ class Evaluation:
 
     def settling_times(self) -> Array:
         """Per episode: time (s) after which the scaled motion stays in the band; NaN if it fails or never does."""
-        band = SETTLING_BAND * self.initial_perturbation
+        band = SETTLING_BAND
         out = np.full(self.episodes, np.nan)
         for e in range(self.episodes):
             if self.failures[e] is not None:
@@ -219,7 +221,6 @@ def evaluate(
         displacement,
         scaled,
         actions,
-        task_config.initial_perturbation,
         handle.design,
     )
 
@@ -233,8 +234,11 @@ class _NoBar:
 
 
 def _progress(total: int, description: str, enabled: bool) -> Any:
+    try:
+        from tqdm.auto import tqdm
+    except ImportError:  # tqdm comes with the plot and train extras
+        enabled = False
     if not enabled:
         return _NoBar()
-    from tqdm.auto import tqdm
 
     return tqdm(total=total, desc=description, unit="step", leave=False, mininterval=0.5)

@@ -2,8 +2,9 @@
 
 ``yaml.safe_load`` (nothing is eval'ed) then pydantic models with ``extra="forbid"``: an unknown or
 misspelt key, a wrong type or an out-of-range value is a :class:`ConfigError` naming the key and the file.
-Environment keyword arguments (``env.kwargs``) are checked by building the environment once, where the
-environment's own validation names the bad argument.
+Environment keyword arguments (``env.kwargs``, ``scenarios.*.kwargs``) are checked by the environment
+itself when it is built (``maglev train`` builds it before writing anything), whose validation names the bad
+argument; the keys that the commands set themselves (:data:`RESERVED_ENV_KEYS`) are refused here.
 """
 
 from __future__ import annotations
@@ -13,6 +14,16 @@ from typing import Any, Literal
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+RESERVED_ENV_KEYS = frozenset({"num_envs", "autoreset_mode", "vectorization_mode", "render_mode"})
+"""Set by the commands (``num_envs`` is a training key; evaluation runs one sub-env per episode)."""
+
+
+def _check_env_kwargs(value: dict[str, Any]) -> dict[str, Any]:
+    reserved = sorted(RESERVED_ENV_KEYS & set(value))
+    if reserved:
+        raise ValueError(f"{reserved} cannot be environment arguments here (the commands set them)")
+    return value
 
 
 class ConfigError(ValueError):
@@ -29,6 +40,11 @@ class EnvSpec(_Strict):
     id: str = "Maglev5DOF-v0"
     kwargs: dict[str, Any] = Field(default_factory=dict)
     """Constructor arguments on top of the registered ones (SI): e.g. ``observation_noise``, ``randomize``."""
+
+    @field_validator("kwargs")
+    @classmethod
+    def _not_reserved(cls, value: dict[str, Any]) -> dict[str, Any]:
+        return _check_env_kwargs(value)
 
     @field_validator("id")
     @classmethod
@@ -73,7 +89,8 @@ class TrainConfig(_Strict):
     """``maglev train --config``: what to train, for how long, and what to keep."""
 
     name: str = Field("run", pattern=r"^[A-Za-z0-9_.-]+$")
-    """Run folder name under ``--out`` (letters, digits, ``_.-``)."""
+    """Run folder name under ``--out`` (letters, digits, ``_.-``; not only dots)."""
+
     env: EnvSpec = Field(default_factory=EnvSpec)
     num_envs: int = Field(16, ge=1, le=65536)
     total_timesteps: int = Field(200_000, ge=1)
@@ -86,12 +103,24 @@ class TrainConfig(_Strict):
     tensorboard: bool = True
     device: Literal["cpu", "auto"] = "cpu"
 
+    @field_validator("name")
+    @classmethod
+    def _not_only_dots(cls, value: str) -> str:
+        if set(value) == {"."}:
+            raise ValueError(f"name {value!r} would leave the output folder; use letters or digits")
+        return value
+
 
 class ScenarioSpec(_Strict):
     """One comparison condition: environment arguments on top of ``env`` (e.g. noise, randomisation)."""
 
     kwargs: dict[str, Any] = Field(default_factory=dict)
     description: str = ""
+
+    @field_validator("kwargs")
+    @classmethod
+    def _not_reserved(cls, value: dict[str, Any]) -> dict[str, Any]:
+        return _check_env_kwargs(value)
 
 
 class CompareConfig(_Strict):

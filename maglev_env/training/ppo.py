@@ -10,15 +10,17 @@ A run lives in one folder, ``<out>/<name>/``::
 
 Every file is written to a temporary name and renamed into place, so an interrupted run never leaves a
 half-written checkpoint. ``resume`` reloads the newest checkpoint (policy, optimiser, timestep counter) and
-trains on to ``total_timesteps``; the environments start fresh episodes, seeded from the run's seed and the
-timestep count, so a resumed run is reproducible but not bit-identical to an uninterrupted one.
+trains on to ``total_timesteps``; the environments start fresh episodes, seeded with the run's seed plus the
+timestep count, so a resumed run is reproducible but not bit-identical to an uninterrupted one. Checkpoints
+are taken at rollout boundaries (right after a policy update). ``--overwrite`` clears the old run's model,
+checkpoints and logs, but only once the new configuration has been checked.
 """
 
 from __future__ import annotations
 
 import json
 import os
-import subprocess
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -27,31 +29,11 @@ from typing import Any
 import numpy as np
 
 import maglev_env
+from maglev_env.io import git_revision, to_json, write_text_atomic
 from maglev_env.training.config import ConfigError, TrainConfig, dump_config, load_config
 
 CHECKPOINTS = "checkpoints"
 LATEST = "latest.json"
-
-
-def git_revision() -> str | None:
-    """The package checkout's git revision (``None`` outside a git checkout)."""
-    root = Path(maglev_env.__file__).resolve().parent.parent
-    try:
-        out = subprocess.run(
-            ["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=5, check=False
-        )
-    except (OSError, subprocess.SubprocessError):
-        return None
-    if out.returncode != 0:
-        return None
-    dirty = subprocess.run(
-        ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
-        capture_output=True,
-        text=True,
-        timeout=5,
-        check=False,
-    ).stdout.strip()
-    return out.stdout.strip() + ("-dirty" if dirty else "")
 
 
 def versions() -> dict[str, str]:
@@ -67,12 +49,6 @@ def versions() -> dict[str, str]:
         "numpy": np.__version__,
         "python": sys.version.split()[0],
     }
-
-
-def write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def save_model_atomic(model: Any, path: Path) -> None:
@@ -132,7 +108,10 @@ def _checkpoint_callback(run_dir: Path, every: int) -> Any:
     from stable_baselines3.common.callbacks import BaseCallback
 
     class AtomicCheckpoint(BaseCallback):
-        """Save ``model_<timesteps>.zip`` atomically every ``every`` timesteps and point ``latest.json`` at it."""
+        """Save ``model_<timesteps>.zip`` atomically once ``every`` timesteps have passed and point
+        ``latest.json`` at it. Saved at the start of a rollout, right after a policy update, so the weights
+        in a checkpoint are those trained on exactly its timesteps (mid-rollout, the counter runs ahead of
+        the weights and a resume would lose that part of a rollout)."""
 
         def __init__(self) -> None:
             super().__init__()
@@ -141,10 +120,12 @@ def _checkpoint_callback(run_dir: Path, every: int) -> Any:
         def _init_callback(self) -> None:
             self.next_at = (self.num_timesteps // every + 1) * every
 
-        def _on_step(self) -> bool:
+        def _on_rollout_start(self) -> None:
             if self.num_timesteps >= self.next_at:
                 save_checkpoint(self.model, run_dir)
                 self.next_at = (self.num_timesteps // every + 1) * every
+
+        def _on_step(self) -> bool:
             return True
 
     return AtomicCheckpoint()
@@ -155,7 +136,7 @@ def save_checkpoint(model: Any, run_dir: Path) -> Path:
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"model_{model.num_timesteps}.zip"
     save_model_atomic(model, path)
-    write_atomic(folder / LATEST, json.dumps({"timesteps": int(model.num_timesteps), "path": path.name}) + "\n")
+    write_text_atomic(folder / LATEST, to_json({"timesteps": int(model.num_timesteps), "path": path.name}))
     return path
 
 
@@ -179,7 +160,11 @@ def train(
     progress: bool = True,
     command: list[str] | None = None,
 ) -> Path:
-    """Train (or resume) a run; returns its folder. See the module docstring for what is written."""
+    """Train (or resume) a run; returns its folder. See the module docstring for what is written.
+
+    Everything that can be checked (the environment arguments, the batch size) is checked before the run
+    folder is touched, so a bad configuration leaves nothing behind.
+    """
     import torch
     from stable_baselines3 import PPO
 
@@ -194,13 +179,29 @@ def train(
                 f"run folder {run_dir} already holds a run; pass --resume {run_dir} to continue it, --overwrite "
                 "to start it again, or choose another name / --out"
             )
-        run_dir.mkdir(parents=True, exist_ok=True)
-        for stale in (run_dir / CHECKPOINTS).glob("*") if (run_dir / CHECKPOINTS).exists() else []:
-            stale.unlink()
         checkpoint, done = None, 0
-    write_atomic(run_dir / "config.yaml", dump_config(config))
+    # A fresh run is seeded with the run's seed, a resumed one with seed + timesteps done (envs and torch).
+    seed = config.seed + done
+    env = make_training_env(config, seed)
+    try:
+        if checkpoint is None:
+            model = build_model(config, env, run_dir)
+        else:
+            model = PPO.load(checkpoint, env=env, device=config.device)
+            model.set_random_seed(seed)
+            if config.tensorboard:
+                model.tensorboard_log = str(run_dir / "tensorboard")
+    except BaseException:
+        env.close()
+        raise
+    if checkpoint is None:
+        for stale in ("checkpoints", "tensorboard"):
+            shutil.rmtree(run_dir / stale, ignore_errors=True)
+        for stale in ("model.zip", "meta.json", "config.yaml"):
+            (run_dir / stale).unlink(missing_ok=True)
+    write_text_atomic(run_dir / "config.yaml", dump_config(config))
     meta_path = run_dir / "meta.json"
-    meta = json.loads(meta_path.read_text()) if resume is not None and meta_path.exists() else {}
+    meta = json.loads(meta_path.read_text()) if meta_path.exists() else {}
     meta.update(
         {
             "seed": config.seed,
@@ -210,18 +211,11 @@ def train(
             "command": command if command is not None else sys.argv,
         }
     )
-    meta.setdefault("sessions", []).append({"started": time.strftime("%Y-%m-%dT%H:%M:%S"), "from_timesteps": done})
-    write_atomic(meta_path, json.dumps(meta, indent=2) + "\n")
+    meta.setdefault("sessions", []).append(
+        {"started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "from_timesteps": done, "seed": seed}
+    )
+    write_text_atomic(meta_path, to_json(meta))
 
-    # A resumed run's environments are seeded from the run seed and the timestep count.
-    env = make_training_env(config, config.seed if done == 0 else config.seed + 1_000_003 * done)
-    if checkpoint is None:
-        model = build_model(config, env, run_dir)
-    else:
-        model = PPO.load(checkpoint, env=env, device=config.device)
-        model.set_random_seed(config.seed + done)
-        if config.tensorboard:
-            model.tensorboard_log = str(run_dir / "tensorboard")
     remaining = config.total_timesteps - done
     started = time.perf_counter()
     if remaining > 0:
@@ -233,7 +227,8 @@ def train(
             tb_log_name="ppo",
         )
     wall = time.perf_counter() - started
-    save_checkpoint(model, run_dir)
+    if model.num_timesteps != done or checkpoint is None:
+        save_checkpoint(model, run_dir)
     save_model_atomic(model, run_dir / "model.zip")
     episodes = list(model.ep_info_buffer or [])
     meta["sessions"][-1].update(
@@ -245,7 +240,7 @@ def train(
             "recent_mean_episode_length": float(np.mean([e["l"] for e in episodes])) if episodes else None,
         }
     )
-    write_atomic(meta_path, json.dumps(meta, indent=2) + "\n")
+    write_text_atomic(meta_path, to_json(meta))
     env.close()
     return run_dir
 
