@@ -42,6 +42,7 @@ import dataclasses
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -105,14 +106,20 @@ def direction_cosines(phi: Array, theta: Array, psi: Array) -> Array:
     sf, cf = np.sin(phi), np.cos(phi)
     st, ct = np.sin(theta), np.cos(theta)
     sp, cp = np.sin(psi), np.cos(psi)
-    return np.stack(
-        [
-            np.stack([ct * cp, -sp * cf + cp * st * sf, sp * sf + cp * st * cf], axis=-1),
-            np.stack([ct * sp, cp * cf + sp * st * sf, -cp * sf + sp * st * cf], axis=-1),
-            np.stack([-st, ct * sf, ct * cf], axis=-1),
-        ],
-        axis=-2,
-    )
+    l_mat = np.empty((*np.shape(phi), 3, 3))
+    l_mat[..., 0, 0], l_mat[..., 0, 1], l_mat[..., 0, 2] = ct * cp, -sp * cf + cp * st * sf, sp * sf + cp * st * cf
+    l_mat[..., 1, 0], l_mat[..., 1, 1], l_mat[..., 1, 2] = ct * sp, cp * cf + sp * st * sf, -cp * sf + sp * st * cf
+    l_mat[..., 2, 0], l_mat[..., 2, 1], l_mat[..., 2, 2] = -st, ct * sf, ct * cf
+    return l_mat
+
+
+def cross(a: Array, b: Array) -> Array:
+    """``a x b`` over the last axis (length 3), broadcasting; ``numpy.cross`` without its per-call overhead."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0], out[..., 1], out[..., 2] = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+    return out
 
 
 def euler_rates(phi: Array, theta: Array, p: Array, q: Array, r: Array) -> tuple[Array, Array, Array]:
@@ -121,45 +128,66 @@ def euler_rates(phi: Array, theta: Array, p: Array, q: Array, r: Array) -> tuple
     return p + np.tan(theta) * turn, q * np.cos(phi) - r * np.sin(phi), turn / np.cos(theta)
 
 
-def _kinematics(x: Array, vehicle: Vehicle5DOF) -> tuple[Array, Array, Array]:
-    """``[l]`` (N, 3, 3), magnet displacements and velocities in guideway axes (N, 4, 3)."""
+class Kinematics(NamedTuple):
+    """Everything the loads need from the state, computed once per ``rhs``."""
+
+    l_mat: Array
+    """``[l]`` (N, 3, 3)."""
+    displacement: Array
+    """Magnet displacements in guideway axes (N, 4, 3)."""
+    velocity: Array
+    """Magnet velocities in guideway axes (N, 4, 3)."""
+
+
+def kinematics_5dof(x: Array, vehicle: Vehicle5DOF) -> Kinematics:
+    """``[l]``, magnet displacements and velocities (guideway axes) at state ``x``."""
+    n = len(x)
     l_mat = direction_cosines(x[:, 2], x[:, 3], x[:, 4])
     r_body = vehicle.magnet_positions  # (N, 4, 3)
-    translation = np.stack([np.zeros(len(x)), x[:, 1], x[:, 0]], axis=-1)  # (N, 3): (x, y, z) of the c.g.
-    displacement = np.einsum("nij,nmj->nmi", l_mat, r_body) - r_body + translation[:, np.newaxis, :]
-    body_velocity = np.stack([np.zeros(len(x)), x[:, 6], x[:, 5]], axis=-1)
-    omega = x[:, 7:10]
-    point_velocity = body_velocity[:, np.newaxis, :] + np.cross(omega[:, np.newaxis, :], r_body)
+    translation = np.zeros((n, 1, 3))  # (x, y, z) of the c.g.
+    translation[:, 0, 1], translation[:, 0, 2] = x[:, 1], x[:, 0]
+    displacement = np.einsum("nij,nmj->nmi", l_mat, r_body) - r_body + translation
+    body_velocity = np.zeros((n, 1, 3))
+    body_velocity[:, 0, 1], body_velocity[:, 0, 2] = x[:, 6], x[:, 5]
+    point_velocity = body_velocity + cross(x[:, np.newaxis, 7:10], r_body)
     velocity = np.einsum("nij,nmj->nmi", l_mat, point_velocity)
-    return l_mat, displacement, velocity
+    return Kinematics(l_mat, displacement, velocity)
 
 
-def gaps_5dof(x: Array, vehicle: Vehicle5DOF) -> tuple[Array, Array, Array, Array]:
-    """Local gaps and gap rates ``(N, 4)`` of the four magnets."""
-    _, displacement, velocity = _kinematics(x, vehicle)
+def gaps_5dof(
+    x: Array, vehicle: Vehicle5DOF, kinematics: Kinematics | None = None
+) -> tuple[Array, Array, Array, Array]:
+    """Local gaps and gap rates ``(N, 4)`` of the four magnets (``kinematics``: reuse those of ``x``)."""
+    _, displacement, velocity = kinematics if kinematics is not None else kinematics_5dof(x, vehicle)
     h = vehicle.z0 - displacement[:, :, 2]
     g = vehicle.y0 + WALL_SIDE * displacement[:, :, 1]
     return h, g, -velocity[:, :, 2], WALL_SIDE * velocity[:, :, 1]
 
 
-def magnet_forces_5dof(x: Array, vehicle: Vehicle5DOF, gap_offsets: Array | None = None) -> MagnetForces:
+def magnet_forces_5dof(
+    x: Array, vehicle: Vehicle5DOF, gap_offsets: Array | None = None, kinematics: Kinematics | None = None
+) -> MagnetForces:
     """Per-magnet forces ``(N, 4)`` at state ``x``; ``gap_offsets`` ``(N, 4, 4)`` as in ``magnet_forces_3dof``."""
-    h, g, h_rate, g_rate = offset_gaps(gaps_5dof(x, vehicle), gap_offsets)
+    h, g, h_rate, g_rate = offset_gaps(gaps_5dof(x, vehicle, kinematics), gap_offsets)
     return vehicle.force_model.forces(h, g, h_rate, g_rate, vehicle.conditions)
 
 
 def body_loads_5dof(
-    x: Array, vehicle: Vehicle5DOF, active: Array | None = None, gap_offsets: Array | None = None
+    x: Array,
+    vehicle: Vehicle5DOF,
+    active: Array | None = None,
+    gap_offsets: Array | None = None,
+    kinematics: Kinematics | None = None,
 ) -> tuple[Array, Array]:
     """Magnetic (plus optional actuator, ``(N, 2, 4)`` lift and guidance) force and moment about the c.g.
     in vehicle axes, each ``(N, 3)``."""
-    l_mat, _, _ = _kinematics(x, vehicle)
-    f = magnet_forces_5dof(x, vehicle, gap_offsets)
-    if active is not None:
-        f = f._replace(lift=f.lift + active[:, 0], guidance=f.guidance + active[:, 1])
-    force_guideway = np.stack([-f.drag, WALL_SIDE * f.guidance, -f.lift], axis=-1)  # (N, 4, 3)
-    force_body = np.einsum("nji,nmj->nmi", l_mat, force_guideway)  # [l]^T F
-    moment = np.cross(vehicle.magnet_positions, force_body).sum(axis=1)
+    kinematics = kinematics if kinematics is not None else kinematics_5dof(x, vehicle)
+    f = magnet_forces_5dof(x, vehicle, gap_offsets, kinematics)
+    lift, guidance = (f.lift, f.guidance) if active is None else (f.lift + active[:, 0], f.guidance + active[:, 1])
+    force_guideway = np.empty((*lift.shape, 3))  # (N, 4, 3)
+    force_guideway[..., 0], force_guideway[..., 1], force_guideway[..., 2] = -f.drag, WALL_SIDE * guidance, -lift
+    force_body = np.einsum("nji,nmj->nmi", kinematics.l_mat, force_guideway)  # [l]^T F
+    moment = cross(vehicle.magnet_positions, force_body).sum(axis=1)
     return force_body.sum(axis=1), moment
 
 
@@ -174,15 +202,16 @@ def rhs_5dof(
     phi, theta = x[:, 2], x[:, 3]
     w, v, omega = x[:, 5], x[:, 6], x[:, 7:10]
     p = omega[:, 0]
-    l_mat = direction_cosines(phi, theta, x[:, 4])
-    force, moment = body_loads_5dof(x, vehicle, active, gap_offsets)
+    kinematics = kinematics_5dof(x, vehicle)
+    l_mat = kinematics.l_mat
+    force, moment = body_loads_5dof(x, vehicle, active, gap_offsets, kinematics)
     m, g = vehicle.mass[:, 0], vehicle.gravity[:, 0]
     c = vehicle.damping
     u = np.zeros((len(x), 5)) if u is None else u
     w_dot = g * l_mat[:, 2, 2] + (force[:, 2] - c[:, 0] * w + u[:, 0]) / m - p * v
     v_dot = g * l_mat[:, 2, 1] + (force[:, 1] - c[:, 1] * v + u[:, 1]) / m + p * w
     inertia = vehicle.inertia
-    gyroscopic = np.cross(omega, inertia * omega)
+    gyroscopic = cross(omega, inertia * omega)
     omega_dot = (moment - gyroscopic - c[:, 2:5] * omega + u[:, 2:5]) / inertia
     z_dot = l_mat[:, 2, 1] * v + l_mat[:, 2, 2] * w
     y_dot = l_mat[:, 1, 1] * v + l_mat[:, 1, 2] * w
