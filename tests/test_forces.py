@@ -272,3 +272,28 @@ def test_guidance_lag_alone_still_lags_the_guidance(dipole_conservative):
     expected = -c.guidance_lag * c.speed_factor * (st.guidance_dh + st.guidance_dg) * rate
     assert moving.guidance - still.guidance == pytest.approx(expected, rel=1e-10)
     assert moving.lift == pytest.approx(still.lift, rel=1e-15)  # no lift lag
+
+
+def test_compiled_splines_equal_scipys():
+    """The compiled evaluator of the force splines gives scipy's values and first derivatives (same
+    coefficients), at random gaps, at the knots, and clamped outside the table as fitpack clamps."""
+    from maglev_env.forces.bicubic import TensorSplines
+    from maglev_env.forces.registry import resolve_force_model
+
+    smap = resolve_force_model("cai1995_5dof").static_map
+    compiled = TensorSplines([smap._lift, smap._guidance])
+    (h0, h1), (g0, g1) = smap.valid_gaps()
+    rng = np.random.default_rng(6)
+    h, g = rng.uniform(h0, h1, (50, 7)), rng.uniform(g0, g1, (50, 7))
+    hh, gg = np.meshgrid(smap.table.h, smap.table.g, indexing="ij")
+    for hs, gs in ((h, g), (hh, gg)):
+        out = compiled(hs, gs)
+        assert out.shape == (2, 3, *hs.shape)
+        for k, spline in enumerate((smap._lift, smap._guidance)):
+            for d, (dx, dy) in enumerate(((0, 0), (1, 0), (0, 1))):
+                reference = spline.ev(hs.ravel(), gs.ravel(), dx=dx, dy=dy).reshape(hs.shape)
+                np.testing.assert_allclose(out[k, d], reference, rtol=1e-12, atol=1e-12 * np.abs(reference).max())
+    outside_h, outside_g = np.array([h0 - 1e-3, h1 + 1e-3, 0.5 * (h0 + h1)]), np.array([g0, g1, g1 + 0.01])
+    np.testing.assert_allclose(
+        compiled(outside_h, outside_g, derivatives=False)[0, 0], smap._lift.ev(outside_h, outside_g), rtol=1e-13
+    )

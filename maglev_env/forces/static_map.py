@@ -17,6 +17,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy.interpolate import CubicSpline, RectBivariateSpline
 
+from maglev_env.forces.bicubic import TensorSplines
 from maglev_env.forces.base import Array
 from maglev_env.units import MM, MU0
 
@@ -148,8 +149,10 @@ class ForceTable:
 class SplineForceMap:
     """Bicubic-spline interpolation of a :class:`ForceTable`, with gap derivatives and the lift potential.
 
-    Gaps outside the table are clamped to its edge (scipy's behaviour); the vehicles detect contact and
-    leaving the table themselves (:meth:`valid_gaps`).
+    scipy fits the splines; lift and guidance are evaluated by the compiled
+    :class:`~maglev_env.forces.bicubic.TensorSplines` over the same coefficients (a test holds it to scipy's
+    values). Gaps outside the table are clamped to its edge (scipy's behaviour); the vehicles detect contact
+    and leaving the table themselves (:meth:`valid_gaps`).
     """
 
     def __init__(self, table: ForceTable) -> None:
@@ -158,6 +161,7 @@ class SplineForceMap:
         self._guidance = RectBivariateSpline(table.h, table.g, table.guidance, kx=3, ky=3)
         self._drag = None if table.drag is None else RectBivariateSpline(table.h, table.g, table.drag, kx=3, ky=3)
         self._potential = RectBivariateSpline(table.h, table.g, _lift_potential_grid(table), kx=3, ky=3)
+        self._forces = TensorSplines([self._lift, self._guidance])  # compiled evaluation of the same splines
 
     def valid_gaps(self) -> tuple[tuple[float, float], tuple[float, float]]:
         return (float(self.table.h[0]), float(self.table.h[-1])), (float(self.table.g[0]), float(self.table.g[-1]))
@@ -169,18 +173,10 @@ class SplineForceMap:
     def evaluate(self, h: Array, g: Array, *, derivatives: bool = True) -> StaticForces:
         """Lift, guidance and (unless ``derivatives=False``, then ``None``) their first derivatives at gaps
         ``h, g`` (any matching shape)."""
-        shape = np.shape(h)
-        hf, gf = np.ravel(h), np.ravel(g)
-        lift, guidance = self._lift.ev(hf, gf).reshape(shape), self._guidance.ev(hf, gf).reshape(shape)
+        (lift, dlift_dh, dlift_dg), (guidance, dguidance_dh, dguidance_dg) = self._forces(h, g, derivatives=derivatives)
         if not derivatives:
             return StaticForces(lift, guidance, None, None, None, None)  # type: ignore[arg-type]
-        values = (
-            self._lift.ev(hf, gf, dx=1),
-            self._lift.ev(hf, gf, dy=1),
-            self._guidance.ev(hf, gf, dx=1),
-            self._guidance.ev(hf, gf, dy=1),
-        )
-        return StaticForces(lift, guidance, *(v.reshape(shape) for v in values))
+        return StaticForces(lift, guidance, dlift_dh, dlift_dg, dguidance_dh, dguidance_dg)
 
     def drag(self, h: Array, g: Array) -> Array:
         """Tabulated drag (N); only for tables that carry a ``drag_N`` column."""
