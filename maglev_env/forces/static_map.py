@@ -17,8 +17,8 @@ from typing import NamedTuple
 import numpy as np
 from scipy.interpolate import CubicSpline, RectBivariateSpline
 
-from maglev_env.forces.bicubic import TensorSplines
 from maglev_env.forces.base import Array
+from maglev_env.forces.bicubic import TensorSplines
 from maglev_env.units import MM, MU0
 
 REQUIRED_COLUMNS = ("h_m", "g_m", "lift_N", "guidance_N")
