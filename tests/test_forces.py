@@ -293,6 +293,12 @@ def test_compiled_splines_equal_scipys():
             for d, (dx, dy) in enumerate(((0, 0), (1, 0), (0, 1))):
                 reference = spline.ev(hs.ravel(), gs.ravel(), dx=dx, dy=dy).reshape(hs.shape)
                 np.testing.assert_allclose(out[k, d], reference, rtol=1e-12, atol=1e-12 * np.abs(reference).max())
+    # The lift potential's first-order pass is compiled too; the second-order one is scipy's.
+    fast, full = smap.lift_potential(h, g, second_order=False), smap.lift_potential(h, g, second_order=True)
+    for name in ("u", "u_h", "u_g"):
+        reference = getattr(full, name)
+        np.testing.assert_allclose(getattr(fast, name), reference, rtol=1e-12, atol=1e-12 * np.abs(reference).max())
+    assert fast.u_hh is None
     outside_h, outside_g = np.array([h0 - 1e-3, h1 + 1e-3, 0.5 * (h0 + h1)]), np.array([g0, g1, g1 + 0.01])
     np.testing.assert_allclose(
         compiled(outside_h, outside_g, derivatives=False)[0, 0], smap._lift.ev(outside_h, outside_g), rtol=1e-13

@@ -162,6 +162,7 @@ class SplineForceMap:
         self._drag = None if table.drag is None else RectBivariateSpline(table.h, table.g, table.drag, kx=3, ky=3)
         self._potential = RectBivariateSpline(table.h, table.g, _lift_potential_grid(table), kx=3, ky=3)
         self._forces = TensorSplines([self._lift, self._guidance])  # compiled evaluation of the same splines
+        self._potential_first_order = TensorSplines([self._potential])
 
     def valid_gaps(self) -> tuple[tuple[float, float], tuple[float, float]]:
         return (float(self.table.h[0]), float(self.table.h[-1])), (float(self.table.g[0]), float(self.table.g[-1]))
@@ -187,12 +188,13 @@ class SplineForceMap:
     def lift_potential(self, h: Array, g: Array, *, second_order: bool = True) -> LiftPotential:
         """U(h, g) = int_h^inf F_L(h', g) dh' and its derivatives (for the edge term, physics note 4.4); the
         second derivatives are ``None`` with ``second_order=False``."""
+        if not second_order:  # the compiled pass (values and first derivatives)
+            u, u_h, u_g = self._potential_first_order(h, g)[0]
+            return LiftPotential(u, u_h, u_g, None, None, None)  # type: ignore[arg-type]
         shape = np.shape(h)
         hf, gf = np.ravel(h), np.ravel(g)
-        s = self._potential
-        orders = [(0, 0), (1, 0), (0, 1)] + ([(2, 0), (1, 1), (0, 2)] if second_order else [])
-        values = [s.ev(hf, gf, dx=dx, dy=dy).reshape(shape) for dx, dy in orders]
-        return LiftPotential(*values, *([None] * (6 - len(values))))  # type: ignore[arg-type]
+        orders = [(0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2)]
+        return LiftPotential(*(self._potential.ev(hf, gf, dx=dx, dy=dy).reshape(shape) for dx, dy in orders))
 
 
 def _lift_potential_grid(table: ForceTable) -> Array:
