@@ -158,11 +158,12 @@ STARTUP = (
 
 
 def startup_seconds(env_id: str = "Maglev5DOF-v0") -> dict[str, float]:
-    """``import maglev_env`` + ``make`` + first step in fresh interpreters: cold (empty bytecode and compile
-    caches) and warm (the same caches, second run); wall time of the whole subprocess and the in-process part."""
+    """``import maglev_env`` + ``make`` + first step in fresh interpreters: cold (an empty numba compile cache,
+    so the compiled kernels are built) and warm (the cache the cold run filled); wall time of the whole
+    subprocess and of the part inside it."""
     code = STARTUP.format(env_id=env_id)
     with tempfile.TemporaryDirectory() as cache:
-        environ = {**os.environ, "PYTHONPYCACHEPREFIX": cache, "NUMBA_CACHE_DIR": cache}
+        environ = {**os.environ, "NUMBA_CACHE_DIR": cache}
         out = {}
         for label in ("cold", "warm"):
             start = time.perf_counter()
