@@ -192,3 +192,16 @@ def test_small_angle_linearisation_predicts_the_nonlinear_motion():
 
 def test_the_default_5dof_operating_point_flutters():
     assert analyse(build_vehicle_5dof(Vehicle5DOFParams(zeta=0.01)))[0].classification == "flutter"
+
+
+def test_compiled_rhs_broadcasts_one_vehicle_and_refuses_mismatched_batches():
+    """The numba kernels serve N states from a one-row vehicle exactly as N one-row calls, and a batch of
+    vehicles only with as many states."""
+    vehicle = build_vehicle_5dof(Vehicle5DOFParams())
+    x = random_states(6, angle=0.05)
+    together = vehicle.rhs(x)
+    one_by_one = np.vstack([vehicle.rhs(x[i : i + 1]) for i in range(6)])
+    np.testing.assert_array_equal(together, one_by_one)
+    three = build_vehicle_5dof([Vehicle5DOFParams()] * 3)
+    with pytest.raises(ValueError, match="6 states for a batch of 3 vehicles"):
+        three.rhs(x)

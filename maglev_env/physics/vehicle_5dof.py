@@ -44,6 +44,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
 
+import numba
 import numpy as np
 
 from maglev_env.forces.base import Array, ForceConditions, ForceModel, MagnetForces
@@ -101,28 +102,34 @@ class Vehicle5DOF(RigidVehicle):
         return gaps_5dof(x, self)
 
 
-def direction_cosines(phi: Array, theta: Array, psi: Array) -> Array:
-    """``[l]`` of Eq. (3), vehicle to guideway axes, ``(N, 3, 3)`` for angles ``(N,)`` (ZYX Euler)."""
+@numba.njit(cache=True)
+def _fill_direction_cosines(phi: float, theta: float, psi: float, out: Array) -> None:
+    """``[l]`` of Eq. (3) for one set of ZYX Euler angles, into ``out (3, 3)``."""
     sf, cf = np.sin(phi), np.cos(phi)
     st, ct = np.sin(theta), np.cos(theta)
     sp, cp = np.sin(psi), np.cos(psi)
-    l_mat = np.empty((*np.shape(phi), 3, 3))
-    l_mat[..., 0, 0], l_mat[..., 0, 1], l_mat[..., 0, 2] = ct * cp, -sp * cf + cp * st * sf, sp * sf + cp * st * cf
-    l_mat[..., 1, 0], l_mat[..., 1, 1], l_mat[..., 1, 2] = ct * sp, cp * cf + sp * st * sf, -cp * sf + sp * st * cf
-    l_mat[..., 2, 0], l_mat[..., 2, 1], l_mat[..., 2, 2] = -st, ct * sf, ct * cf
-    return l_mat
+    out[0, 0], out[0, 1], out[0, 2] = ct * cp, -sp * cf + cp * st * sf, sp * sf + cp * st * cf
+    out[1, 0], out[1, 1], out[1, 2] = ct * sp, cp * cf + sp * st * sf, -cp * sf + sp * st * cf
+    out[2, 0], out[2, 1], out[2, 2] = -st, ct * sf, ct * cf
 
 
-def cross(a: Array, b: Array) -> Array:
-    """``a x b`` over the last axis (length 3), broadcasting; ``numpy.cross`` without its per-call overhead."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
-    out[..., 0], out[..., 1], out[..., 2] = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+@numba.njit(cache=True)
+def _direction_cosines_batch(phi: Array, theta: Array, psi: Array) -> Array:
+    out = np.empty((phi.size, 3, 3))
+    for n in range(phi.size):
+        _fill_direction_cosines(phi[n], theta[n], psi[n], out[n])
     return out
 
 
-def euler_rates(phi: Array, theta: Array, p: Array, q: Array, r: Array) -> tuple[Array, Array, Array]:
+def direction_cosines(phi: Array, theta: Array, psi: Array) -> Array:
+    """``[l]`` of Eq. (3), vehicle to guideway axes, ``(N, 3, 3)`` for angles ``(N,)`` (ZYX Euler)."""
+    shape = np.shape(phi)
+    flat = [np.ascontiguousarray(np.ravel(a), dtype=float) for a in (phi, theta, psi)]
+    return _direction_cosines_batch(*flat).reshape(*shape, 3, 3)
+
+
+@numba.njit(cache=True)
+def euler_rates(phi, theta, p, q, r):  # scalars or arrays: numba compiles each
     """(phi_dot, theta_dot, psi_dot) from the body rates (Eq. 9, corrected)."""
     turn = q * np.sin(phi) + r * np.cos(phi)
     return p + np.tan(theta) * turn, q * np.cos(phi) - r * np.sin(phi), turn / np.cos(theta)
@@ -139,18 +146,38 @@ class Kinematics(NamedTuple):
     """Magnet velocities in guideway axes (N, 4, 3)."""
 
 
+@numba.njit(cache=True)
+def _kinematics_kernel(x: Array, r_body: Array, l_mat: Array, displacement: Array, velocity: Array) -> None:
+    """Rigid-body kinematics of every row: ``R_g = [l] r + (0, y, z)`` and ``[l](V + Omega x r)``."""
+    for n in range(x.shape[0]):
+        k = n if r_body.shape[0] > 1 else 0  # a one-row vehicle serves every state
+        _fill_direction_cosines(x[n, 2], x[n, 3], x[n, 4], l_mat[n])
+        p, q, r = x[n, 7], x[n, 8], x[n, 9]
+        for m in range(r_body.shape[1]):
+            rx, ry, rz = r_body[k, m, 0], r_body[k, m, 1], r_body[k, m, 2]
+            # body-axis point velocity V + Omega x r, V = (0, v, w)
+            vx = q * rz - r * ry
+            vy = x[n, 6] + r * rx - p * rz
+            vz = x[n, 5] + p * ry - q * rx
+            for i in range(3):
+                rotated = l_mat[n, i, 0] * rx + l_mat[n, i, 1] * ry + l_mat[n, i, 2] * rz
+                velocity[n, m, i] = l_mat[n, i, 0] * vx + l_mat[n, i, 1] * vy + l_mat[n, i, 2] * vz
+                displacement[n, m, i] = rotated - r_body[k, m, i]
+            displacement[n, m, 1] += x[n, 1]
+            displacement[n, m, 2] += x[n, 0]
+
+
+def _check_rows(x: Array, vehicle: Vehicle5DOF) -> None:
+    if vehicle.n_batch not in (1, len(x)):
+        raise ValueError(f"{len(x)} states for a batch of {vehicle.n_batch} vehicles; give 1 or {vehicle.n_batch} rows")
+
+
 def kinematics_5dof(x: Array, vehicle: Vehicle5DOF) -> Kinematics:
     """``[l]``, magnet displacements and velocities (guideway axes) at state ``x``."""
-    n = len(x)
-    l_mat = direction_cosines(x[:, 2], x[:, 3], x[:, 4])
-    r_body = vehicle.magnet_positions  # (N, 4, 3)
-    translation = np.zeros((n, 1, 3))  # (x, y, z) of the c.g.
-    translation[:, 0, 1], translation[:, 0, 2] = x[:, 1], x[:, 0]
-    displacement = np.einsum("nij,nmj->nmi", l_mat, r_body) - r_body + translation
-    body_velocity = np.zeros((n, 1, 3))
-    body_velocity[:, 0, 1], body_velocity[:, 0, 2] = x[:, 6], x[:, 5]
-    point_velocity = body_velocity + cross(x[:, np.newaxis, 7:10], r_body)
-    velocity = np.einsum("nij,nmj->nmi", l_mat, point_velocity)
+    _check_rows(x, vehicle)
+    n, n_mag = len(x), vehicle.magnet_positions.shape[1]
+    l_mat, displacement, velocity = np.empty((n, 3, 3)), np.empty((n, n_mag, 3)), np.empty((n, n_mag, 3))
+    _kinematics_kernel(np.ascontiguousarray(x, dtype=float), vehicle.magnet_positions, l_mat, displacement, velocity)
     return Kinematics(l_mat, displacement, velocity)
 
 
@@ -172,6 +199,38 @@ def magnet_forces_5dof(
     return vehicle.force_model.forces(h, g, h_rate, g_rate, vehicle.conditions)
 
 
+@numba.njit(cache=True)
+def _loads_kernel(
+    l_mat: Array,
+    lift: Array,
+    guidance: Array,
+    drag: Array,
+    wall_side: Array,
+    r_body: Array,
+    force: Array,
+    moment: Array,
+) -> None:
+    """Sum of the magnets' forces, moved to vehicle axes (``[l]^T F``), and their moments about the c.g."""
+    for n in range(l_mat.shape[0]):
+        k = n if r_body.shape[0] > 1 else 0
+        for i in range(3):
+            force[n, i] = 0.0
+            moment[n, i] = 0.0
+        for m in range(r_body.shape[1]):
+            # guideway axes: drag along -x, guidance away from the magnet's wall, lift up (-z)
+            gx, gy, gz = -drag[n, m], wall_side[m] * guidance[n, m], -lift[n, m]
+            fx = l_mat[n, 0, 0] * gx + l_mat[n, 1, 0] * gy + l_mat[n, 2, 0] * gz
+            fy = l_mat[n, 0, 1] * gx + l_mat[n, 1, 1] * gy + l_mat[n, 2, 1] * gz
+            fz = l_mat[n, 0, 2] * gx + l_mat[n, 1, 2] * gy + l_mat[n, 2, 2] * gz
+            rx, ry, rz = r_body[k, m, 0], r_body[k, m, 1], r_body[k, m, 2]
+            force[n, 0] += fx
+            force[n, 1] += fy
+            force[n, 2] += fz
+            moment[n, 0] += ry * fz - rz * fy
+            moment[n, 1] += rz * fx - rx * fz
+            moment[n, 2] += rx * fy - ry * fx
+
+
 def body_loads_5dof(
     x: Array,
     vehicle: Vehicle5DOF,
@@ -184,11 +243,41 @@ def body_loads_5dof(
     kinematics = kinematics if kinematics is not None else kinematics_5dof(x, vehicle)
     f = magnet_forces_5dof(x, vehicle, gap_offsets, kinematics)
     lift, guidance = (f.lift, f.guidance) if active is None else (f.lift + active[:, 0], f.guidance + active[:, 1])
-    force_guideway = np.empty((*lift.shape, 3))  # (N, 4, 3)
-    force_guideway[..., 0], force_guideway[..., 1], force_guideway[..., 2] = -f.drag, WALL_SIDE * guidance, -lift
-    force_body = np.einsum("nji,nmj->nmi", kinematics.l_mat, force_guideway)  # [l]^T F
-    moment = cross(vehicle.magnet_positions, force_body).sum(axis=1)
-    return force_body.sum(axis=1), moment
+    force, moment = np.empty((len(x), 3)), np.empty((len(x), 3))
+    contiguous = [np.ascontiguousarray(a, dtype=float) for a in (lift, guidance, f.drag)]
+    _loads_kernel(kinematics.l_mat, *contiguous, WALL_SIDE, vehicle.magnet_positions, force, moment)
+    return force, moment
+
+
+@numba.njit(cache=True)
+def _newton_euler_kernel(
+    x: Array,
+    u: Array,
+    l_mat: Array,
+    force: Array,
+    moment: Array,
+    mass: Array,
+    gravity: Array,
+    damping: Array,
+    inertia: Array,
+    out: Array,
+) -> None:
+    """Newton's and Euler's laws in vehicle axes (module docstring) for every row."""
+    for n in range(x.shape[0]):
+        w, v = x[n, 5], x[n, 6]
+        p, q, r = x[n, 7], x[n, 8], x[n, 9]
+        k = n if mass.shape[0] > 1 else 0
+        m, g, c, i_mat = mass[k, 0], gravity[k, 0], damping[k], inertia[k]
+        out[n, 5] = g * l_mat[n, 2, 2] + (force[n, 2] - c[0] * w + u[n, 0]) / m - p * v
+        out[n, 6] = g * l_mat[n, 2, 1] + (force[n, 1] - c[1] * v + u[n, 1]) / m + p * w
+        # I Omega_dot = M - Omega x (I Omega) - C Omega + u
+        hx, hy, hz = i_mat[0] * p, i_mat[1] * q, i_mat[2] * r
+        out[n, 7] = (moment[n, 0] - (q * hz - r * hy) - c[2] * p + u[n, 2]) / i_mat[0]
+        out[n, 8] = (moment[n, 1] - (r * hx - p * hz) - c[3] * q + u[n, 3]) / i_mat[1]
+        out[n, 9] = (moment[n, 2] - (p * hy - q * hx) - c[4] * r + u[n, 4]) / i_mat[2]
+        out[n, 0] = l_mat[n, 2, 1] * v + l_mat[n, 2, 2] * w
+        out[n, 1] = l_mat[n, 1, 1] * v + l_mat[n, 1, 2] * w
+        out[n, 2], out[n, 3], out[n, 4] = euler_rates(x[n, 2], x[n, 3], p, q, r)
 
 
 def rhs_5dof(
@@ -198,25 +287,17 @@ def rhs_5dof(
     (N) and moments about x, y, z (N m), in the order of the coordinates (heave, slip, roll, pitch, yaw).
 
     ``active`` ``(N, 2, 4)``: optional actuator lift and guidance forces per magnet (see ``rhs_3dof``);
-    ``gap_offsets`` ``(N, 4, 4)``: optional guideway irregularity (see ``magnet_forces_5dof``)."""
-    phi, theta = x[:, 2], x[:, 3]
-    w, v, omega = x[:, 5], x[:, 6], x[:, 7:10]
-    p = omega[:, 0]
+    ``gap_offsets`` ``(N, 4, 4)``: optional guideway irregularity (see ``magnet_forces_5dof``). The rigid-body
+    parts (kinematics, loads, Newton-Euler) are numba kernels; the forces come from the force model."""
+    x = np.ascontiguousarray(x, dtype=float)
     kinematics = kinematics_5dof(x, vehicle)
-    l_mat = kinematics.l_mat
     force, moment = body_loads_5dof(x, vehicle, active, gap_offsets, kinematics)
-    m, g = vehicle.mass[:, 0], vehicle.gravity[:, 0]
-    c = vehicle.damping
-    u = np.zeros((len(x), 5)) if u is None else u
-    w_dot = g * l_mat[:, 2, 2] + (force[:, 2] - c[:, 0] * w + u[:, 0]) / m - p * v
-    v_dot = g * l_mat[:, 2, 1] + (force[:, 1] - c[:, 1] * v + u[:, 1]) / m + p * w
-    inertia = vehicle.inertia
-    gyroscopic = cross(omega, inertia * omega)
-    omega_dot = (moment - gyroscopic - c[:, 2:5] * omega + u[:, 2:5]) / inertia
-    z_dot = l_mat[:, 2, 1] * v + l_mat[:, 2, 2] * w
-    y_dot = l_mat[:, 1, 1] * v + l_mat[:, 1, 2] * w
-    phi_dot, theta_dot, psi_dot = euler_rates(phi, theta, omega[:, 0], omega[:, 1], omega[:, 2])
-    return np.column_stack([z_dot, y_dot, phi_dot, theta_dot, psi_dot, w_dot, v_dot, omega_dot])
+    u = np.zeros((len(x), 5)) if u is None else np.ascontiguousarray(u, dtype=float)
+    out = np.empty_like(x)
+    _newton_euler_kernel(
+        x, u, kinematics.l_mat, force, moment, vehicle.mass, vehicle.gravity, vehicle.damping, vehicle.inertia, out
+    )
+    return out
 
 
 def build_vehicle_5dof(
