@@ -34,6 +34,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+import numba
 import numpy as np
 
 from maglev_env.forces.base import Array, ForceConditions, MagnetForces
@@ -92,21 +93,36 @@ class Vehicle3DOF(RigidVehicle):
         return gaps_3dof(x, self)
 
 
+@numba.njit(cache=True)
+def _gaps_kernel(x: Array, h0: Array, g0: Array, arm_v: Array, arm_l: Array, out: Array) -> None:
+    """``out (4, N, 2)``: h, g, h_rate, g_rate of both magnets (the module docstring's exact kinematics)."""
+    for n in range(x.shape[0]):
+        k = n if h0.shape[0] > 1 else 0  # a one-row vehicle serves every state
+        z, y, phi, dz, dy, dphi = x[n, 0], x[n, 1], x[n, 2], x[n, 3], x[n, 4], x[n, 5]
+        a, b = arm_v[k, 0], arm_l[k, 0]
+        s, c = np.sin(phi), np.cos(phi)
+        h_common = h0[k, 0] + z + a * (1.0 - c)
+        g_common = g0[k, 0] + b * (1.0 - c)
+        out[0, n, 0], out[0, n, 1] = h_common - b * s, h_common + b * s
+        out[1, n, 0], out[1, n, 1] = g_common + y + a * s, g_common - y - a * s
+        hr_common = dz + a * s * dphi
+        gr_common = b * s * dphi
+        out[2, n, 0], out[2, n, 1] = hr_common - b * c * dphi, hr_common + b * c * dphi
+        out[3, n, 0], out[3, n, 1] = gr_common + dy + a * c * dphi, gr_common - dy - a * c * dphi
+
+
+def _contiguous(x: Array, vehicle: Vehicle3DOF) -> Array:
+    if vehicle.n_batch not in (1, len(x)):
+        raise ValueError(f"{len(x)} states for a batch of {vehicle.n_batch} vehicles; give 1 or {vehicle.n_batch} rows")
+    return np.ascontiguousarray(x, dtype=float)
+
+
 def gaps_3dof(x: Array, vehicle: Vehicle3DOF) -> tuple[Array, Array, Array, Array]:
     """Local gaps and gap rates ``(N, 2)`` of magnets 1 and 2 (exact kinematics, module docstring)."""
-    z, y, phi = x[:, 0:1], x[:, 1:2], x[:, 2:3]
-    dz, dy, dphi = x[:, 3:4], x[:, 4:5], x[:, 5:6]
-    a, b = vehicle.arm_vertical, vehicle.arm_lateral
-    s, c = np.sin(phi), np.cos(phi)
-    h_common = vehicle.h0 + z + a * (1.0 - c)
-    g_common = vehicle.g0 + b * (1.0 - c)
-    h = np.hstack([h_common - b * s, h_common + b * s])
-    g = np.hstack([g_common + y + a * s, g_common - y - a * s])
-    hr_common = dz + a * s * dphi
-    gr_common = b * s * dphi
-    h_rate = np.hstack([hr_common - b * c * dphi, hr_common + b * c * dphi])
-    g_rate = np.hstack([gr_common + dy + a * c * dphi, gr_common - dy - a * c * dphi])
-    return h, g, h_rate, g_rate
+    x = _contiguous(x, vehicle)
+    out = np.empty((4, len(x), 2))
+    _gaps_kernel(x, vehicle.h0, vehicle.g0, vehicle.arm_vertical, vehicle.arm_lateral, out)
+    return out[0], out[1], out[2], out[3]
 
 
 def magnet_forces_3dof(x: Array, vehicle: Vehicle3DOF, gap_offsets: Array | None = None) -> MagnetForces:
@@ -119,18 +135,30 @@ def magnet_forces_3dof(x: Array, vehicle: Vehicle3DOF, gap_offsets: Array | None
     return vehicle.force_model.forces(h, g, h_rate, g_rate, vehicle.conditions)
 
 
+@numba.njit(cache=True)
+def _generalized_kernel(phi: Array, lift: Array, guidance: Array, arm_v: Array, arm_l: Array, out: Array) -> None:
+    """Heave force, slip force and roll moment of the magnet forces (virtual work), ``out (N, 3)``."""
+    for n in range(phi.shape[0]):
+        k = n if arm_v.shape[0] > 1 else 0
+        a, b = arm_v[k, 0], arm_l[k, 0]
+        s, c = np.sin(phi[n]), np.cos(phi[n])
+        # Rotated arms of magnets 1 (-b, -a) and 2 (+b, -a); guidance pushes 1 to +y, 2 to -y.
+        arm_y1, arm_y2 = -b * c + a * s, b * c + a * s
+        arm_z1, arm_z2 = -b * s - a * c, b * s - a * c
+        fy1, fy2 = guidance[n, 0], -guidance[n, 1]
+        fz1, fz2 = lift[n, 0], lift[n, 1]
+        out[n, 0] = fz1 + fz2
+        out[n, 1] = fy1 + fy2
+        out[n, 2] = (arm_y1 * fz1 - arm_z1 * fy1) + (arm_y2 * fz2 - arm_z2 * fy2)
+
+
 def generalized_forces_3dof(x: Array, forces: MagnetForces, vehicle: Vehicle3DOF) -> Array:
     """Heave force, slip force and roll moment ``(N, 3)`` of the magnet forces (virtual work)."""
-    phi = x[:, 2:3]
-    a, b = vehicle.arm_vertical, vehicle.arm_lateral
-    s, c = np.sin(phi), np.cos(phi)
-    # Rotated arms of magnets 1 (-b, -a) and 2 (+b, -a) and the forces on them, guideway axes.
-    arm_y = np.hstack([-b * c + a * s, b * c + a * s])
-    arm_z = np.hstack([-b * s - a * c, b * s - a * c])
-    force_y = forces.guidance * np.array([1.0, -1.0])
-    force_z = forces.lift
-    moment = np.sum(arm_y * force_z - arm_z * force_y, axis=1, keepdims=True)
-    return np.hstack([force_z.sum(axis=1, keepdims=True), force_y.sum(axis=1, keepdims=True), moment])
+    x = _contiguous(x, vehicle)
+    out = np.empty((len(x), 3))
+    lift, guidance = (np.ascontiguousarray(f, dtype=float) for f in (forces.lift, forces.guidance))
+    _generalized_kernel(np.ascontiguousarray(x[:, 2]), lift, guidance, vehicle.arm_vertical, vehicle.arm_lateral, out)
+    return out
 
 
 def rhs_3dof(
@@ -142,6 +170,7 @@ def rhs_3dof(
     (N, same directions as the magnetic ones), added before the kinematics so they act at the magnets.
     ``gap_offsets``: optional guideway irregularity (see :func:`magnet_forces_3dof`).
     """
+    x = _contiguous(x, vehicle)
     q_dot = x[:, 3:6]
     forces = magnet_forces_3dof(x, vehicle, gap_offsets)
     if active is not None:
@@ -151,7 +180,10 @@ def rhs_3dof(
     generalized -= vehicle.damping * q_dot
     if u is not None:
         generalized += u
-    return np.hstack([q_dot, generalized / vehicle.mass_matrix_diagonal])
+    out = np.empty_like(x)
+    out[:, :3] = q_dot
+    out[:, 3:] = generalized / vehicle.mass_matrix_diagonal
+    return out
 
 
 def build_vehicle_3dof(
