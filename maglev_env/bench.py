@@ -1,8 +1,8 @@
 """``maglev bench``: speed of the environments and diagnostics beside the ones users know, in one run.
 
-Every figure is the median of several repeats, measured in this process with ``time.perf_counter`` (cold and
-warm start in fresh subprocesses); ratios are between figures of the same run, since machines are shared
-and noisy. Nothing here is a test: the targets of issue 6 are printed beside the figures, not asserted.
+The step rates are medians of several repeats (after a warm-up run), measured in this process with
+``time.perf_counter``; the stability maps, start-up times (fresh subprocesses) and the PPO share are single
+samples. Ratios are between figures of the same run, since machines are shared and noisy. Nothing here is a test: the targets of issue 6 are printed beside the figures, not asserted.
 """
 
 from __future__ import annotations
@@ -206,7 +206,13 @@ def ppo_env_share(env_id: str, timesteps: int, num_envs: int = 16) -> dict[str, 
     start = time.perf_counter()
     model.learn(timesteps)
     total = time.perf_counter() - start
-    return {"timesteps": timesteps, "wall_s": total, "env_s": spent[0], "env_share": spent[0] / total}
+    return {
+        "timesteps": timesteps,
+        "wall_s": total,
+        "env_s": spent[0],
+        "env_share": spent[0] / total,
+        "torch_threads": 1,  # the training default (configs' torch_threads); more threads slow small MLPs here
+    }
 
 
 def run(quick: bool = False, progress: bool = True) -> dict[str, Any]:

@@ -300,6 +300,11 @@ def test_compiled_splines_equal_scipys():
         np.testing.assert_allclose(getattr(fast, name), reference, rtol=1e-12, atol=1e-12 * np.abs(reference).max())
     assert fast.u_hh is None
     outside_h, outside_g = np.array([h0 - 1e-3, h1 + 1e-3, 0.5 * (h0 + h1)]), np.array([g0, g1, g1 + 0.01])
-    np.testing.assert_allclose(
-        compiled(outside_h, outside_g, derivatives=False)[0, 0], smap._lift.ev(outside_h, outside_g), rtol=1e-13
-    )
+    outside = compiled(outside_h, outside_g)
+    for d, (dx, dy) in enumerate(((0, 0), (1, 0), (0, 1))):
+        np.testing.assert_allclose(outside[0, d], smap._lift.ev(outside_h, outside_g, dx=dx, dy=dy), rtol=1e-12)
+    # Gaps broadcast against each other as scipy's ev broadcasts them.
+    np.testing.assert_allclose(compiled(h[:, 0], 0.01)[0, 0], smap._lift.ev(h[:, 0], np.full(50, 0.01)), rtol=1e-12)
+    assert compiled(0.01, h[:, 0]).shape == (2, 3, 50)
+    with pytest.raises(ValueError):
+        compiled(h[:, 0], h[:3, 0])

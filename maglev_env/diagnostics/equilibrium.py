@@ -21,39 +21,51 @@ def _accelerations(system: BatchedSystem, q: Array) -> Array:
     return system.rhs(np.hstack([q, np.zeros_like(q)]))[:, system.nq :]
 
 
-def batched_newton(system: BatchedSystem, q: Array) -> Array:
+def _newton_steps(jacobian: Array, residual: Array) -> tuple[Array, Array]:
+    """``-J^-1 f`` per row, and which rows could be solved (singular rows get a zero step)."""
+    try:
+        return -np.linalg.solve(jacobian, residual[:, :, np.newaxis])[:, :, 0], np.ones(len(residual), dtype=bool)
+    except np.linalg.LinAlgError:
+        steps, ok = np.zeros_like(residual), np.ones(len(residual), dtype=bool)
+        for k in range(len(residual)):
+            try:
+                steps[k] = -np.linalg.solve(jacobian[k], residual[k])
+            except np.linalg.LinAlgError:
+                ok[k] = False
+        return steps, ok
+
+
+def batched_newton(system: BatchedSystem, q: Array) -> tuple[Array, Array]:
     """Newton's method on the accelerations at rest, all rows at once (one ``rhs`` call for the residuals
     and one for the finite-difference Jacobians per iteration), halving a row's step while it does not
-    reduce that row's residual. Returns the coordinates reached; the caller checks the residuals."""
+    reduce that row's residual; a row whose Jacobian is singular or whose step cannot be made to help is
+    dropped from the iteration (the caller's per-row solvers take it). Returns the coordinates reached and
+    their largest accelerations; a row's residual never increases."""
     q = q.copy()
     tol = EQUILIBRIUM_TOL * 9.81
     f = _accelerations(system, q)
     norm = np.abs(f).max(axis=1)
+    stalled = np.zeros(len(q), dtype=bool)
     for _ in range(NEWTON_ITERATIONS):
-        live = np.flatnonzero(norm > tol)
+        live = np.flatnonzero((norm > tol) & ~stalled)
         if live.size == 0:
             break
         rows = system.select(live)
-        jacobian = acceleration_jacobian(rows, q[live])
-        try:
-            step = -np.linalg.solve(jacobian, f[live][:, :, np.newaxis])[:, :, 0]
-        except np.linalg.LinAlgError:
-            break  # a singular row: leave it to the per-row solvers
+        step, solvable = _newton_steps(acceleration_jacobian(rows, q[live]), f[live])
         improved = np.zeros(live.size, dtype=bool)
         for _halving in range(6):
             trial = q[live] + step
             f_trial = _accelerations(rows, trial)
             norm_trial = np.abs(f_trial).max(axis=1)
-            accept = ~improved & np.isfinite(norm_trial) & (norm_trial < norm[live])
+            accept = solvable & ~improved & np.isfinite(norm_trial) & (norm_trial < norm[live])
             target = live[accept]
             q[target], f[target], norm[target] = trial[accept], f_trial[accept], norm_trial[accept]
             improved |= accept
-            if improved.all():
+            if improved[solvable].all():
                 break
             step = np.where(improved[:, np.newaxis], 0.0, 0.5 * step)
-        if not improved.any():
-            break
-    return q
+        stalled[live[~improved]] = True
+    return q, norm
 
 
 def find_equilibrium(system: BatchedSystem, x_guess: Array | None = None) -> Array:
@@ -70,10 +82,10 @@ def find_equilibrium(system: BatchedSystem, x_guess: Array | None = None) -> Arr
     x = np.zeros((n, nx)) if x_guess is None else np.array(x_guess, dtype=float).reshape(n, nx)
     x[:, nq:] = 0.0
     residual = np.abs(system.rhs(x)[:, nq:]).max(axis=1)
+    start = x.copy()  # the guess (default: the design position), kept for the per-row fallbacks
     moving = np.flatnonzero(residual > EQUILIBRIUM_TOL * 9.81)
     if moving.size:
-        x[moving, :nq] = batched_newton(system.select(moving), x[moving, :nq])
-        residual[moving] = np.abs(_accelerations(system.select(moving), x[moving, :nq])).max(axis=1)
+        x[moving, :nq], residual[moving] = batched_newton(system.select(moving), x[moving, :nq])
     for i in np.flatnonzero(residual > ACCEPT_TOL):
         row = system.select([i])
 
@@ -89,11 +101,12 @@ def find_equilibrium(system: BatchedSystem, x_guess: Array | None = None) -> Arr
         solution = root(accelerations, guess, method="hybr", options={"xtol": 1e-13})
         candidates = [solution.x, guess]
         if np.max(np.abs(accelerations(solution.x))) > ACCEPT_TOL:
-            # hybr can stall near the soft (slip, yaw) directions: try it from the design position and
-            # Levenberg-Marquardt from both starts, and keep the smallest residual.
-            for start in (guess, x[i, :nq]):
-                candidates.append(root(accelerations, start, method="hybr", options={"xtol": 1e-13}).x)
-                candidates.append(root(accelerations, start, method="lm", options={"xtol": 1e-14, "ftol": 1e-14}).x)
+            # hybr can stall near the soft (slip, yaw) directions: try it from the original guess (the design
+            # position by default) too, and Levenberg-Marquardt from both starts; keep the smallest residual.
+            candidates.append(start[i, :nq])
+            for origin in (guess, start[i, :nq]):
+                candidates.append(root(accelerations, origin, method="hybr", options={"xtol": 1e-13}).x)
+                candidates.append(root(accelerations, origin, method="lm", options={"xtol": 1e-14, "ftol": 1e-14}).x)
         best = min(candidates, key=lambda q: np.max(np.abs(accelerations(q))))
         if np.max(np.abs(accelerations(best))) > ACCEPT_TOL:
             reason = " ".join(solution.message.split())

@@ -10,16 +10,16 @@ fitpack clamps them. Compiled code is cached on disk (``cache=True``), so only t
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 from scipy.interpolate import RectBivariateSpline
 
+from maglev_env._jit import kernel
 from maglev_env.forces.base import Array
 
 DEGREE = 3
 
 
-@numba.njit(cache=True)
+@kernel
 def _span(knots: Array, n_coefficients: int, x: float) -> int:
     """Index i with knots[i] <= x < knots[i + 1] among the cubic spans (the last span includes its end)."""
     low, high = DEGREE, n_coefficients
@@ -34,12 +34,11 @@ def _span(knots: Array, n_coefficients: int, x: float) -> int:
     return low
 
 
-@numba.njit(cache=True)
-def _basis(knots: Array, i: int, x: float, values: Array, slopes: Array) -> None:
-    """The four non-zero cubic basis functions at ``x`` (span ``i``) and their first derivatives."""
-    left = np.empty(DEGREE + 1)
-    right = np.empty(DEGREE + 1)
-    quadratic = np.empty(DEGREE)
+@kernel
+def _basis(knots: Array, i: int, x: float, values: Array, slopes: Array, scratch: Array) -> None:
+    """The four non-zero cubic basis functions at ``x`` (span ``i``) and their first derivatives
+    (``scratch (3, DEGREE + 1)``: work space)."""
+    left, right, quadratic = scratch[0], scratch[1], scratch[2]
     values[0] = 1.0
     for j in range(1, DEGREE + 1):
         left[j] = x - knots[i + 1 - j]
@@ -64,19 +63,20 @@ def _basis(knots: Array, i: int, x: float, values: Array, slopes: Array) -> None
         slopes[r] = DEGREE * slope
 
 
-@numba.njit(cache=True)
+@kernel
 def _evaluate(tx: Array, ty: Array, coefficients: Array, h: Array, g: Array, derivatives: bool, out: Array) -> None:
     """``out (K, 3, P)``: value, d/dh and d/dg of K splines at P points (derivatives only if asked)."""
     n_splines, nx, ny = coefficients.shape
     bx, dbx = np.empty(DEGREE + 1), np.empty(DEGREE + 1)
     by, dby = np.empty(DEGREE + 1), np.empty(DEGREE + 1)
+    scratch = np.empty((3, DEGREE + 1))
     for p in range(h.size):
         x = min(max(h[p], tx[DEGREE]), tx[nx])
         y = min(max(g[p], ty[DEGREE]), ty[ny])
         i = _span(tx, nx, x)
         j = _span(ty, ny, y)
-        _basis(tx, i, x, bx, dbx)
-        _basis(ty, j, y, by, dby)
+        _basis(tx, i, x, bx, dbx, scratch)
+        _basis(ty, j, y, by, dby, scratch)
         for k in range(n_splines):
             value = 0.0
             d_h = 0.0
@@ -115,11 +115,11 @@ class TensorSplines:
         self.coefficients = np.ascontiguousarray(np.stack([s.get_coeffs().reshape(nx, ny) for s in splines]))
 
     def __call__(self, h: Array, g: Array, *, derivatives: bool = True) -> Array:
-        """``(K, 3, *shape)``: each spline's value, d/dh and d/dg at the points (h, g) (zeros for the
-        derivatives if ``derivatives=False``)."""
-        shape = np.shape(h)
-        hf = np.ascontiguousarray(np.ravel(h), dtype=float)
-        gf = np.ascontiguousarray(np.ravel(g), dtype=float)
+        """``(K, 3, *shape)``: each spline's value, d/dh and d/dg at the points (h, g), broadcast together
+        (zeros for the derivatives if ``derivatives=False``)."""
+        h, g = np.broadcast_arrays(np.asarray(h, dtype=float), np.asarray(g, dtype=float))
+        shape = h.shape
+        hf, gf = np.ascontiguousarray(h.ravel()), np.ascontiguousarray(g.ravel())
         out = np.zeros((self.coefficients.shape[0], 3, hf.size))
         _evaluate(self.tx, self.ty, self.coefficients, hf, gf, derivatives, out)
         return out.reshape(self.coefficients.shape[0], 3, *shape)

@@ -34,9 +34,9 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-import numba
 import numpy as np
 
+from maglev_env._jit import kernel
 from maglev_env.forces.base import Array, ForceConditions, MagnetForces
 from maglev_env.forces.model import EDSForceModel
 from maglev_env.forces.registry import resolve_force_model
@@ -93,7 +93,7 @@ class Vehicle3DOF(RigidVehicle):
         return gaps_3dof(x, self)
 
 
-@numba.njit(cache=True)
+@kernel
 def _gaps_kernel(x: Array, h0: Array, g0: Array, arm_v: Array, arm_l: Array, out: Array) -> None:
     """``out (4, N, 2)``: h, g, h_rate, g_rate of both magnets (the module docstring's exact kinematics)."""
     for n in range(x.shape[0]):
@@ -135,7 +135,7 @@ def magnet_forces_3dof(x: Array, vehicle: Vehicle3DOF, gap_offsets: Array | None
     return vehicle.force_model.forces(h, g, h_rate, g_rate, vehicle.conditions)
 
 
-@numba.njit(cache=True)
+@kernel
 def _generalized_kernel(phi: Array, lift: Array, guidance: Array, arm_v: Array, arm_l: Array, out: Array) -> None:
     """Heave force, slip force and roll moment of the magnet forces (virtual work), ``out (N, 3)``."""
     for n in range(phi.shape[0]):

@@ -44,9 +44,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import NamedTuple
 
-import numba
 import numpy as np
 
+from maglev_env._jit import kernel
 from maglev_env.forces.base import Array, ForceConditions, ForceModel, MagnetForces
 from maglev_env.forces.registry import resolve_force_model
 from maglev_env.params import Vehicle5DOFParams
@@ -102,7 +102,7 @@ class Vehicle5DOF(RigidVehicle):
         return gaps_5dof(x, self)
 
 
-@numba.njit(cache=True)
+@kernel
 def _fill_direction_cosines(phi: float, theta: float, psi: float, out: Array) -> None:
     """``[l]`` of Eq. (3) for one set of ZYX Euler angles, into ``out (3, 3)``."""
     sf, cf = np.sin(phi), np.cos(phi)
@@ -113,7 +113,7 @@ def _fill_direction_cosines(phi: float, theta: float, psi: float, out: Array) ->
     out[2, 0], out[2, 1], out[2, 2] = -st, ct * sf, ct * cf
 
 
-@numba.njit(cache=True)
+@kernel
 def _direction_cosines_batch(phi: Array, theta: Array, psi: Array) -> Array:
     out = np.empty((phi.size, 3, 3))
     for n in range(phi.size):
@@ -123,12 +123,12 @@ def _direction_cosines_batch(phi: Array, theta: Array, psi: Array) -> Array:
 
 def direction_cosines(phi: Array, theta: Array, psi: Array) -> Array:
     """``[l]`` of Eq. (3), vehicle to guideway axes, ``(N, 3, 3)`` for angles ``(N,)`` (ZYX Euler)."""
-    shape = np.shape(phi)
-    flat = [np.ascontiguousarray(np.ravel(a), dtype=float) for a in (phi, theta, psi)]
-    return _direction_cosines_batch(*flat).reshape(*shape, 3, 3)
+    angles = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (phi, theta, psi)))
+    flat = [np.ascontiguousarray(a.ravel()) for a in angles]
+    return _direction_cosines_batch(*flat).reshape(*angles[0].shape, 3, 3)
 
 
-@numba.njit(cache=True)
+@kernel
 def euler_rates(phi, theta, p, q, r):  # scalars or arrays: numba compiles each
     """(phi_dot, theta_dot, psi_dot) from the body rates (Eq. 9, corrected)."""
     turn = q * np.sin(phi) + r * np.cos(phi)
@@ -146,7 +146,7 @@ class Kinematics(NamedTuple):
     """Magnet velocities in guideway axes (N, 4, 3)."""
 
 
-@numba.njit(cache=True)
+@kernel
 def _kinematics_kernel(x: Array, r_body: Array, l_mat: Array, displacement: Array, velocity: Array) -> None:
     """Rigid-body kinematics of every row: ``R_g = [l] r + (0, y, z)`` and ``[l](V + Omega x r)``."""
     for n in range(x.shape[0]):
@@ -199,7 +199,7 @@ def magnet_forces_5dof(
     return vehicle.force_model.forces(h, g, h_rate, g_rate, vehicle.conditions)
 
 
-@numba.njit(cache=True)
+@kernel
 def _loads_kernel(
     l_mat: Array,
     lift: Array,
@@ -249,7 +249,7 @@ def body_loads_5dof(
     return force, moment
 
 
-@numba.njit(cache=True)
+@kernel
 def _newton_euler_kernel(
     x: Array,
     u: Array,
@@ -290,9 +290,11 @@ def rhs_5dof(
     ``gap_offsets`` ``(N, 4, 4)``: optional guideway irregularity (see ``magnet_forces_5dof``). The rigid-body
     parts (kinematics, loads, Newton-Euler) are numba kernels; the forces come from the force model."""
     x = np.ascontiguousarray(x, dtype=float)
+    if x.ndim != 2 or x.shape[1] != 10:
+        raise ValueError(f"5-DOF states have shape (N, 10), got {x.shape}")
     kinematics = kinematics_5dof(x, vehicle)
     force, moment = body_loads_5dof(x, vehicle, active, gap_offsets, kinematics)
-    u = np.zeros((len(x), 5)) if u is None else np.ascontiguousarray(u, dtype=float)
+    u = np.zeros((len(x), 5)) if u is None else np.ascontiguousarray(np.broadcast_to(u, (len(x), 5)), dtype=float)
     out = np.empty_like(x)
     _newton_euler_kernel(
         x, u, kinematics.l_mat, force, moment, vehicle.mass, vehicle.gravity, vehicle.damping, vehicle.inertia, out

@@ -1,0 +1,197 @@
+"""The straightforward numpy physics the compiled kernels replaced (issue 6), kept as the tests' reference.
+
+Copied from the last numpy versions of ``maglev_env/physics/vehicle_5dof.py`` (commit 24206ca) and
+``vehicle_3dof.py`` (commit 39a9626); ``tests/test_kernels.py`` holds the compiled ``rhs`` to them. Test code
+only: the package has one copy of each equation.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from maglev_env.forces.base import Array, MagnetForces
+from maglev_env.physics.common import offset_gaps
+from maglev_env.physics.vehicle_3dof import Vehicle3DOF
+from maglev_env.physics.vehicle_5dof import WALL_SIDE, Vehicle5DOF
+
+
+def direction_cosines(phi: Array, theta: Array, psi: Array) -> Array:
+    """``[l]`` of Eq. (3), vehicle to guideway axes, ``(N, 3, 3)`` for angles ``(N,)`` (ZYX Euler)."""
+    sf, cf = np.sin(phi), np.cos(phi)
+    st, ct = np.sin(theta), np.cos(theta)
+    sp, cp = np.sin(psi), np.cos(psi)
+    l_mat = np.empty((*np.shape(phi), 3, 3))
+    l_mat[..., 0, 0], l_mat[..., 0, 1], l_mat[..., 0, 2] = ct * cp, -sp * cf + cp * st * sf, sp * sf + cp * st * cf
+    l_mat[..., 1, 0], l_mat[..., 1, 1], l_mat[..., 1, 2] = ct * sp, cp * cf + sp * st * sf, -cp * sf + sp * st * cf
+    l_mat[..., 2, 0], l_mat[..., 2, 1], l_mat[..., 2, 2] = -st, ct * sf, ct * cf
+    return l_mat
+
+
+def cross(a: Array, b: Array) -> Array:
+    """``a x b`` over the last axis (length 3), broadcasting; ``numpy.cross`` without its per-call overhead."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0], out[..., 1], out[..., 2] = a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+    return out
+
+
+def euler_rates(phi: Array, theta: Array, p: Array, q: Array, r: Array) -> tuple[Array, Array, Array]:
+    """(phi_dot, theta_dot, psi_dot) from the body rates (Eq. 9, corrected)."""
+    turn = q * np.sin(phi) + r * np.cos(phi)
+    return p + np.tan(theta) * turn, q * np.cos(phi) - r * np.sin(phi), turn / np.cos(theta)
+
+
+class Kinematics(NamedTuple):
+    """Everything the loads need from the state, computed once per ``rhs``."""
+
+    l_mat: Array
+    """``[l]`` (N, 3, 3)."""
+    displacement: Array
+    """Magnet displacements in guideway axes (N, 4, 3)."""
+    velocity: Array
+    """Magnet velocities in guideway axes (N, 4, 3)."""
+
+
+def kinematics_5dof(x: Array, vehicle: Vehicle5DOF) -> Kinematics:
+    """``[l]``, magnet displacements and velocities (guideway axes) at state ``x``."""
+    n = len(x)
+    l_mat = direction_cosines(x[:, 2], x[:, 3], x[:, 4])
+    r_body = vehicle.magnet_positions  # (N, 4, 3)
+    translation = np.zeros((n, 1, 3))  # (x, y, z) of the c.g.
+    translation[:, 0, 1], translation[:, 0, 2] = x[:, 1], x[:, 0]
+    displacement = np.einsum("nij,nmj->nmi", l_mat, r_body) - r_body + translation
+    body_velocity = np.zeros((n, 1, 3))
+    body_velocity[:, 0, 1], body_velocity[:, 0, 2] = x[:, 6], x[:, 5]
+    point_velocity = body_velocity + cross(x[:, np.newaxis, 7:10], r_body)
+    velocity = np.einsum("nij,nmj->nmi", l_mat, point_velocity)
+    return Kinematics(l_mat, displacement, velocity)
+
+
+def gaps_5dof(
+    x: Array, vehicle: Vehicle5DOF, kinematics: Kinematics | None = None
+) -> tuple[Array, Array, Array, Array]:
+    """Local gaps and gap rates ``(N, 4)`` of the four magnets (``kinematics``: reuse those of ``x``)."""
+    _, displacement, velocity = kinematics if kinematics is not None else kinematics_5dof(x, vehicle)
+    h = vehicle.z0 - displacement[:, :, 2]
+    g = vehicle.y0 + WALL_SIDE * displacement[:, :, 1]
+    return h, g, -velocity[:, :, 2], WALL_SIDE * velocity[:, :, 1]
+
+
+def magnet_forces_5dof(
+    x: Array, vehicle: Vehicle5DOF, gap_offsets: Array | None = None, kinematics: Kinematics | None = None
+) -> MagnetForces:
+    """Per-magnet forces ``(N, 4)`` at state ``x``; ``gap_offsets`` ``(N, 4, 4)`` as in ``magnet_forces_3dof``."""
+    h, g, h_rate, g_rate = offset_gaps(gaps_5dof(x, vehicle, kinematics), gap_offsets)
+    return vehicle.force_model.forces(h, g, h_rate, g_rate, vehicle.conditions)
+
+
+def body_loads_5dof(
+    x: Array,
+    vehicle: Vehicle5DOF,
+    active: Array | None = None,
+    gap_offsets: Array | None = None,
+    kinematics: Kinematics | None = None,
+) -> tuple[Array, Array]:
+    """Magnetic (plus optional actuator, ``(N, 2, 4)`` lift and guidance) force and moment about the c.g.
+    in vehicle axes, each ``(N, 3)``."""
+    kinematics = kinematics if kinematics is not None else kinematics_5dof(x, vehicle)
+    f = magnet_forces_5dof(x, vehicle, gap_offsets, kinematics)
+    lift, guidance = (f.lift, f.guidance) if active is None else (f.lift + active[:, 0], f.guidance + active[:, 1])
+    force_guideway = np.empty((*lift.shape, 3))  # (N, 4, 3)
+    force_guideway[..., 0], force_guideway[..., 1], force_guideway[..., 2] = -f.drag, WALL_SIDE * guidance, -lift
+    force_body = np.einsum("nji,nmj->nmi", kinematics.l_mat, force_guideway)  # [l]^T F
+    moment = cross(vehicle.magnet_positions, force_body).sum(axis=1)
+    return force_body.sum(axis=1), moment
+
+
+def rhs_5dof(
+    x: Array, u: Array | None, vehicle: Vehicle5DOF, active: Array | None = None, gap_offsets: Array | None = None
+) -> Array:
+    """``x_dot = f(x, u)`` for state ``(N, 10)`` and control ``u (N, 5)``: body-axis forces along z and y
+    (N) and moments about x, y, z (N m), in the order of the coordinates (heave, slip, roll, pitch, yaw).
+
+    ``active`` ``(N, 2, 4)``: optional actuator lift and guidance forces per magnet (see ``rhs_3dof``);
+    ``gap_offsets`` ``(N, 4, 4)``: optional guideway irregularity (see ``magnet_forces_5dof``)."""
+    phi, theta = x[:, 2], x[:, 3]
+    w, v, omega = x[:, 5], x[:, 6], x[:, 7:10]
+    p = omega[:, 0]
+    kinematics = kinematics_5dof(x, vehicle)
+    l_mat = kinematics.l_mat
+    force, moment = body_loads_5dof(x, vehicle, active, gap_offsets, kinematics)
+    m, g = vehicle.mass[:, 0], vehicle.gravity[:, 0]
+    c = vehicle.damping
+    u = np.zeros((len(x), 5)) if u is None else u
+    w_dot = g * l_mat[:, 2, 2] + (force[:, 2] - c[:, 0] * w + u[:, 0]) / m - p * v
+    v_dot = g * l_mat[:, 2, 1] + (force[:, 1] - c[:, 1] * v + u[:, 1]) / m + p * w
+    inertia = vehicle.inertia
+    gyroscopic = cross(omega, inertia * omega)
+    omega_dot = (moment - gyroscopic - c[:, 2:5] * omega + u[:, 2:5]) / inertia
+    z_dot = l_mat[:, 2, 1] * v + l_mat[:, 2, 2] * w
+    y_dot = l_mat[:, 1, 1] * v + l_mat[:, 1, 2] * w
+    phi_dot, theta_dot, psi_dot = euler_rates(phi, theta, omega[:, 0], omega[:, 1], omega[:, 2])
+    return np.column_stack([z_dot, y_dot, phi_dot, theta_dot, psi_dot, w_dot, v_dot, omega_dot])
+
+
+def gaps_3dof(x: Array, vehicle: Vehicle3DOF) -> tuple[Array, Array, Array, Array]:
+    """Local gaps and gap rates ``(N, 2)`` of magnets 1 and 2 (exact kinematics, module docstring)."""
+    z, y, phi = x[:, 0:1], x[:, 1:2], x[:, 2:3]
+    dz, dy, dphi = x[:, 3:4], x[:, 4:5], x[:, 5:6]
+    a, b = vehicle.arm_vertical, vehicle.arm_lateral
+    s, c = np.sin(phi), np.cos(phi)
+    h_common = vehicle.h0 + z + a * (1.0 - c)
+    g_common = vehicle.g0 + b * (1.0 - c)
+    h = np.hstack([h_common - b * s, h_common + b * s])
+    g = np.hstack([g_common + y + a * s, g_common - y - a * s])
+    hr_common = dz + a * s * dphi
+    gr_common = b * s * dphi
+    h_rate = np.hstack([hr_common - b * c * dphi, hr_common + b * c * dphi])
+    g_rate = np.hstack([gr_common + dy + a * c * dphi, gr_common - dy - a * c * dphi])
+    return h, g, h_rate, g_rate
+
+
+def magnet_forces_3dof(x: Array, vehicle: Vehicle3DOF, gap_offsets: Array | None = None) -> MagnetForces:
+    """Per-magnet forces ``(N, 2)`` at state ``x``.
+
+    ``gap_offsets`` ``(N, 4, 2)``: optional guideway irregularity under each magnet, (floor rise, wall
+    intrusion, and their rates) in m and m/s; it closes the gaps by that much.
+    """
+    h, g, h_rate, g_rate = offset_gaps(gaps_3dof(x, vehicle), gap_offsets)
+    return vehicle.force_model.forces(h, g, h_rate, g_rate, vehicle.conditions)
+
+
+def generalized_forces_3dof(x: Array, forces: MagnetForces, vehicle: Vehicle3DOF) -> Array:
+    """Heave force, slip force and roll moment ``(N, 3)`` of the magnet forces (virtual work)."""
+    phi = x[:, 2:3]
+    a, b = vehicle.arm_vertical, vehicle.arm_lateral
+    s, c = np.sin(phi), np.cos(phi)
+    # Rotated arms of magnets 1 (-b, -a) and 2 (+b, -a) and the forces on them, guideway axes.
+    arm_y = np.hstack([-b * c + a * s, b * c + a * s])
+    arm_z = np.hstack([-b * s - a * c, b * s - a * c])
+    force_y = forces.guidance * np.array([1.0, -1.0])
+    force_z = forces.lift
+    moment = np.sum(arm_y * force_z - arm_z * force_y, axis=1, keepdims=True)
+    return np.hstack([force_z.sum(axis=1, keepdims=True), force_y.sum(axis=1, keepdims=True), moment])
+
+
+def rhs_3dof(
+    x: Array, u: Array | None, vehicle: Vehicle3DOF, active: Array | None = None, gap_offsets: Array | None = None
+) -> Array:
+    """``x_dot = f(x, u)`` for state ``(N, 6)`` and generalised control forces ``u`` ``(N, 3)`` (N, N, N m).
+
+    ``active`` ``(N, 2, 2)``: optional actuator forces per magnet, ``[:, 0]`` lift and ``[:, 1]`` guidance
+    (N, same directions as the magnetic ones), added before the kinematics so they act at the magnets.
+    ``gap_offsets``: optional guideway irregularity (see :func:`magnet_forces_3dof`).
+    """
+    q_dot = x[:, 3:6]
+    forces = magnet_forces_3dof(x, vehicle, gap_offsets)
+    if active is not None:
+        forces = forces._replace(lift=forces.lift + active[:, 0], guidance=forces.guidance + active[:, 1])
+    generalized = generalized_forces_3dof(x, forces, vehicle)
+    generalized[:, 0:1] -= vehicle.mass * vehicle.gravity
+    generalized -= vehicle.damping * q_dot
+    if u is not None:
+        generalized += u
+    return np.hstack([q_dot, generalized / vehicle.mass_matrix_diagonal])

@@ -1,0 +1,113 @@
+"""The compiled physics (issue 6) against the straightforward numpy it replaced, and the batched Newton
+equilibrium against scipy's root finder."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import reference_physics as reference
+from scipy.optimize import root
+
+from maglev_env.diagnostics import find_equilibrium
+from maglev_env.diagnostics.equilibrium import batched_newton
+from maglev_env.params import Vehicle3DOFParams, Vehicle5DOFParams
+from maglev_env.physics import build_vehicle_3dof, build_vehicle_5dof
+from maglev_env.physics.vehicle_3dof import gaps_3dof
+from maglev_env.physics.vehicle_5dof import direction_cosines
+
+RNG = np.random.default_rng(2026)
+
+
+def five_dof_batch():
+    params = [Vehicle5DOFParams(zeta=0.01 * i, z0=0.008 + 0.002 * i, zc=0.001 * i) for i in range(5)]
+    return build_vehicle_5dof(params)
+
+
+def three_dof_batch():
+    return build_vehicle_3dof([Vehicle3DOFParams(zeta=0.01 * i, h0=0.015 + 0.003 * i) for i in range(5)])
+
+
+def random_inputs(n, nx, nu, n_mag, angle):
+    x = RNG.normal(0.0, 1e-3, (n, nx))
+    nq = nx // 2
+    x[:, 2:nq] = RNG.normal(0.0, angle, (n, nq - 2))
+    x[:, nq:] = RNG.normal(0.0, 0.05, (n, nq))
+    return x, RNG.normal(0.0, 20.0, (n, nu)), RNG.normal(0.0, 10.0, (n, 2, n_mag)), RNG.normal(0.0, 2e-4, (n, 4, n_mag))
+
+
+@pytest.mark.parametrize("angle", [1e-3, 0.05])
+def test_compiled_5dof_rhs_equals_the_numpy_reference(angle):
+    vehicle = five_dof_batch()
+    x, u, active, offsets = random_inputs(5, 10, 5, 4, angle)
+    for args in ((None, None, None), (u, None, None), (u, active, offsets)):
+        got = vehicle.rhs(x, *args)
+        expected = reference.rhs_5dof(x, args[0], vehicle, *args[1:])
+        np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12 * np.abs(expected).max())
+    for got, expected in zip(vehicle.gaps(x), reference.gaps_5dof(x, vehicle), strict=True):
+        np.testing.assert_allclose(got, expected, rtol=1e-13, atol=1e-16)
+
+
+@pytest.mark.parametrize("angle", [1e-3, 0.05])
+def test_compiled_3dof_rhs_equals_the_numpy_reference(angle):
+    vehicle = three_dof_batch()
+    x, u, active, offsets = random_inputs(5, 6, 3, 2, angle)
+    for args in ((None, None, None), (u, None, None), (u, active, offsets)):
+        got = vehicle.rhs(x, *args)
+        expected = reference.rhs_3dof(x, args[0], vehicle, *args[1:])
+        np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12 * np.abs(expected).max())
+
+
+def test_kernels_broadcast_like_numpy_and_refuse_mismatched_batches():
+    one = build_vehicle_5dof(Vehicle5DOFParams())
+    x, u, _, _ = random_inputs(4, 10, 5, 4, 0.02)
+    # One control row for every state, as numpy broadcasting gave it.
+    np.testing.assert_allclose(one.rhs(x, u[:1]), reference.rhs_5dof(x, u[:1], one), rtol=1e-12, atol=1e-12)
+    # Scalar angles with arrays broadcast (or raise, never read past an array).
+    angles = np.array([0.1, 0.2, 0.3])
+    np.testing.assert_allclose(direction_cosines(angles, 0.0, 0.0)[2], direction_cosines(0.3, 0.0, 0.0))
+    three = three_dof_batch()
+    with pytest.raises(ValueError, match="4 states for a batch of 5 vehicles"):
+        gaps_3dof(np.zeros((4, 6)), three)
+    with pytest.raises(ValueError, match=r"shape \(N, 10\)"):
+        one.rhs(np.zeros((4, 6)))
+
+
+def test_batched_newton_agrees_with_scipy_root_row_by_row():
+    """A batch mixing rows already at rest (z_c = 0: no drag pitch) with rows that are not (z_c > 0)."""
+    params = [Vehicle5DOFParams(zc=zc, z0=z0) for zc, z0 in ((0.0, 0.01), (0.003, 0.01), (0.006, 0.014), (0.0, 0.02))]
+    vehicle = build_vehicle_5dof(params)
+    x_eq = find_equilibrium(vehicle)
+    nq = vehicle.nq
+    assert np.abs(vehicle.rhs(x_eq)[:, nq:]).max() < 1e-10
+    for i in range(len(params)):
+        row = vehicle.select([i])
+
+        def accelerations(q, row=row):
+            return row.rhs(np.concatenate([q, np.zeros(nq)])[np.newaxis])[0, nq:]
+
+        expected = root(accelerations, np.zeros(nq), method="hybr", options={"xtol": 1e-14}).x
+        np.testing.assert_allclose(x_eq[i, :nq], expected, rtol=1e-9, atol=1e-12)
+    assert not x_eq[0].any() and x_eq[1, 3] != 0.0  # at rest as given; pitched by the drag below the c.g.
+    q, residual = batched_newton(vehicle, np.zeros((len(params), nq)))
+    np.testing.assert_allclose(q, x_eq[:, :nq], rtol=1e-9, atol=1e-14)
+    assert residual.max() < 1e-10
+
+
+def test_kernels_compile_without_a_cache_location(monkeypatch):
+    """Where numba has nowhere to cache (read-only install, no writable home) the kernel is compiled per
+    process, with a warning, instead of failing at import."""
+    import numba
+
+    from maglev_env import _jit
+
+    real = numba.njit
+
+    def njit(*args, cache=False, **kwargs):
+        if cache:
+            raise RuntimeError("cannot cache function 'f': no locator available for file '<test>'")
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(_jit.numba, "njit", njit)
+    with pytest.warns(UserWarning, match="compiling it per process"):
+        square = _jit.kernel(lambda v: v * v)
+    assert square(3.0) == 9.0
