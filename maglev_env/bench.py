@@ -2,7 +2,8 @@
 
 The step rates are medians of several repeats (after a warm-up run), measured in this process with
 ``time.perf_counter``; the stability maps, start-up times (fresh subprocesses) and the PPO share are single
-samples. Ratios are between figures of the same run, since machines are shared and noisy. Nothing here is a test: the targets of issue 6 are printed beside the figures, not asserted.
+samples. Ratios are between figures of the same run, since machines are shared and noisy. Nothing here is
+a test: the targets of issue 6 are printed beside the figures, not asserted.
 """
 
 from __future__ import annotations

@@ -275,36 +275,42 @@ def test_guidance_lag_alone_still_lags_the_guidance(dipole_conservative):
 
 
 def test_compiled_splines_equal_scipys():
-    """The compiled evaluator of the force splines gives scipy's values and first derivatives (same
-    coefficients), at random gaps, at the knots, and clamped outside the table as fitpack clamps."""
-    from maglev_env.forces.bicubic import TensorSplines
+    """The compiled evaluator of the force splines gives scipy's values and first and second derivatives
+    (same coefficients), at random gaps, at the knots, and clamped outside the table as fitpack clamps."""
+    from maglev_env.forces.bicubic import ORDER_TERMS, TensorSplines
     from maglev_env.forces.registry import resolve_force_model
 
     smap = resolve_force_model("cai1995_5dof").static_map
-    compiled = TensorSplines([smap._lift, smap._guidance])
+    splines = (smap._lift, smap._guidance, smap._potential)
+    compiled = TensorSplines(list(splines))
     (h0, h1), (g0, g1) = smap.valid_gaps()
     rng = np.random.default_rng(6)
     h, g = rng.uniform(h0, h1, (50, 7)), rng.uniform(g0, g1, (50, 7))
     hh, gg = np.meshgrid(smap.table.h, smap.table.g, indexing="ij")
     for hs, gs in ((h, g), (hh, gg)):
-        out = compiled(hs, gs)
-        assert out.shape == (2, 3, *hs.shape)
-        for k, spline in enumerate((smap._lift, smap._guidance)):
-            for d, (dx, dy) in enumerate(((0, 0), (1, 0), (0, 1))):
+        out = compiled(hs, gs, order=2)
+        assert out.shape == (3, 6, *hs.shape)
+        for k, spline in enumerate(splines):
+            for d, (dx, dy) in enumerate(ORDER_TERMS):
                 reference = spline.ev(hs.ravel(), gs.ravel(), dx=dx, dy=dy).reshape(hs.shape)
-                np.testing.assert_allclose(out[k, d], reference, rtol=1e-12, atol=1e-12 * np.abs(reference).max())
-    # The lift potential's first-order pass is compiled too; the second-order one is scipy's.
-    fast, full = smap.lift_potential(h, g, second_order=False), smap.lift_potential(h, g, second_order=True)
-    for name in ("u", "u_h", "u_g"):
-        reference = getattr(full, name)
-        np.testing.assert_allclose(getattr(fast, name), reference, rtol=1e-12, atol=1e-12 * np.abs(reference).max())
-    assert fast.u_hh is None
+                tol = 1e-12 if dx + dy <= 1 else 1e-11  # a second derivative carries 1/spacing^2 more round-off
+                np.testing.assert_allclose(out[k, d], reference, rtol=tol, atol=tol * np.abs(reference).max())
+        np.testing.assert_array_equal(compiled(hs, gs, order=1), out[:, :3])
+        np.testing.assert_array_equal(compiled(hs, gs, order=0), out[:, :1])
+    # The static map and the lift potential are these evaluations.
+    st = smap.evaluate(h, g)
+    np.testing.assert_array_equal(st.guidance_dg, compiled(h, g)[1, 2])
+    potential = smap.lift_potential(h, g, second_order=True)
+    np.testing.assert_array_equal(potential.u_hg, compiled(h, g, order=2)[2, 4])
+    assert smap.lift_potential(h, g, second_order=False).u_hh is None
     outside_h, outside_g = np.array([h0 - 1e-3, h1 + 1e-3, 0.5 * (h0 + h1)]), np.array([g0, g1, g1 + 0.01])
     outside = compiled(outside_h, outside_g)
-    for d, (dx, dy) in enumerate(((0, 0), (1, 0), (0, 1))):
+    for d, (dx, dy) in enumerate(ORDER_TERMS[:3]):
         np.testing.assert_allclose(outside[0, d], smap._lift.ev(outside_h, outside_g, dx=dx, dy=dy), rtol=1e-12)
     # Gaps broadcast against each other as scipy's ev broadcasts them.
     np.testing.assert_allclose(compiled(h[:, 0], 0.01)[0, 0], smap._lift.ev(h[:, 0], np.full(50, 0.01)), rtol=1e-12)
-    assert compiled(0.01, h[:, 0]).shape == (2, 3, 50)
+    assert compiled(0.01, h[:, 0]).shape == (3, 3, 50)
     with pytest.raises(ValueError):
         compiled(h[:, 0], h[:3, 0])
+    with pytest.raises(ValueError, match="order"):
+        compiled(h, g, order=3)

@@ -162,7 +162,7 @@ class SplineForceMap:
         self._drag = None if table.drag is None else RectBivariateSpline(table.h, table.g, table.drag, kx=3, ky=3)
         self._potential = RectBivariateSpline(table.h, table.g, _lift_potential_grid(table), kx=3, ky=3)
         self._forces = TensorSplines([self._lift, self._guidance])  # compiled evaluation of the same splines
-        self._potential_first_order = TensorSplines([self._potential])
+        self._potential_splines = TensorSplines([self._potential])
 
     def valid_gaps(self) -> tuple[tuple[float, float], tuple[float, float]]:
         return (float(self.table.h[0]), float(self.table.h[-1])), (float(self.table.g[0]), float(self.table.g[-1]))
@@ -174,10 +174,11 @@ class SplineForceMap:
     def evaluate(self, h: Array, g: Array, *, derivatives: bool = True) -> StaticForces:
         """Lift, guidance and (unless ``derivatives=False``, then ``None``) their first derivatives at gaps
         ``h, g`` (any matching shape)."""
-        (lift, dlift_dh, dlift_dg), (guidance, dguidance_dh, dguidance_dg) = self._forces(h, g, derivatives=derivatives)
         if not derivatives:
+            (lift,), (guidance,) = self._forces(h, g, order=0)
             return StaticForces(lift, guidance, None, None, None, None)  # type: ignore[arg-type]
-        return StaticForces(lift, guidance, dlift_dh, dlift_dg, dguidance_dh, dguidance_dg)
+        (lift, lift_dh, lift_dg), (guidance, guidance_dh, guidance_dg) = self._forces(h, g, order=1)
+        return StaticForces(lift, guidance, lift_dh, lift_dg, guidance_dh, guidance_dg)
 
     def drag(self, h: Array, g: Array) -> Array:
         """Tabulated drag (N); only for tables that carry a ``drag_N`` column."""
@@ -188,13 +189,8 @@ class SplineForceMap:
     def lift_potential(self, h: Array, g: Array, *, second_order: bool = True) -> LiftPotential:
         """U(h, g) = int_h^inf F_L(h', g) dh' and its derivatives (for the edge term, physics note 4.4); the
         second derivatives are ``None`` with ``second_order=False``."""
-        if not second_order:  # the compiled pass (values and first derivatives)
-            u, u_h, u_g = self._potential_first_order(h, g)[0]
-            return LiftPotential(u, u_h, u_g, None, None, None)  # type: ignore[arg-type]
-        shape = np.shape(h)
-        hf, gf = np.ravel(h), np.ravel(g)
-        orders = [(0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2)]
-        return LiftPotential(*(self._potential.ev(hf, gf, dx=dx, dy=dy).reshape(shape) for dx, dy in orders))
+        values = self._potential_splines(h, g, order=2 if second_order else 1)[0]
+        return LiftPotential(*values, *([None] * (6 - len(values))))  # type: ignore[arg-type]
 
 
 def _lift_potential_grid(table: ForceTable) -> Array:
