@@ -1,17 +1,20 @@
 """The straightforward numpy physics the compiled kernels replaced (issue 6), kept as the tests' reference.
 
-Copied from the last numpy versions of ``maglev_env/physics/vehicle_5dof.py`` (commit 24206ca) and
-``vehicle_3dof.py`` (commit 39a9626); ``tests/test_kernels.py`` holds the compiled ``rhs`` to them. Test code
-only: the package has one copy of each equation.
+Copied from the last numpy versions of ``maglev_env/physics/vehicle_5dof.py`` (commit 24206ca),
+``vehicle_3dof.py`` (commit 39a9626) and ``EDSForceModel.quasi_static`` (commit 242ea37; ``self`` is the force
+model, the splines are scipy's); ``tests/test_kernels.py`` holds the compiled code to them. Test code only:
+the package has one copy of each equation.
 """
 
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
+from scipy.special import expit
 
-from maglev_env.forces.base import Array, MagnetForces
+from maglev_env.forces.base import Array, ForceConditions, MagnetForces
 from maglev_env.physics.common import offset_gaps
 from maglev_env.physics.vehicle_3dof import Vehicle3DOF
 from maglev_env.physics.vehicle_5dof import WALL_SIDE, Vehicle5DOF
@@ -195,3 +198,100 @@ def rhs_3dof(
     if u is not None:
         generalized += u
     return np.hstack([q_dot, generalized / vehicle.mass_matrix_diagonal])
+
+
+# -- EDSForceModel.quasi_static, on scipy's splines -------------------------------------------------------
+
+
+class ScipyStatic(NamedTuple):
+    lift: Array
+    guidance: Array
+    lift_dh: Array
+    lift_dg: Array
+    guidance_dh: Array
+    guidance_dg: Array
+
+
+class ScipyPotential(NamedTuple):
+    u: Array
+    u_h: Array
+    u_g: Array
+    u_hh: Array
+    u_hg: Array
+    u_gg: Array
+
+
+class ScipyMap:
+    """The static map evaluated by scipy's ``RectBivariateSpline.ev`` (the splines the package fits)."""
+
+    def __init__(self, smap):
+        self.smap = smap
+
+    def evaluate(self, h, g, derivatives=True):
+        ev = lambda s, dx=0, dy=0: s.ev(np.ravel(h), np.ravel(g), dx=dx, dy=dy).reshape(np.shape(h))  # noqa: E731
+        lift, guid = self.smap._lift, self.smap._guidance
+        if not derivatives:
+            return ScipyStatic(ev(lift), ev(guid), None, None, None, None)
+        return ScipyStatic(ev(lift), ev(guid), ev(lift, 1), ev(lift, 0, 1), ev(guid, 1), ev(guid, 0, 1))
+
+    def lift_potential(self, h, g, second_order=True):
+        pot = self.smap._potential
+        ev = lambda dx, dy: pot.ev(np.ravel(h), np.ravel(g), dx=dx, dy=dy).reshape(np.shape(h))  # noqa: E731
+        return ScipyPotential(ev(0, 0), ev(1, 0), ev(0, 1), ev(2, 0), ev(1, 1), ev(0, 2))
+
+
+class ReferenceModel:
+    """A force model's terms with the reference ``quasi_static`` over scipy's splines."""
+
+    def __init__(self, model):
+        self.terms = model.terms
+        self.static_map = ScipyMap(model.static_map)
+
+    quasi_static = None  # set below
+
+
+def edge_shape(self, g: Array) -> tuple[Array, Array, Array]:
+    """E(g) - 1 and its first two derivatives (logistic edge loss)."""
+    t = self.terms
+    if t.edge_fraction == 0.0:
+        zero = np.zeros_like(g)
+        return zero, zero, zero
+    offset = math.log(t.edge_fraction / (t.edge_saturation - t.edge_fraction))
+    s = expit((g - t.edge_gap) / t.edge_length + offset)
+    ds = s * (1.0 - s) / t.edge_length
+    d2s = ds * (1.0 - 2.0 * s) / t.edge_length
+    return -t.edge_saturation * s, -t.edge_saturation * ds, -t.edge_saturation * d2s
+
+
+def quasi_static(self, h: Array, g: Array, cond: ForceConditions, *, derivatives: bool = True) -> tuple[Array, ...]:
+    """Quasi-static lift and guidance and their gap derivatives (before lag and drag); with
+    ``derivatives=False`` the four derivatives are ``None`` and not computed (the step without lag)."""
+    st = self.static_map.evaluate(h, g, derivatives=derivatives)
+    lift, guidance = st.lift, st.guidance
+    lift_dh, lift_dg, guidance_dh, guidance_dg = st.lift_dh, st.lift_dg, st.guidance_dh, st.guidance_dg
+    if self.terms.edge_fraction > 0.0:
+        # U_edge = e(g) U(h, g), e = E - 1;  F_L = -dU_edge/dh,  F_G = -dU_edge/dg.
+        e, de, d2e = edge_shape(self, g)
+        u = self.static_map.lift_potential(h, g, second_order=derivatives)
+        lift = lift - e * u.u_h
+        guidance = guidance - (de * u.u + e * u.u_g)
+        if derivatives:
+            lift_dh = lift_dh - e * u.u_hh
+            lift_dg = lift_dg - (de * u.u_h + e * u.u_hg)
+            guidance_dh = guidance_dh - (de * u.u_h + e * u.u_hg)
+            guidance_dg = guidance_dg - (d2e * u.u + 2.0 * de * u.u_g + e * u.u_gg)
+    s = cond.speed_factor
+    lift, guidance = s * lift, s * guidance
+    if derivatives:
+        lift_dh, lift_dg, guidance_dh, guidance_dg = s * lift_dh, s * lift_dg, s * guidance_dh, s * guidance_dg
+    if self.terms.circulation != 0.0:
+        c = cond.circulation
+        guidance = guidance + c * (h - cond.h_ref)
+        lift = lift - c * (g - cond.g_ref)
+        if derivatives:
+            guidance_dh = guidance_dh + c
+            lift_dg = lift_dg - c
+    return lift, guidance, lift_dh, lift_dg, guidance_dh, guidance_dg
+
+
+ReferenceModel.quasi_static = quasi_static

@@ -111,3 +111,41 @@ def test_kernels_compile_without_a_cache_location(monkeypatch):
     with pytest.warns(UserWarning, match="compiling it per process"):
         square = _jit.kernel(lambda v: v * v)
     assert square(3.0) == 9.0
+
+
+@pytest.mark.parametrize("preset", ["cai1995_3dof", "cai1995_5dof", "all_terms"])
+@pytest.mark.parametrize("derivatives", [True, False])
+def test_compiled_force_terms_equal_the_numpy_reference_on_scipys_splines(preset, derivatives):
+    """Edge, speed and circulation terms (and derivatives) of the compiled quasi-static forces against the
+    numpy version they replaced, evaluated on scipy's splines; ``all_terms`` switches every term on."""
+    from maglev_env.forces import MotionTerms
+    from maglev_env.forces.model import EDSForceModel
+    from maglev_env.forces.registry import resolve_force_model
+
+    if preset == "all_terms":
+        base = resolve_force_model("cai1995_3dof")
+        terms = MotionTerms(
+            edge_fraction=0.05,
+            edge_gap=0.015,
+            edge_length=0.005,
+            circulation=0.8,
+            lift_lag_factor=1.0,
+            guidance_lag_factor=1.0,
+        )
+        model = EDSForceModel("all", base.static_map, terms=terms)
+        vehicle = build_vehicle_3dof([Vehicle3DOFParams(h0=0.02 + 0.002 * i) for i in range(3)], model)
+    elif preset == "cai1995_3dof":
+        vehicle = build_vehicle_3dof([Vehicle3DOFParams(h0=0.02 + 0.002 * i) for i in range(3)])
+    else:
+        vehicle = build_vehicle_5dof([Vehicle5DOFParams(z0=0.009 + 0.001 * i) for i in range(3)])
+    model = vehicle.force_model
+    n_mag = vehicle.n_magnets
+    h = RNG.uniform(0.006, 0.03, (3, n_mag))
+    g = RNG.uniform(0.006, 0.025, (3, n_mag))
+    got = model.quasi_static(h, g, vehicle.conditions, derivatives=derivatives)
+    expected = reference.ReferenceModel(model).quasi_static(h, g, vehicle.conditions, derivatives=derivatives)
+    for a, b in zip(got, expected, strict=True):
+        if b is None:
+            assert a is None
+        else:
+            np.testing.assert_allclose(a, b, rtol=1e-11, atol=1e-11 * np.abs(b).max())

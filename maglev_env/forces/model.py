@@ -29,8 +29,8 @@ import math
 from dataclasses import asdict, dataclass, fields
 
 import numpy as np
-from scipy.special import expit
 
+from maglev_env._jit import kernel
 from maglev_env.forces.base import Array, ForceConditions, MagnetForces
 from maglev_env.forces.static_map import SplineForceMap
 from maglev_env.params import _check
@@ -108,6 +108,65 @@ def speed_factor(kind: str, speed: Array, drag_peak_speed: Array) -> Array:
     raise ValueError(f"unknown speed factor {kind!r}; valid: {list(SPEED_FACTORS)}")
 
 
+@kernel
+def _quasi_static_kernel(
+    splines: Array,
+    h: Array,
+    g: Array,
+    speed_factor: Array,
+    circulation: Array,
+    h_ref: Array,
+    g_ref: Array,
+    per_row: int,
+    edge: bool,
+    saturation: float,
+    edge_gap: float,
+    edge_length: float,
+    offset: float,
+    circulatory: bool,
+    derivatives: bool,
+    out: Array,
+) -> None:
+    """Terms 1-3 of the module docstring at every point: ``out (6, P)`` = lift, guidance, dL/dh, dL/dg,
+    dG/dh, dG/dg. ``splines (K, T, P)``: the static map's lift, guidance (and the lift potential U if
+    ``edge``) with their derivatives (:data:`~maglev_env.forces.bicubic.ORDER_TERMS`); conditions per row
+    (``per_row`` points each, or one row for all).
+
+    Edge: ``U_edge = e(g) U(h, g)`` with ``e = E - 1 = -sat s``, ``s`` the logistic of ``(g - g_e)/l + offset``;
+    ``F_L = -dU_edge/dh``, ``F_G = -dU_edge/dg``. Speed: the factor S multiplies the static map. Circulation:
+    ``F_G += S_c (h - h_ref)``, ``F_L -= S_c (g - g_ref)``."""
+    for p in range(h.size):
+        k = p // per_row if speed_factor.size > 1 else 0
+        lift, guidance = splines[0, 0, p], splines[1, 0, p]
+        l_h = l_g = g_h = g_g = 0.0
+        if derivatives:
+            l_h, l_g, g_h, g_g = splines[0, 1, p], splines[0, 2, p], splines[1, 1, p], splines[1, 2, p]
+        if edge:
+            s = 1.0 / (1.0 + np.exp(-((g[p] - edge_gap) / edge_length + offset)))
+            e = -saturation * s
+            de = e * (1.0 - s) / edge_length
+            d2e = de * (1.0 - 2.0 * s) / edge_length
+            u, u_h, u_g = splines[2, 0, p], splines[2, 1, p], splines[2, 2, p]
+            lift -= e * u_h
+            guidance -= de * u + e * u_g
+            if derivatives:
+                u_hh, u_hg, u_gg = splines[2, 3, p], splines[2, 4, p], splines[2, 5, p]
+                l_h -= e * u_hh
+                l_g -= de * u_h + e * u_hg
+                g_h -= de * u_h + e * u_hg
+                g_g -= d2e * u + 2.0 * de * u_g + e * u_gg
+        factor = speed_factor[k]
+        lift, guidance = factor * lift, factor * guidance
+        l_h, l_g, g_h, g_g = factor * l_h, factor * l_g, factor * g_h, factor * g_g
+        if circulatory:
+            c = circulation[k]
+            guidance += c * (h[p] - h_ref[k])
+            lift -= c * (g[p] - g_ref[k])
+            g_h += c
+            l_g -= c
+        out[0, p], out[1, p], out[2, p], out[3, p], out[4, p], out[5, p] = lift, guidance, l_h, l_g, g_h, g_g
+
+
 class EDSForceModel:
     """Static map + speed law + motion-dependent terms, evaluated per magnet (see the module docstring).
 
@@ -171,47 +230,45 @@ class EDSForceModel:
             guidance_lag=guidance_lag,
         )
 
-    def _edge_shape(self, g: Array) -> tuple[Array, Array, Array]:
-        """E(g) - 1 and its first two derivatives (logistic edge loss)."""
-        t = self.terms
-        if t.edge_fraction == 0.0:
-            zero = np.zeros_like(g)
-            return zero, zero, zero
-        offset = math.log(t.edge_fraction / (t.edge_saturation - t.edge_fraction))
-        s = expit((g - t.edge_gap) / t.edge_length + offset)
-        ds = s * (1.0 - s) / t.edge_length
-        d2s = ds * (1.0 - 2.0 * s) / t.edge_length
-        return -t.edge_saturation * s, -t.edge_saturation * ds, -t.edge_saturation * d2s
-
     def quasi_static(self, h: Array, g: Array, cond: ForceConditions, *, derivatives: bool = True) -> tuple[Array, ...]:
         """Quasi-static lift and guidance and their gap derivatives (before lag and drag); with
-        ``derivatives=False`` the four derivatives are ``None`` and not computed (the step without lag)."""
-        st = self.static_map.evaluate(h, g, derivatives=derivatives)
-        lift, guidance = st.lift, st.guidance
-        lift_dh, lift_dg, guidance_dh, guidance_dg = st.lift_dh, st.lift_dg, st.guidance_dh, st.guidance_dg
-        if self.terms.edge_fraction > 0.0:
-            # U_edge = e(g) U(h, g), e = E - 1;  F_L = -dU_edge/dh,  F_G = -dU_edge/dg.
-            e, de, d2e = self._edge_shape(g)
-            u = self.static_map.lift_potential(h, g, second_order=derivatives)
-            lift = lift - e * u.u_h
-            guidance = guidance - (de * u.u + e * u.u_g)
-            if derivatives:
-                lift_dh = lift_dh - e * u.u_hh
-                lift_dg = lift_dg - (de * u.u_h + e * u.u_hg)
-                guidance_dh = guidance_dh - (de * u.u_h + e * u.u_hg)
-                guidance_dg = guidance_dg - (d2e * u.u + 2.0 * de * u.u_g + e * u.u_gg)
-        s = cond.speed_factor
-        lift, guidance = s * lift, s * guidance
-        if derivatives:
-            lift_dh, lift_dg, guidance_dh, guidance_dg = s * lift_dh, s * lift_dg, s * guidance_dh, s * guidance_dg
-        if self.terms.circulation != 0.0:
-            c = cond.circulation
-            guidance = guidance + c * (h - cond.h_ref)
-            lift = lift - c * (g - cond.g_ref)
-            if derivatives:
-                guidance_dh = guidance_dh + c
-                lift_dg = lift_dg - c
-        return lift, guidance, lift_dh, lift_dg, guidance_dh, guidance_dg
+        ``derivatives=False`` the four derivatives are ``None`` and not computed (the step without lag).
+        One compiled spline pass and one compiled combination (:func:`_quasi_static_kernel`)."""
+        t = self.terms
+        edge = t.edge_fraction > 0.0
+        order = (2 if edge else 1) if derivatives else (1 if edge else 0)
+        h, g = np.broadcast_arrays(np.asarray(h, dtype=float), np.asarray(g, dtype=float))
+        shape = h.shape
+        splines = self.static_map.splines(h, g, order=order, potential=edge)
+        rows = np.shape(cond.speed_factor)[0]
+        if rows > 1 and (h.ndim != 2 or h.shape[0] != rows):
+            raise ValueError(f"gaps of shape {shape} for conditions of {rows} rows; expected ({rows}, n_magnets)")
+        per_row = [
+            np.ascontiguousarray(a, dtype=float).ravel()
+            for a in (cond.speed_factor, cond.circulation, cond.h_ref, cond.g_ref)
+        ]
+        per_row_points = shape[1] if h.ndim == 2 else max(h.size, 1)
+        offset = math.log(t.edge_fraction / (t.edge_saturation - t.edge_fraction)) if edge else 0.0
+        out = np.empty((6, h.size))
+        _quasi_static_kernel(
+            np.ascontiguousarray(splines.reshape(*splines.shape[:2], -1)),
+            np.ascontiguousarray(h.ravel()),
+            np.ascontiguousarray(g.ravel()),
+            *per_row,
+            per_row_points,
+            edge,
+            t.edge_saturation,
+            t.edge_gap,
+            t.edge_length,
+            offset,
+            t.circulation != 0.0,
+            derivatives,
+            out,
+        )
+        values = [v.reshape(shape) for v in out]
+        if not derivatives:
+            return values[0], values[1], None, None, None, None
+        return tuple(values)
 
     def forces(self, h: Array, g: Array, h_rate: Array, g_rate: Array, cond: ForceConditions) -> MagnetForces:
         lagged = self.terms.lift_lag_factor > 0.0 or self.terms.guidance_lag_factor > 0.0

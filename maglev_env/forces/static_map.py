@@ -161,7 +161,9 @@ class SplineForceMap:
         self._guidance = RectBivariateSpline(table.h, table.g, table.guidance, kx=3, ky=3)
         self._drag = None if table.drag is None else RectBivariateSpline(table.h, table.g, table.drag, kx=3, ky=3)
         self._potential = RectBivariateSpline(table.h, table.g, _lift_potential_grid(table), kx=3, ky=3)
-        self._forces = TensorSplines([self._lift, self._guidance])  # compiled evaluation of the same splines
+        # Compiled evaluation of the same splines: lift and guidance, with the lift potential, the potential.
+        self._forces = TensorSplines([self._lift, self._guidance])
+        self._forces_and_potential = TensorSplines([self._lift, self._guidance, self._potential])
         self._potential_splines = TensorSplines([self._potential])
 
     def valid_gaps(self) -> tuple[tuple[float, float], tuple[float, float]]:
@@ -179,6 +181,11 @@ class SplineForceMap:
             return StaticForces(lift, guidance, None, None, None, None)  # type: ignore[arg-type]
         (lift, lift_dh, lift_dg), (guidance, guidance_dh, guidance_dg) = self._forces(h, g, order=1)
         return StaticForces(lift, guidance, lift_dh, lift_dg, guidance_dh, guidance_dg)
+
+    def splines(self, h: Array, g: Array, *, order: int, potential: bool) -> Array:
+        """``(K, T, *shape)``: lift, guidance (and the lift potential if ``potential``) with their derivatives
+        up to ``order`` (:class:`~maglev_env.forces.bicubic.TensorSplines`), for the force model's kernel."""
+        return (self._forces_and_potential if potential else self._forces)(h, g, order=order)
 
     def drag(self, h: Array, g: Array) -> Array:
         """Tabulated drag (N); only for tables that carry a ``drag_N`` column."""
