@@ -130,7 +130,9 @@ class TensorSplines:
         3), and with d2/dh2, d2/dhdg, d2/dg2 (``order=2``, T = 6), at the points (h, g) broadcast together."""
         if order not in (0, 1, 2):
             raise ValueError(f"order must be 0, 1 or 2, got {order!r}")
-        h, g = np.broadcast_arrays(np.asarray(h, dtype=float), np.asarray(g, dtype=float))
+        h, g = np.asarray(h, dtype=float), np.asarray(g, dtype=float)
+        if h.shape != g.shape:
+            h, g = np.broadcast_arrays(h, g)
         shape = h.shape
         hf, gf = np.ascontiguousarray(h.ravel()), np.ascontiguousarray(g.ravel())
         out = np.empty((self.coefficients.shape[0], (1, 3, 6)[order], hf.size))

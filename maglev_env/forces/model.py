@@ -125,6 +125,11 @@ def _quasi_static_kernel(
     offset: float,
     circulatory: bool,
     derivatives: bool,
+    rates: Array,
+    lift_lag: Array,
+    guidance_lag: Array,
+    drag_ratio: Array,
+    lags: Array,
     out: Array,
 ) -> None:
     """Terms 1-3 of the module docstring at every point: ``out (6, P)`` = lift, guidance, dL/dh, dL/dg,
@@ -134,7 +139,11 @@ def _quasi_static_kernel(
 
     Edge: ``U_edge = e(g) U(h, g)`` with ``e = E - 1 = -sat s``, ``s`` the logistic of ``(g - g_e)/l + offset``;
     ``F_L = -dU_edge/dh``, ``F_G = -dU_edge/dg``. Speed: the factor S multiplies the static map. Circulation:
-    ``F_G += S_c (h - h_ref)``, ``F_L -= S_c (g - g_ref)``."""
+    ``F_G += S_c (h - h_ref)``, ``F_L -= S_c (g - g_ref)``.
+
+    With ``out`` of three rows instead (the forces): terms 4-5 as well, ``out (3, P)`` = lift and guidance with
+    the eddy-current lag (``lags``: lift, guidance on or off; ``rates (2, P)``: h_dot, g_dot) and the
+    thin-sheet drag ``drag_ratio (F_L + F_G)`` (0 where the table's drag is used)."""
     for p in range(h.size):
         k = p // per_row if speed_factor.size > 1 else 0
         lift, guidance = splines[0, 0, p], splines[1, 0, p]
@@ -164,7 +173,14 @@ def _quasi_static_kernel(
             lift -= c * (g[p] - g_ref[k])
             g_h += c
             l_g -= c
-        out[0, p], out[1, p], out[2, p], out[3, p], out[4, p], out[5, p] = lift, guidance, l_h, l_g, g_h, g_g
+        if out.shape[0] == 6:
+            out[0, p], out[1, p], out[2, p], out[3, p], out[4, p], out[5, p] = lift, guidance, l_h, l_g, g_h, g_g
+        else:
+            if lags[0]:
+                lift -= lift_lag[k] * (l_h * rates[0, p] + l_g * rates[1, p])
+            if lags[1]:
+                guidance -= guidance_lag[k] * (g_h * rates[0, p] + g_g * rates[1, p])
+            out[0, p], out[1, p], out[2, p] = lift, guidance, drag_ratio[k] * (lift + guidance)
 
 
 class EDSForceModel:
@@ -230,41 +246,67 @@ class EDSForceModel:
             guidance_lag=guidance_lag,
         )
 
-    def quasi_static(self, h: Array, g: Array, cond: ForceConditions, *, derivatives: bool = True) -> tuple[Array, ...]:
-        """Quasi-static lift and guidance and their gap derivatives (before lag and drag); with
-        ``derivatives=False`` the four derivatives are ``None`` and not computed (the step without lag).
-        One compiled spline pass and one compiled combination (:func:`_quasi_static_kernel`)."""
+    def _terms(
+        self, h: Array, g: Array, cond: ForceConditions, derivatives: bool, rates: tuple[Array, Array] | None = None
+    ) -> tuple[tuple[int, ...], Array]:
+        """One compiled spline pass and one compiled combination (:func:`_quasi_static_kernel`): the six
+        quasi-static outputs, or with ``rates`` the three forces. Returns the gaps' shape and ``(6 or 3, P)``."""
         t = self.terms
         edge = t.edge_fraction > 0.0
         order = (2 if edge else 1) if derivatives else (1 if edge else 0)
-        h, g = np.broadcast_arrays(np.asarray(h, dtype=float), np.asarray(g, dtype=float))
+        h, g = np.asarray(h, dtype=float), np.asarray(g, dtype=float)
+        if h.shape != g.shape:
+            h, g = np.broadcast_arrays(h, g)
         shape = h.shape
-        splines = self.static_map.splines(h, g, order=order, potential=edge)
-        rows = np.shape(cond.speed_factor)[0]
+        rows = cond.speed_factor.shape[0]
         if rows > 1 and (h.ndim != 2 or h.shape[0] != rows):
             raise ValueError(f"gaps of shape {shape} for conditions of {rows} rows; expected ({rows}, n_magnets)")
-        per_row = [
+        splines = self.static_map.splines(h, g, order=order, potential=edge)
+        column = [
             np.ascontiguousarray(a, dtype=float).ravel()
-            for a in (cond.speed_factor, cond.circulation, cond.h_ref, cond.g_ref)
+            for a in (
+                cond.speed_factor,
+                cond.circulation,
+                cond.h_ref,
+                cond.g_ref,
+                cond.lift_lag,
+                cond.guidance_lag,
+                cond.drag_ratio,
+            )
         ]
-        per_row_points = shape[1] if h.ndim == 2 else max(h.size, 1)
-        offset = math.log(t.edge_fraction / (t.edge_saturation - t.edge_fraction)) if edge else 0.0
-        out = np.empty((6, h.size))
+        if rates is None:
+            rate_array, out = np.zeros((2, 1)), np.empty((6, h.size))
+        else:
+            rate_array = np.empty((2, h.size))
+            rate_array[0], rate_array[1] = np.ravel(rates[0]), np.ravel(rates[1])
+            out = np.empty((3, h.size))
+        thin_sheet_drag = self.drag_model != "table"
         _quasi_static_kernel(
-            np.ascontiguousarray(splines.reshape(*splines.shape[:2], -1)),
+            splines.reshape(*splines.shape[:2], -1),
             np.ascontiguousarray(h.ravel()),
             np.ascontiguousarray(g.ravel()),
-            *per_row,
-            per_row_points,
+            *column[:4],
+            shape[1] if h.ndim == 2 else max(h.size, 1),
             edge,
             t.edge_saturation,
             t.edge_gap,
             t.edge_length,
-            offset,
+            math.log(t.edge_fraction / (t.edge_saturation - t.edge_fraction)) if edge else 0.0,
             t.circulation != 0.0,
             derivatives,
+            rate_array,
+            column[4],
+            column[5],
+            column[6] if thin_sheet_drag else np.zeros(1),
+            np.array([t.lift_lag_factor > 0.0, t.guidance_lag_factor > 0.0]),
             out,
         )
+        return shape, out
+
+    def quasi_static(self, h: Array, g: Array, cond: ForceConditions, *, derivatives: bool = True) -> tuple[Array, ...]:
+        """Quasi-static lift and guidance and their gap derivatives (before lag and drag); with
+        ``derivatives=False`` the four derivatives are ``None`` and not computed (the step without lag)."""
+        shape, out = self._terms(h, g, cond, derivatives)
         values = [v.reshape(shape) for v in out]
         if not derivatives:
             return values[0], values[1], None, None, None, None
@@ -272,13 +314,8 @@ class EDSForceModel:
 
     def forces(self, h: Array, g: Array, h_rate: Array, g_rate: Array, cond: ForceConditions) -> MagnetForces:
         lagged = self.terms.lift_lag_factor > 0.0 or self.terms.guidance_lag_factor > 0.0
-        lift, guidance, lift_dh, lift_dg, guidance_dh, guidance_dg = self.quasi_static(h, g, cond, derivatives=lagged)
-        if self.terms.lift_lag_factor > 0.0:
-            lift = lift - cond.lift_lag * (lift_dh * h_rate + lift_dg * g_rate)
-        if self.terms.guidance_lag_factor > 0.0:
-            guidance = guidance - cond.guidance_lag * (guidance_dh * h_rate + guidance_dg * g_rate)
+        shape, out = self._terms(h, g, cond, lagged, rates=(h_rate, g_rate))
+        lift, guidance, drag = (v.reshape(shape) for v in out)
         if self.drag_model == "table":
             drag = cond.speed_factor * self.static_map.drag(h, g)
-        else:
-            drag = cond.drag_ratio * (lift + guidance)
         return MagnetForces(lift=lift, guidance=guidance, drag=drag)
