@@ -35,45 +35,47 @@ def _span(knots: Array, n_coefficients: int, x: float) -> int:
 
 
 @kernel
-def _derivative(knots: Array, i: int, degree: int, lower: Array, out: Array) -> None:
+def _derivative(knots: Array, i: int, degree: int, lower: Array, lower_row: int, out: Array, out_row: int) -> None:
     """Derivatives of the ``degree + 1`` non-zero basis functions of span ``i`` from the ``degree``
-    functions one degree lower (or their derivatives): ``dN_{m,p} = p (N_{m,p-1} / (t_{m+p} - t_m) -
-    N_{m+1,p-1} / (t_{m+p+1} - t_{m+1}))``, m = i - p + r (terms with an empty knot interval vanish)."""
+    functions one degree lower (or their derivatives) in ``lower[lower_row]``, into ``out[out_row]``:
+    ``dN_{m,p} = p (N_{m,p-1} / (t_{m+p} - t_m) - N_{m+1,p-1} / (t_{m+p+1} - t_{m+1}))``, m = i - p + r
+    (terms with an empty knot interval vanish)."""
     for r in range(degree + 1):
         m = i - degree + r
         total = 0.0
         if r >= 1 and knots[m + degree] > knots[m]:
-            total += lower[r - 1] / (knots[m + degree] - knots[m])
+            total += lower[lower_row, r - 1] / (knots[m + degree] - knots[m])
         if r <= degree - 1 and knots[m + degree + 1] > knots[m + 1]:
-            total -= lower[r] / (knots[m + degree + 1] - knots[m + 1])
-        out[r] = degree * total
+            total -= lower[lower_row, r] / (knots[m + degree + 1] - knots[m + 1])
+        out[out_row, r] = degree * total
+
+
+LEFT, RIGHT, LINEAR, QUADRATIC, D_QUADRATIC = 0, 1, 2, 3, 4
+"""Rows of the basis work space."""
 
 
 @kernel
-def _basis(knots: Array, i: int, x: float, order: int, ders: Array, scratch: Array) -> None:
+def _basis(knots: Array, i: int, x: float, order: int, ders: Array, work: Array) -> None:
     """``ders[d, r]``: the d-th derivative (d <= ``order`` <= 2) of the four non-zero cubic basis
-    functions at ``x`` in span ``i`` (de Boor-Cox, The NURBS Book A2.2); ``scratch (6, 4)``: work space."""
-    left, right, values = scratch[0], scratch[1], ders[0]
-    linear, quadratic, d_quadratic = scratch[2], scratch[3], scratch[4]
-    values[0] = 1.0
+    functions at ``x`` in span ``i`` (de Boor-Cox, The NURBS Book A2.2); ``work (5, 4)``: work space."""
+    ders[0, 0] = 1.0
     for j in range(1, DEGREE + 1):
-        left[j] = x - knots[i + 1 - j]
-        right[j] = knots[i + j] - x
+        work[LEFT, j] = x - knots[i + 1 - j]
+        work[RIGHT, j] = knots[i + j] - x
         saved = 0.0
         for r in range(j):
-            temp = values[r] / (right[r + 1] + left[j - r])
-            values[r] = saved + right[r + 1] * temp
-            saved = left[j - r] * temp
-        values[j] = saved
-        if j == 1:
-            linear[0], linear[1] = values[0], values[1]
-        elif j == 2:
-            quadratic[0], quadratic[1], quadratic[2] = values[0], values[1], values[2]
+            temp = ders[0, r] / (work[RIGHT, r + 1] + work[LEFT, j - r])
+            ders[0, r] = saved + work[RIGHT, r + 1] * temp
+            saved = work[LEFT, j - r] * temp
+        ders[0, j] = saved
+        if j < DEGREE:  # keep the degree-1 and degree-2 functions for the derivatives
+            for r in range(j + 1):
+                work[LINEAR if j == 1 else QUADRATIC, r] = ders[0, r]
     if order >= 1:
-        _derivative(knots, i, DEGREE, quadratic, ders[1])
+        _derivative(knots, i, DEGREE, work, QUADRATIC, ders, 1)
     if order >= 2:
-        _derivative(knots, i, DEGREE - 1, linear, d_quadratic)
-        _derivative(knots, i, DEGREE, d_quadratic, ders[2])
+        _derivative(knots, i, DEGREE - 1, work, LINEAR, work, D_QUADRATIC)
+        _derivative(knots, i, DEGREE, work, D_QUADRATIC, ders, 2)
 
 
 ORDER_TERMS = ((0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2))
@@ -85,28 +87,36 @@ def _evaluate(tx: Array, ty: Array, coefficients: Array, h: Array, g: Array, ord
     """``out (K, T, P)``: the first T of :data:`ORDER_TERMS` (1, 3 or 6 for ``order`` 0, 1, 2) of K splines
     at P points."""
     n_splines, nx, ny = coefficients.shape
-    n_terms = out.shape[1]
     bx, by = np.zeros((3, DEGREE + 1)), np.zeros((3, DEGREE + 1))
-    scratch = np.empty((6, DEGREE + 1))
-    dh = (0, 1, 0, 2, 1, 0)
-    dg = (0, 0, 1, 0, 1, 2)
+    work = np.empty((5, DEGREE + 1))
     for p in range(h.size):
         x = min(max(h[p], tx[DEGREE]), tx[nx])
         y = min(max(g[p], ty[DEGREE]), ty[ny])
         i = _span(tx, nx, x)
         j = _span(ty, ny, y)
-        _basis(tx, i, x, order, bx, scratch)
-        _basis(ty, j, y, order, by, scratch)
+        _basis(tx, i, x, order, bx, work)
+        _basis(ty, j, y, order, by, work)
         for k in range(n_splines):
-            for t in range(n_terms):
-                total = 0.0
-                for a in range(DEGREE + 1):
-                    row = i - DEGREE + a
-                    inner = 0.0
-                    for b in range(DEGREE + 1):
-                        inner += by[dg[t], b] * coefficients[k, row, j - DEGREE + b]
-                    total += bx[dh[t], a] * inner
-                out[k, t, p] = total
+            value = d_h = d_g = d_hh = d_hg = d_gg = 0.0
+            for a in range(DEGREE + 1):
+                row = i - DEGREE + a
+                s0 = s1 = s2 = 0.0
+                for b in range(DEGREE + 1):
+                    c = coefficients[k, row, j - DEGREE + b]
+                    s0 += by[0, b] * c
+                    s1 += by[1, b] * c
+                    s2 += by[2, b] * c
+                value += bx[0, a] * s0
+                d_h += bx[1, a] * s0
+                d_g += bx[0, a] * s1
+                d_hh += bx[2, a] * s0
+                d_hg += bx[1, a] * s1
+                d_gg += bx[0, a] * s2
+            out[k, 0, p] = value
+            if order >= 1:
+                out[k, 1, p], out[k, 2, p] = d_h, d_g
+            if order >= 2:
+                out[k, 3, p], out[k, 4, p], out[k, 5, p] = d_hh, d_hg, d_gg
 
 
 class TensorSplines:
