@@ -34,8 +34,18 @@ def _span(knots: Array, n_coefficients: int, x: float) -> int:
     return low
 
 
+def reciprocal_spacings(knots: Array) -> Array:
+    """``inv[d, m] = 1 / (t[m + d] - t[m])`` for d = 0..3 (0 where the interval is empty): the kernels
+    multiply by these instead of dividing (divisions dominated the basis evaluation)."""
+    inv = np.zeros((DEGREE + 1, knots.size))
+    for d in range(1, DEGREE + 1):
+        spacing = knots[d:] - knots[:-d]
+        inv[d, : knots.size - d] = np.divide(1.0, spacing, out=np.zeros_like(spacing), where=spacing > 0.0)
+    return inv
+
+
 @kernel
-def _derivative(knots: Array, i: int, degree: int, lower: Array, lower_row: int, out: Array, out_row: int) -> None:
+def _derivative(inv: Array, i: int, degree: int, lower: Array, lower_row: int, out: Array, out_row: int) -> None:
     """Derivatives of the ``degree + 1`` non-zero basis functions of span ``i`` from the ``degree``
     functions one degree lower (or their derivatives) in ``lower[lower_row]``, into ``out[out_row]``:
     ``dN_{m,p} = p (N_{m,p-1} / (t_{m+p} - t_m) - N_{m+1,p-1} / (t_{m+p+1} - t_{m+1}))``, m = i - p + r
@@ -43,10 +53,10 @@ def _derivative(knots: Array, i: int, degree: int, lower: Array, lower_row: int,
     for r in range(degree + 1):
         m = i - degree + r
         total = 0.0
-        if r >= 1 and knots[m + degree] > knots[m]:
-            total += lower[lower_row, r - 1] / (knots[m + degree] - knots[m])
-        if r <= degree - 1 and knots[m + degree + 1] > knots[m + 1]:
-            total -= lower[lower_row, r] / (knots[m + degree + 1] - knots[m + 1])
+        if r >= 1:
+            total += lower[lower_row, r - 1] * inv[degree, m]
+        if r <= degree - 1:
+            total -= lower[lower_row, r] * inv[degree, m + 1]
         out[out_row, r] = degree * total
 
 
@@ -55,16 +65,17 @@ LEFT, RIGHT, LINEAR, QUADRATIC, D_QUADRATIC = 0, 1, 2, 3, 4
 
 
 @kernel
-def _basis(knots: Array, i: int, x: float, order: int, ders: Array, work: Array) -> None:
+def _basis(knots: Array, inv: Array, i: int, x: float, order: int, ders: Array, work: Array) -> None:
     """``ders[d, r]``: the d-th derivative (d <= ``order`` <= 2) of the four non-zero cubic basis
-    functions at ``x`` in span ``i`` (de Boor-Cox, The NURBS Book A2.2); ``work (5, 4)``: work space."""
+    functions at ``x`` in span ``i`` (de Boor-Cox, The NURBS Book A2.2); ``inv``: the knots'
+    :func:`reciprocal_spacings`; ``work (5, 4)``: work space."""
     ders[0, 0] = 1.0
     for j in range(1, DEGREE + 1):
         work[LEFT, j] = x - knots[i + 1 - j]
         work[RIGHT, j] = knots[i + j] - x
         saved = 0.0
         for r in range(j):
-            temp = ders[0, r] / (work[RIGHT, r + 1] + work[LEFT, j - r])
+            temp = ders[0, r] * inv[j, i + r + 1 - j]  # 1 / (right[r + 1] + left[j - r])
             ders[0, r] = saved + work[RIGHT, r + 1] * temp
             saved = work[LEFT, j - r] * temp
         ders[0, j] = saved
@@ -72,10 +83,10 @@ def _basis(knots: Array, i: int, x: float, order: int, ders: Array, work: Array)
             for r in range(j + 1):
                 work[LINEAR if j == 1 else QUADRATIC, r] = ders[0, r]
     if order >= 1:
-        _derivative(knots, i, DEGREE, work, QUADRATIC, ders, 1)
+        _derivative(inv, i, DEGREE, work, QUADRATIC, ders, 1)
     if order >= 2:
-        _derivative(knots, i, DEGREE - 1, work, LINEAR, work, D_QUADRATIC)
-        _derivative(knots, i, DEGREE, work, D_QUADRATIC, ders, 2)
+        _derivative(inv, i, DEGREE - 1, work, LINEAR, work, D_QUADRATIC)
+        _derivative(inv, i, DEGREE, work, D_QUADRATIC, ders, 2)
 
 
 ORDER_TERMS = ((0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2))
@@ -83,7 +94,9 @@ ORDER_TERMS = ((0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2))
 
 
 @kernel
-def _evaluate(tx: Array, ty: Array, coefficients: Array, h: Array, g: Array, order: int, out: Array) -> None:
+def _evaluate(
+    tx: Array, ty: Array, inv_x: Array, inv_y: Array, coefficients: Array, h: Array, g: Array, order: int, out: Array
+) -> None:
     """``out (K, T, P)``: the first T of :data:`ORDER_TERMS` (1, 3 or 6 for ``order`` 0, 1, 2) of K splines
     at P points."""
     n_splines, nx, ny = coefficients.shape
@@ -94,8 +107,8 @@ def _evaluate(tx: Array, ty: Array, coefficients: Array, h: Array, g: Array, ord
         y = min(max(g[p], ty[DEGREE]), ty[ny])
         i = _span(tx, nx, x)
         j = _span(ty, ny, y)
-        _basis(tx, i, x, order, bx, work)
-        _basis(ty, j, y, order, by, work)
+        _basis(tx, inv_x, i, x, order, bx, work)
+        _basis(ty, inv_y, j, y, order, by, work)
         for k in range(n_splines):
             value = d_h = d_g = d_hh = d_hg = d_gg = 0.0
             for a in range(DEGREE + 1):
@@ -134,6 +147,7 @@ class TensorSplines:
         self.ty = np.ascontiguousarray(ty, dtype=float)
         nx, ny = tx.size - DEGREE - 1, ty.size - DEGREE - 1
         self.coefficients = np.ascontiguousarray(np.stack([s.get_coeffs().reshape(nx, ny) for s in splines]))
+        self.inv_x, self.inv_y = reciprocal_spacings(self.tx), reciprocal_spacings(self.ty)
 
     def __call__(self, h: Array, g: Array, *, order: int = 1) -> Array:
         """``(K, T, *shape)``: each spline's value (``order=0``, T = 1), with d/dh and d/dg (``order=1``, T =
@@ -146,5 +160,5 @@ class TensorSplines:
         shape = h.shape
         hf, gf = np.ascontiguousarray(h.ravel()), np.ascontiguousarray(g.ravel())
         out = np.empty((self.coefficients.shape[0], (1, 3, 6)[order], hf.size))
-        _evaluate(self.tx, self.ty, self.coefficients, hf, gf, order, out)
+        _evaluate(self.tx, self.ty, self.inv_x, self.inv_y, self.coefficients, hf, gf, order, out)
         return out.reshape(*out.shape[:2], *shape)
