@@ -297,7 +297,7 @@ class EDSForceModel:
             rate_array,
             column[4],
             column[5],
-            column[6] if thin_sheet_drag else np.zeros(1),
+            column[6] if thin_sheet_drag else np.zeros_like(column[6]),  # the table drag is added after
             np.array([t.lift_lag_factor > 0.0, t.guidance_lag_factor > 0.0]),
             out,
         )
