@@ -78,10 +78,9 @@ def machine() -> dict[str, Any]:
     return {"cpu": cpu, "cores": os.cpu_count(), "platform": platform.platform(), "versions": versions}
 
 
-def single_env_rate(env_id: str, steps: int, repeats: int, seed: int = 0) -> float:
-    """Steps/s through ``gymnasium.make`` (default wrappers on) with pre-drawn random actions, resetting at
-    episode ends."""
-    env = gym.make(env_id)
+def _step_rate(env: Any, steps: int, repeats: int, seed: int, per_step: int, reset_at_end: bool) -> float:
+    """Median steps/s (times ``per_step`` env-steps per call) with ``steps`` pre-drawn random actions, after a
+    warm-up run (first-call allocations); ``reset_at_end`` resets a single env when its episode ends."""
     env.action_space.seed(seed)
     actions = [env.action_space.sample() for _ in range(steps)]
 
@@ -90,33 +89,27 @@ def single_env_rate(env_id: str, steps: int, repeats: int, seed: int = 0) -> flo
         start = time.perf_counter()
         for action in actions:
             _, _, terminated, truncated, _ = env.step(action)
-            if terminated or truncated:
+            if reset_at_end and (terminated or truncated):
                 env.reset()
-        return steps / (time.perf_counter() - start)
-
-    run()  # warm-up (first-call allocations)
-    rate = _median_rate(run, repeats)
-    env.close()
-    return rate
-
-
-def vector_env_rate(env_id: str, num_envs: int, steps: int, repeats: int, mode: str, seed: int = 0) -> float:
-    """Total env-steps/s of ``gymnasium.make_vec(..., vectorization_mode=mode)`` with random actions."""
-    env = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode=mode)
-    env.action_space.seed(seed)
-    actions = [env.action_space.sample() for _ in range(steps)]
-
-    def run() -> float:
-        env.reset(seed=seed)
-        start = time.perf_counter()
-        for action in actions:
-            env.step(action)
-        return steps * num_envs / (time.perf_counter() - start)
+        return steps * per_step / (time.perf_counter() - start)
 
     run()
     rate = _median_rate(run, repeats)
     env.close()
     return rate
+
+
+def single_env_rate(env_id: str, steps: int, repeats: int, seed: int = 0) -> float:
+    """Steps/s through ``gymnasium.make`` (default wrappers on) with pre-drawn random actions, resetting at
+    episode ends."""
+    return _step_rate(gym.make(env_id), steps, repeats, seed, 1, reset_at_end=True)
+
+
+def vector_env_rate(env_id: str, num_envs: int, steps: int, repeats: int, mode: str, seed: int = 0) -> float:
+    """Total env-steps/s of ``gymnasium.make_vec(..., vectorization_mode=mode)`` with random actions (the
+    vector env resets its own sub-envs)."""
+    env = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode=mode)
+    return _step_rate(env, steps, repeats, seed, num_envs, reset_at_end=False)
 
 
 def vector_memory_mb(env_id: str, num_envs: int, steps: int = 3) -> float:

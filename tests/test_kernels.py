@@ -68,7 +68,7 @@ def test_kernels_broadcast_like_numpy_and_refuse_mismatched_batches():
     three = three_dof_batch()
     with pytest.raises(ValueError, match="4 states for a batch of 5 vehicles"):
         gaps_3dof(np.zeros((4, 6)), three)
-    with pytest.raises(ValueError, match=r"shape \(N, 10\)"):
+    with pytest.raises(ValueError, match=r"shape \(N, 10\), got \(4, 6\)"):
         one.rhs(np.zeros((4, 6)))
 
 
@@ -115,27 +115,15 @@ def test_kernels_compile_without_a_cache_location(monkeypatch):
 
 @pytest.mark.parametrize("preset", ["cai1995_3dof", "cai1995_5dof", "all_terms"])
 @pytest.mark.parametrize("derivatives", [True, False])
-def test_compiled_force_terms_equal_the_numpy_reference_on_scipys_splines(preset, derivatives):
+def test_compiled_force_terms_equal_the_numpy_reference_on_scipys_splines(preset, derivatives, dipole_full):
     """Edge, speed and circulation terms (and derivatives) of the compiled quasi-static forces against the
-    numpy version they replaced, evaluated on scipy's splines; ``all_terms`` switches every term on."""
-    from maglev_env.forces import MotionTerms
-    from maglev_env.forces.model import EDSForceModel
-    from maglev_env.forces.registry import resolve_force_model
-
+    numpy version they replaced, evaluated on scipy's splines; ``all_terms`` is the dipole model with every
+    term on (the ``dipole_full`` fixture)."""
+    rows = [Vehicle3DOFParams(h0=0.02 + 0.002 * i) for i in range(3)]
     if preset == "all_terms":
-        base = resolve_force_model("cai1995_3dof")
-        terms = MotionTerms(
-            edge_fraction=0.05,
-            edge_gap=0.015,
-            edge_length=0.005,
-            circulation=0.8,
-            lift_lag_factor=1.0,
-            guidance_lag_factor=1.0,
-        )
-        model = EDSForceModel("all", base.static_map, terms=terms)
-        vehicle = build_vehicle_3dof([Vehicle3DOFParams(h0=0.02 + 0.002 * i) for i in range(3)], model)
+        vehicle = build_vehicle_3dof(rows, dipole_full)
     elif preset == "cai1995_3dof":
-        vehicle = build_vehicle_3dof([Vehicle3DOFParams(h0=0.02 + 0.002 * i) for i in range(3)])
+        vehicle = build_vehicle_3dof(rows)
     else:
         vehicle = build_vehicle_5dof([Vehicle5DOFParams(z0=0.009 + 0.001 * i) for i in range(3)])
     model = vehicle.force_model

@@ -149,9 +149,10 @@ class TensorSplines:
         self.coefficients = np.ascontiguousarray(np.stack([s.get_coeffs().reshape(nx, ny) for s in splines]))
         self.inv_x, self.inv_y = reciprocal_spacings(self.tx), reciprocal_spacings(self.ty)
 
-    def __call__(self, h: Array, g: Array, *, order: int = 1) -> Array:
+    def __call__(self, h: Array, g: Array, *, order: int = 1, which: slice = slice(None)) -> Array:
         """``(K, T, *shape)``: each spline's value (``order=0``, T = 1), with d/dh and d/dg (``order=1``, T =
-        3), and with d2/dh2, d2/dhdg, d2/dg2 (``order=2``, T = 6), at the points (h, g) broadcast together."""
+        3), and with d2/dh2, d2/dhdg, d2/dg2 (``order=2``, T = 6), at the points (h, g) broadcast together;
+        ``which`` picks a contiguous range of the splines (default all)."""
         if order not in (0, 1, 2):
             raise ValueError(f"order must be 0, 1 or 2, got {order!r}")
         h, g = np.asarray(h, dtype=float), np.asarray(g, dtype=float)
@@ -159,6 +160,7 @@ class TensorSplines:
             h, g = np.broadcast_arrays(h, g)
         shape = h.shape
         hf, gf = np.ascontiguousarray(h.ravel()), np.ascontiguousarray(g.ravel())
-        out = np.empty((self.coefficients.shape[0], (1, 3, 6)[order], hf.size))
-        _evaluate(self.tx, self.ty, self.inv_x, self.inv_y, self.coefficients, hf, gf, order, out)
+        coefficients = self.coefficients[which]
+        out = np.empty((coefficients.shape[0], (1, 3, 6)[order], hf.size))
+        _evaluate(self.tx, self.ty, self.inv_x, self.inv_y, coefficients, hf, gf, order, out)
         return out.reshape(*out.shape[:2], *shape)

@@ -129,23 +129,24 @@ def _quasi_static_kernel(
     lift_lag: Array,
     guidance_lag: Array,
     drag_ratio: Array,
-    lags: Array,
+    lift_lagged: bool,
+    guidance_lagged: bool,
     out: Array,
 ) -> None:
     """Terms 1-3 of the module docstring at every point: ``out (6, P)`` = lift, guidance, dL/dh, dL/dg,
     dG/dh, dG/dg. ``splines (K, T, P)``: the static map's lift, guidance (and the lift potential U if
-    ``edge``) with their derivatives (:data:`~maglev_env.forces.bicubic.ORDER_TERMS`); conditions per row
-    (``per_row`` points each, or one row for all).
+    ``edge``) with their derivatives (:data:`~maglev_env.forces.bicubic.ORDER_TERMS`); conditions ``(R, 1)``
+    per row (``per_row`` points each, or one row for all).
 
     Edge: ``U_edge = e(g) U(h, g)`` with ``e = E - 1 = -sat s``, ``s`` the logistic of ``(g - g_e)/l + offset``;
     ``F_L = -dU_edge/dh``, ``F_G = -dU_edge/dg``. Speed: the factor S multiplies the static map. Circulation:
     ``F_G += S_c (h - h_ref)``, ``F_L -= S_c (g - g_ref)``.
 
     With ``out`` of three rows instead (the forces): terms 4-5 as well, ``out (3, P)`` = lift and guidance with
-    the eddy-current lag (``lags``: lift, guidance on or off; ``rates (2, P)``: h_dot, g_dot) and the
-    thin-sheet drag ``drag_ratio (F_L + F_G)`` (0 where the table's drag is used)."""
+    the eddy-current lag where switched on (``rates (2, P)``: h_dot, g_dot) and the thin-sheet drag
+    ``drag_ratio (F_L + F_G)`` (replaced by the caller for a table's drag)."""
     for p in range(h.size):
-        k = p // per_row if speed_factor.size > 1 else 0
+        k = p // per_row if speed_factor.shape[0] > 1 else 0
         lift, guidance = splines[0, 0, p], splines[1, 0, p]
         l_h = l_g = g_h = g_g = 0.0
         if derivatives:
@@ -164,23 +165,23 @@ def _quasi_static_kernel(
                 l_g -= de * u_h + e * u_hg
                 g_h -= de * u_h + e * u_hg
                 g_g -= d2e * u + 2.0 * de * u_g + e * u_gg
-        factor = speed_factor[k]
+        factor = speed_factor[k, 0]
         lift, guidance = factor * lift, factor * guidance
         l_h, l_g, g_h, g_g = factor * l_h, factor * l_g, factor * g_h, factor * g_g
         if circulatory:
-            c = circulation[k]
-            guidance += c * (h[p] - h_ref[k])
-            lift -= c * (g[p] - g_ref[k])
+            c = circulation[k, 0]
+            guidance += c * (h[p] - h_ref[k, 0])
+            lift -= c * (g[p] - g_ref[k, 0])
             g_h += c
             l_g -= c
         if out.shape[0] == 6:
             out[0, p], out[1, p], out[2, p], out[3, p], out[4, p], out[5, p] = lift, guidance, l_h, l_g, g_h, g_g
         else:
-            if lags[0]:
-                lift -= lift_lag[k] * (l_h * rates[0, p] + l_g * rates[1, p])
-            if lags[1]:
-                guidance -= guidance_lag[k] * (g_h * rates[0, p] + g_g * rates[1, p])
-            out[0, p], out[1, p], out[2, p] = lift, guidance, drag_ratio[k] * (lift + guidance)
+            if lift_lagged:
+                lift -= lift_lag[k, 0] * (l_h * rates[0, p] + l_g * rates[1, p])
+            if guidance_lagged:
+                guidance -= guidance_lag[k, 0] * (g_h * rates[0, p] + g_g * rates[1, p])
+            out[0, p], out[1, p], out[2, p] = lift, guidance, drag_ratio[k, 0] * (lift + guidance)
 
 
 class EDSForceModel:
@@ -262,30 +263,20 @@ class EDSForceModel:
         if rows > 1 and (h.ndim != 2 or h.shape[0] != rows):
             raise ValueError(f"gaps of shape {shape} for conditions of {rows} rows; expected ({rows}, n_magnets)")
         splines = self.static_map.splines(h, g, order=order, potential=edge)
-        column = [
-            np.ascontiguousarray(a, dtype=float).ravel()
-            for a in (
-                cond.speed_factor,
-                cond.circulation,
-                cond.h_ref,
-                cond.g_ref,
-                cond.lift_lag,
-                cond.guidance_lag,
-                cond.drag_ratio,
-            )
-        ]
         if rates is None:
-            rate_array, out = np.zeros((2, 1)), np.empty((6, h.size))
+            rate_array, out = np.empty((2, 0)), np.empty((6, h.size))
         else:
             rate_array = np.empty((2, h.size))
             rate_array[0], rate_array[1] = np.ravel(rates[0]), np.ravel(rates[1])
             out = np.empty((3, h.size))
-        thin_sheet_drag = self.drag_model != "table"
         _quasi_static_kernel(
             splines.reshape(*splines.shape[:2], -1),
             np.ascontiguousarray(h.ravel()),
             np.ascontiguousarray(g.ravel()),
-            *column[:4],
+            cond.speed_factor,
+            cond.circulation,
+            cond.h_ref,
+            cond.g_ref,
             shape[1] if h.ndim == 2 else max(h.size, 1),
             edge,
             t.edge_saturation,
@@ -295,10 +286,11 @@ class EDSForceModel:
             t.circulation != 0.0,
             derivatives,
             rate_array,
-            column[4],
-            column[5],
-            column[6] if thin_sheet_drag else np.zeros_like(column[6]),  # the table drag is added after
-            np.array([t.lift_lag_factor > 0.0, t.guidance_lag_factor > 0.0]),
+            cond.lift_lag,
+            cond.guidance_lag,
+            cond.drag_ratio,
+            t.lift_lag_factor > 0.0,
+            t.guidance_lag_factor > 0.0,
             out,
         )
         return shape, out

@@ -146,6 +146,10 @@ class ForceTable:
         return cls(h=np.asarray(h, float), g=np.asarray(g, float), lift=lift, guidance=guidance, source=source)
 
 
+FORCES, POTENTIAL, FORCES_AND_POTENTIAL, DRAG = slice(0, 2), slice(2, 3), slice(0, 3), slice(3, 4)
+"""Which of :class:`SplineForceMap`'s compiled splines (lift, guidance, lift potential, drag) to evaluate."""
+
+
 class SplineForceMap:
     """Bicubic-spline interpolation of a :class:`ForceTable`, with gap derivatives and the lift potential.
 
@@ -161,10 +165,9 @@ class SplineForceMap:
         self._guidance = RectBivariateSpline(table.h, table.g, table.guidance, kx=3, ky=3)
         self._drag = None if table.drag is None else RectBivariateSpline(table.h, table.g, table.drag, kx=3, ky=3)
         self._potential = RectBivariateSpline(table.h, table.g, _lift_potential_grid(table), kx=3, ky=3)
-        # Compiled evaluation of the same splines: lift and guidance, with the lift potential, the potential.
-        self._forces = TensorSplines([self._lift, self._guidance])
-        self._forces_and_potential = TensorSplines([self._lift, self._guidance, self._potential])
-        self._potential_splines = TensorSplines([self._potential])
+        # Compiled evaluation of the same splines, in the order lift, guidance, potential (, drag).
+        fitted = [self._lift, self._guidance, self._potential] + ([] if self._drag is None else [self._drag])
+        self._compiled = TensorSplines(fitted)
 
     def valid_gaps(self) -> tuple[tuple[float, float], tuple[float, float]]:
         return (float(self.table.h[0]), float(self.table.h[-1])), (float(self.table.g[0]), float(self.table.g[-1]))
@@ -177,26 +180,26 @@ class SplineForceMap:
         """Lift, guidance and (unless ``derivatives=False``, then ``None``) their first derivatives at gaps
         ``h, g`` (any matching shape)."""
         if not derivatives:
-            (lift,), (guidance,) = self._forces(h, g, order=0)
+            (lift,), (guidance,) = self._compiled(h, g, order=0, which=FORCES)
             return StaticForces(lift, guidance, None, None, None, None)  # type: ignore[arg-type]
-        (lift, lift_dh, lift_dg), (guidance, guidance_dh, guidance_dg) = self._forces(h, g, order=1)
+        (lift, lift_dh, lift_dg), (guidance, guidance_dh, guidance_dg) = self._compiled(h, g, order=1, which=FORCES)
         return StaticForces(lift, guidance, lift_dh, lift_dg, guidance_dh, guidance_dg)
 
     def splines(self, h: Array, g: Array, *, order: int, potential: bool) -> Array:
         """``(K, T, *shape)``: lift, guidance (and the lift potential if ``potential``) with their derivatives
         up to ``order`` (:class:`~maglev_env.forces.bicubic.TensorSplines`), for the force model's kernel."""
-        return (self._forces_and_potential if potential else self._forces)(h, g, order=order)
+        return self._compiled(h, g, order=order, which=FORCES_AND_POTENTIAL if potential else FORCES)
 
     def drag(self, h: Array, g: Array) -> Array:
         """Tabulated drag (N); only for tables that carry a ``drag_N`` column."""
         if self._drag is None:
             raise ValueError(f"force table {self.table.source!r} has no drag_N column")
-        return self._drag.ev(np.ravel(h), np.ravel(g)).reshape(np.shape(h))
+        return self._compiled(h, g, order=0, which=DRAG)[0, 0]
 
     def lift_potential(self, h: Array, g: Array, *, second_order: bool = True) -> LiftPotential:
         """U(h, g) = int_h^inf F_L(h', g) dh' and its derivatives (for the edge term, physics note 4.4); the
         second derivatives are ``None`` with ``second_order=False``."""
-        values = self._potential_splines(h, g, order=2 if second_order else 1)[0]
+        values = self._compiled(h, g, order=2 if second_order else 1, which=POTENTIAL)[0]
         return LiftPotential(*values, *([None] * (6 - len(values))))  # type: ignore[arg-type]
 
 

@@ -125,6 +125,17 @@ class RigidVehicle:
         radius = np.sqrt(self.inertia / mass)  # type: ignore[attr-defined]
         return np.hstack([np.ones_like(mass)] * self.n_translations + [radius])
 
+    def states(self, x: Array) -> Array:
+        """``x`` as the C-contiguous float ``(N, nx)`` array the compiled kernels read; ``ValueError`` for a
+        wrong width or a row count other than 1 or this batch's (a one-row vehicle serves any N states)."""
+        x = np.ascontiguousarray(x, dtype=float)
+        nx = self.nx  # type: ignore[attr-defined]
+        if x.ndim != 2 or x.shape[1] != nx:
+            raise ValueError(f"states of this vehicle have shape (N, {nx}), got {x.shape}")
+        if self.n_batch not in (1, len(x)):
+            raise ValueError(f"{len(x)} states for a batch of {self.n_batch} vehicles; give 1 or {self.n_batch} rows")
+        return x
+
     def gap_events(self, x: Array) -> Array:
         """Per row: 0 in range, 1 contact (a gap below the force map's smallest, 1 mm for the shipped
         tables), 2 a gap beyond the force map (the vehicle left the guideway's field)."""

@@ -111,15 +111,9 @@ def _gaps_kernel(x: Array, h0: Array, g0: Array, arm_v: Array, arm_l: Array, out
         out[3, n, 0], out[3, n, 1] = gr_common + dy + a * c * dphi, gr_common - dy - a * c * dphi
 
 
-def _contiguous(x: Array, vehicle: Vehicle3DOF) -> Array:
-    if vehicle.n_batch not in (1, len(x)):
-        raise ValueError(f"{len(x)} states for a batch of {vehicle.n_batch} vehicles; give 1 or {vehicle.n_batch} rows")
-    return np.ascontiguousarray(x, dtype=float)
-
-
 def gaps_3dof(x: Array, vehicle: Vehicle3DOF) -> tuple[Array, Array, Array, Array]:
     """Local gaps and gap rates ``(N, 2)`` of magnets 1 and 2 (exact kinematics, module docstring)."""
-    x = _contiguous(x, vehicle)
+    x = vehicle.states(x)
     out = np.empty((4, len(x), 2))
     _gaps_kernel(x, vehicle.h0, vehicle.g0, vehicle.arm_vertical, vehicle.arm_lateral, out)
     return out[0], out[1], out[2], out[3]
@@ -154,7 +148,7 @@ def _generalized_kernel(phi: Array, lift: Array, guidance: Array, arm_v: Array, 
 
 def generalized_forces_3dof(x: Array, forces: MagnetForces, vehicle: Vehicle3DOF) -> Array:
     """Heave force, slip force and roll moment ``(N, 3)`` of the magnet forces (virtual work)."""
-    x = _contiguous(x, vehicle)
+    x = vehicle.states(x)
     out = np.empty((len(x), 3))
     lift, guidance = (np.ascontiguousarray(f, dtype=float) for f in (forces.lift, forces.guidance))
     _generalized_kernel(np.ascontiguousarray(x[:, 2]), lift, guidance, vehicle.arm_vertical, vehicle.arm_lateral, out)
@@ -170,7 +164,7 @@ def rhs_3dof(
     (N, same directions as the magnetic ones), added before the kinematics so they act at the magnets.
     ``gap_offsets``: optional guideway irregularity (see :func:`magnet_forces_3dof`).
     """
-    x = _contiguous(x, vehicle)
+    x = vehicle.states(x)
     q_dot = x[:, 3:6]
     forces = magnet_forces_3dof(x, vehicle, gap_offsets)
     if active is not None:

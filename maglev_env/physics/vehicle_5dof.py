@@ -167,17 +167,12 @@ def _kinematics_kernel(x: Array, r_body: Array, l_mat: Array, displacement: Arra
             displacement[n, m, 2] += x[n, 0]
 
 
-def _check_rows(x: Array, vehicle: Vehicle5DOF) -> None:
-    if vehicle.n_batch not in (1, len(x)):
-        raise ValueError(f"{len(x)} states for a batch of {vehicle.n_batch} vehicles; give 1 or {vehicle.n_batch} rows")
-
-
 def kinematics_5dof(x: Array, vehicle: Vehicle5DOF) -> Kinematics:
     """``[l]``, magnet displacements and velocities (guideway axes) at state ``x``."""
-    _check_rows(x, vehicle)
+    x = vehicle.states(x)
     n, n_mag = len(x), vehicle.magnet_positions.shape[1]
     l_mat, displacement, velocity = np.empty((n, 3, 3)), np.empty((n, n_mag, 3)), np.empty((n, n_mag, 3))
-    _kinematics_kernel(np.ascontiguousarray(x, dtype=float), vehicle.magnet_positions, l_mat, displacement, velocity)
+    _kinematics_kernel(x, vehicle.magnet_positions, l_mat, displacement, velocity)
     return Kinematics(l_mat, displacement, velocity)
 
 
@@ -289,9 +284,7 @@ def rhs_5dof(
     ``active`` ``(N, 2, 4)``: optional actuator lift and guidance forces per magnet (see ``rhs_3dof``);
     ``gap_offsets`` ``(N, 4, 4)``: optional guideway irregularity (see ``magnet_forces_5dof``). The rigid-body
     parts (kinematics, loads, Newton-Euler) are numba kernels; the forces come from the force model."""
-    x = np.ascontiguousarray(x, dtype=float)
-    if x.ndim != 2 or x.shape[1] != 10:
-        raise ValueError(f"5-DOF states have shape (N, 10), got {x.shape}")
+    x = vehicle.states(x)
     kinematics = kinematics_5dof(x, vehicle)
     force, moment = body_loads_5dof(x, vehicle, active, gap_offsets, kinematics)
     u = np.zeros((len(x), 5)) if u is None else np.ascontiguousarray(np.broadcast_to(u, (len(x), 5)), dtype=float)
