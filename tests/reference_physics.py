@@ -1,9 +1,9 @@
 """The straightforward numpy physics the compiled kernels replaced (issue 6), kept as the tests' reference.
 
 Copied from the last numpy versions of ``maglev_env/physics/vehicle_5dof.py`` (commit 24206ca),
-``vehicle_3dof.py`` (commit 39a9626) and ``EDSForceModel.quasi_static`` (commit 242ea37; ``self`` is the force
-model, the splines are scipy's); ``tests/test_kernels.py`` holds the compiled code to them. Test code only:
-the package has one copy of each equation.
+``vehicle_3dof.py`` (commit 39a9626) and ``EDSForceModel.quasi_static`` and ``forces`` (commit 242ea37;
+``self`` is the force model, the splines are scipy's); ``tests/test_kernels.py`` holds the compiled code to
+them. Test code only: the package has one copy of each equation.
 """
 
 from __future__ import annotations
@@ -245,9 +245,11 @@ class ReferenceModel:
 
     def __init__(self, model):
         self.terms = model.terms
+        self.drag_model = model.drag_model
         self.static_map = ScipyMap(model.static_map)
 
     quasi_static = None  # set below
+    forces = None
 
 
 def edge_shape(self, g: Array) -> tuple[Array, Array, Array]:
@@ -295,3 +297,20 @@ def quasi_static(self, h: Array, g: Array, cond: ForceConditions, *, derivatives
 
 
 ReferenceModel.quasi_static = quasi_static
+
+
+def forces(self, h: Array, g: Array, h_rate: Array, g_rate: Array, cond: ForceConditions) -> MagnetForces:
+    lagged = self.terms.lift_lag_factor > 0.0 or self.terms.guidance_lag_factor > 0.0
+    lift, guidance, lift_dh, lift_dg, guidance_dh, guidance_dg = self.quasi_static(h, g, cond, derivatives=lagged)
+    if self.terms.lift_lag_factor > 0.0:
+        lift = lift - cond.lift_lag * (lift_dh * h_rate + lift_dg * g_rate)
+    if self.terms.guidance_lag_factor > 0.0:
+        guidance = guidance - cond.guidance_lag * (guidance_dh * h_rate + guidance_dg * g_rate)
+    if self.drag_model == "table":
+        drag = cond.speed_factor * self.static_map.drag(h, g)
+    else:
+        drag = cond.drag_ratio * (lift + guidance)
+    return MagnetForces(lift=lift, guidance=guidance, drag=drag)
+
+
+ReferenceModel.forces = forces

@@ -47,7 +47,7 @@ def test_judge_and_table_report_every_target():
         },
         "stability_map": {"5dof": {"points": 10_000, "seconds": 2.0, "analyses_per_s": 5e3}},
         "startup": {"cold_process_s": 3.0, "warm_process_s": 2.0},
-        "ppo": {"timesteps": 10, "wall_s": 1.0, "env_s": 0.5, "env_share": 0.5},
+        "ppo": {"timesteps": 10, "wall_s": 2.0, "env_s": 1.0, "env_share": 0.5},
     }
     targets = bench.judge(document)
     assert targets["single_5dof_vs_pendulum >= 1"] == 0.1

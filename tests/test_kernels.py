@@ -93,6 +93,29 @@ def test_batched_newton_agrees_with_scipy_root_row_by_row():
     assert residual.max() < 1e-10
 
 
+class Arctan:
+    """A one-coordinate system whose acceleration is -atan(q - c): plain Newton from |q - c| > 1.39 overshoots
+    further every step (a textbook divergence); only the step halving converges."""
+
+    nq, nx, nu = 1, 2, 0
+
+    def __init__(self, c):
+        self.c = np.asarray(c, dtype=float)
+        self.n_batch = self.c.size
+
+    def select(self, rows):
+        return Arctan(self.c[np.asarray(rows)])
+
+    def rhs(self, x, u=None):
+        return np.hstack([x[:, 1:2], -np.arctan(x[:, 0:1] - self.c[:, np.newaxis])])
+
+
+def test_batched_newton_halves_steps_that_would_increase_the_residual():
+    q, residual = batched_newton(Arctan([0.0, 1.0, -2.0]), np.array([[2.0], [4.5], [-0.5]]))
+    np.testing.assert_allclose(q[:, 0], [0.0, 1.0, -2.0], atol=1e-11)
+    assert residual.max() < 1e-11
+
+
 def test_kernels_compile_without_a_cache_location(monkeypatch):
     """Where numba has nowhere to cache (read-only install, no writable home) the kernel is compiled per
     process, with a warning, instead of failing at import."""
@@ -137,3 +160,9 @@ def test_compiled_force_terms_equal_the_numpy_reference_on_scipys_splines(preset
             assert a is None
         else:
             np.testing.assert_allclose(a, b, rtol=1e-11, atol=1e-11 * np.abs(b).max())
+    # The forces: lag (where the preset has it) and drag on top.
+    h_rate, g_rate = RNG.normal(0.0, 0.05, (2, 3, n_mag))
+    got = model.forces(h, g, h_rate, g_rate, vehicle.conditions)
+    expected = reference.ReferenceModel(model).forces(h, g, h_rate, g_rate, vehicle.conditions)
+    for a, b in zip(got, expected, strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-11, atol=1e-11 * np.abs(b).max())

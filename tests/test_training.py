@@ -61,6 +61,10 @@ def test_config_loader_names_unknown_keys_and_bad_values(tmp_path):
         load_config(write(tmp_path / "id.yaml", {"env": {"id": "CartPole-v1"}}), TrainConfig)
     with pytest.raises(ConfigError, match="policies"):
         load_config(write(tmp_path / "p.yaml", {"policies": ["zero", "pid"]}), CompareConfig)
+    with pytest.raises(ConfigError, match="would leave the output folder"):
+        load_config(write(tmp_path / "dots.yaml", {"name": ".."}), TrainConfig)
+    with pytest.raises(ConfigError, match="cannot be environment arguments"):
+        load_config(write(tmp_path / "n.yaml", {"env": {"kwargs": {"num_envs": 4}}}), TrainConfig)
 
 
 @pytest.fixture(scope="module")
@@ -111,6 +115,34 @@ def test_resume_continues_from_the_last_checkpoint(smoke_run, tmp_path):
     env = gym.make("Maglev3DOF-v0")
     action, _ = after.predict(env.reset(seed=0)[0], deterministic=True)
     assert env.action_space.contains(action.astype(np.float32))
+
+
+def test_a_resumed_run_is_reproducible(smoke_run, tmp_path):
+    """Two resumes of the same checkpoint train to the same weights (envs and torch seeded with seed +
+    timesteps done)."""
+    import shutil
+
+    import torch
+    from stable_baselines3 import PPO
+
+    config = TrainConfig.model_validate({**SMOKE, "total_timesteps": 384})
+    models = []
+    for copy in ("a", "b"):
+        shutil.copytree(smoke_run, tmp_path / copy)
+        train(config, tmp_path, resume=tmp_path / copy, progress=False)
+        models.append(PPO.load(tmp_path / copy / "model.zip", device="cpu"))
+    for a, b in zip(models[0].policy.parameters(), models[1].policy.parameters(), strict=True):
+        assert torch.equal(a, b)
+    meta = json.loads((tmp_path / "a" / "meta.json").read_text())
+    assert [s["seed"] for s in meta["sessions"]] == [3, 3 + 256]
+
+
+def test_overwrite_starts_the_run_folder_again(tmp_path):
+    run = train(TrainConfig.model_validate(SMOKE), tmp_path, progress=False)
+    train(TrainConfig.model_validate({**SMOKE, "total_timesteps": 128}), tmp_path, overwrite=True, progress=False)
+    assert sorted(p.name for p in (run / "checkpoints").glob("*.zip")) == ["model_128.zip"]
+    assert len(list((run / "tensorboard").iterdir())) == 1
+    assert len(json.loads((run / "meta.json").read_text())["sessions"]) == 1
 
 
 def test_checkpoints_hold_the_weights_of_their_timesteps(tmp_path):
