@@ -1,9 +1,10 @@
 """The straightforward numpy physics the compiled kernels replaced (issue 6), kept as the tests' reference.
 
 Copied from the last numpy versions of ``maglev_env/physics/vehicle_5dof.py`` (commit 24206ca),
-``vehicle_3dof.py`` (commit 39a9626) and ``EDSForceModel.quasi_static`` and ``forces`` (commit 242ea37;
-``self`` is the force model, the splines are scipy's); ``tests/test_kernels.py`` holds the compiled code to
-them. Test code only: the package has one copy of each equation.
+``vehicle_3dof.py`` (commit 39a9626), ``EDSForceModel.quasi_static`` and ``forces`` (commit 242ea37;
+``self`` is the force model, the splines are scipy's) and the guideway profile of ``envs/task.py`` (commit
+00e194d); ``tests/test_kernels.py`` and ``tests/test_stepping.py`` hold the compiled code to them. Test code
+only: the package has one copy of each equation.
 """
 
 from __future__ import annotations
@@ -314,3 +315,15 @@ def forces(self, h: Array, g: Array, h_rate: Array, g_rate: Array, cond: ForceCo
 
 
 ReferenceModel.forces = forces
+
+
+def irregularity_offsets(phases, amplitudes, speed, time, magnet_x, magnet_side):
+    """The guideway profile under each magnet ``(N, 4, n_magnets)`` (``maglev_env/envs/task.py``, commit 00e194d)."""
+    wavelengths = np.geomspace(1.0, 30.0, 12)
+    k = 2.0 * np.pi / wavelengths  # (K,)
+    s = speed * time[:, np.newaxis] + magnet_x  # (N, n_mag)
+    phase = phases[:, :, magnet_side, :]  # (N, 2, n_mag, K)
+    argument = k * s[:, np.newaxis, :, np.newaxis] + phase
+    offset = np.sum(amplitudes * np.sin(argument), axis=-1)  # (N, 2, n_mag)
+    rate = np.sum(amplitudes * k * np.cos(argument), axis=-1) * speed[:, :, np.newaxis]
+    return np.concatenate([offset, rate], axis=1)

@@ -276,27 +276,35 @@ def test_guidance_lag_alone_still_lags_the_guidance(dipole_conservative):
 
 def test_compiled_splines_equal_scipys():
     """The compiled evaluator of the force splines gives scipy's values and first and second derivatives
-    (same coefficients), at random gaps, at the knots, and clamped outside the table as fitpack clamps."""
+    (the same piecewise polynomials), at random gaps, at the knots, and clamped outside the table as fitpack
+    clamps; with cells on the table's even grid (found by one multiplication) and on the spline's uneven
+    knot spans (found by search)."""
     from maglev_env.forces.bicubic import ORDER_TERMS, TensorSplines
     from maglev_env.forces.registry import resolve_force_model
 
     smap = resolve_force_model("cai1995_5dof").static_map
     splines = (smap._lift, smap._guidance, smap._potential)
-    compiled = TensorSplines(list(splines))
+    on_knot_spans = TensorSplines(list(splines))
+    assert on_knot_spans.h_axis[2] == 0.0 and smap._compiled.h_axis[2] > 0.0  # searched / evenly spaced
     (h0, h1), (g0, g1) = smap.valid_gaps()
     rng = np.random.default_rng(6)
     h, g = rng.uniform(h0, h1, (50, 7)), rng.uniform(g0, g1, (50, 7))
     hh, gg = np.meshgrid(smap.table.h, smap.table.g, indexing="ij")
-    for hs, gs in ((h, g), (hh, gg)):
-        out = compiled(hs, gs, order=2)
-        assert out.shape == (3, 6, *hs.shape)
-        for k, spline in enumerate(splines):
-            for d, (dx, dy) in enumerate(ORDER_TERMS):
-                reference = spline.ev(hs.ravel(), gs.ravel(), dx=dx, dy=dy).reshape(hs.shape)
-                tol = 1e-12 if dx + dy <= 1 else 1e-11  # a second derivative carries 1/spacing^2 more round-off
-                np.testing.assert_allclose(out[k, d], reference, rtol=tol, atol=tol * np.abs(reference).max())
-        np.testing.assert_array_equal(compiled(hs, gs, order=1), out[:, :3])
-        np.testing.assert_array_equal(compiled(hs, gs, order=0), out[:, :1])
+    for compiled in (smap._compiled, on_knot_spans):
+        for hs, gs in ((h, g), (hh, gg)):
+            out = compiled(hs, gs, order=2)
+            assert out.shape[1:] == (6, *hs.shape)
+            for k, spline in enumerate(splines):
+                for d, (dx, dy) in enumerate(ORDER_TERMS):
+                    reference = spline.ev(hs.ravel(), gs.ravel(), dx=dx, dy=dy).reshape(hs.shape)
+                    # Per-cell polynomials and scipy's B-spline recursion round differently, and each
+                    # derivative order multiplies that by 1 / cell width (2000 /m): measured <= 1.3e-13,
+                    # 2.8e-11, 2.2e-10 of each quantity's largest value over 20,000 random points.
+                    tol = (1e-12, 1e-10, 1e-9)[dx + dy]
+                    np.testing.assert_allclose(out[k, d], reference, rtol=tol, atol=tol * np.abs(reference).max())
+            np.testing.assert_array_equal(compiled(hs, gs, order=1), out[:, :3])
+            np.testing.assert_array_equal(compiled(hs, gs, order=0), out[:, :1])
+    compiled = smap._compiled
     # The static map and the lift potential are these evaluations.
     st = smap.evaluate(h, g)
     np.testing.assert_array_equal(st.guidance_dg, compiled(h, g)[1, 2])
@@ -306,7 +314,9 @@ def test_compiled_splines_equal_scipys():
     outside_h, outside_g = np.array([h0 - 1e-3, h1 + 1e-3, 0.5 * (h0 + h1)]), np.array([g0, g1, g1 + 0.01])
     outside = compiled(outside_h, outside_g)
     for d, (dx, dy) in enumerate(ORDER_TERMS[:3]):
-        np.testing.assert_allclose(outside[0, d], smap._lift.ev(outside_h, outside_g, dx=dx, dy=dy), rtol=1e-12)
+        expected = smap._lift.ev(outside_h, outside_g, dx=dx, dy=dy)
+        tol, scale = (1e-12, 1e-10)[dx + dy], np.abs(smap._lift.ev(h.ravel(), g.ravel(), dx=dx, dy=dy)).max()
+        np.testing.assert_allclose(outside[0, d], expected, rtol=tol, atol=tol * scale)
     # Gaps broadcast against each other as scipy's ev broadcasts them.
     np.testing.assert_allclose(compiled(h[:, 0], 0.01)[0, 0], smap._lift.ev(h[:, 0], np.full(50, 0.01)), rtol=1e-12)
     assert compiled(0.01, h[:, 0]).shape == (3, 3, 50)

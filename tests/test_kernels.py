@@ -155,14 +155,17 @@ def test_compiled_force_terms_equal_the_numpy_reference_on_scipys_splines(preset
     g = RNG.uniform(0.006, 0.025, (3, n_mag))
     got = model.quasi_static(h, g, vehicle.conditions, derivatives=derivatives)
     expected = reference.ReferenceModel(model).quasi_static(h, g, vehicle.conditions, derivatives=derivatives)
-    for a, b in zip(got, expected, strict=True):
+    # The compiled splines' derivatives differ from scipy's by up to ~3e-11 of their scale (see
+    # test_compiled_splines_equal_scipys); the edge term and the lag carry that into the forces.
+    for index, (a, b) in enumerate(zip(got, expected, strict=True)):
         if b is None:
             assert a is None
         else:
-            np.testing.assert_allclose(a, b, rtol=1e-11, atol=1e-11 * np.abs(b).max())
+            tol = 1e-11 if index < 2 and preset != "all_terms" else 1e-10
+            np.testing.assert_allclose(a, b, rtol=tol, atol=tol * np.abs(b).max())
     # The forces: lag (where the preset has it) and drag on top.
     h_rate, g_rate = RNG.normal(0.0, 0.05, (2, 3, n_mag))
     got = model.forces(h, g, h_rate, g_rate, vehicle.conditions)
     expected = reference.ReferenceModel(model).forces(h, g, h_rate, g_rate, vehicle.conditions)
     for a, b in zip(got, expected, strict=True):
-        np.testing.assert_allclose(a, b, rtol=1e-11, atol=1e-11 * np.abs(b).max())
+        np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-10 * np.abs(b).max())

@@ -16,20 +16,14 @@ import numpy as np
 from maglev_env.diagnostics.equilibrium import find_equilibrium
 from maglev_env.diagnostics.linearize import stiffness_matrix
 from maglev_env.diagnostics.stability import analyse
-from maglev_env.envs.task import (
-    IRREGULARITY_WAVELENGTHS,
-    TaskConfig,
-    irregularity_amplitudes,
-    irregularity_offsets,
-    observe,
-    outside_envelope,
-    task_scales,
-)
+from maglev_env.envs.task import TaskConfig, observe, outside_envelope, task_scales
 from maglev_env.forces.base import Array
 from maglev_env.params import CommonParams, Vehicle3DOFParams, Vehicle5DOFParams
 from maglev_env.physics.actuators import first_order_lag
 from maglev_env.physics.common import ActuatedVehicle
+from maglev_env.physics.guideway import IRREGULARITY_WAVELENGTHS, irregularity_amplitudes, irregularity_offsets
 from maglev_env.physics.integrators import rk4_step
+from maglev_env.physics.stepping import Disturbance, agent_step
 from maglev_env.physics.vehicle_3dof import DEFAULT_PRESET_3DOF, build_vehicle_3dof
 from maglev_env.physics.vehicle_5dof import DEFAULT_PRESET_5DOF, build_vehicle_5dof
 
@@ -202,21 +196,56 @@ class TaskBatch:
         """One agent step of every row: ``substeps`` RK4 steps with the actuators following the command.
 
         Returns the new state and actuator forces, the failure code (index into :data:`FAILURES`) and the
-        number of physics steps each row completed; a row that fails stops where it failed.
+        number of physics steps each row completed; a row that fails stops where it failed. Compiled in one
+        call (:func:`~maglev_env.physics.stepping.agent_step`) for the registered force models; a custom
+        :class:`~maglev_env.forces.base.ForceModel` runs the same scheme substep by substep from Python.
         """
         config = self.config
         command = action * self.force_scale
-        dt = config.physics_dt
-        failure = np.zeros(self.n, dtype=int)
-        done_steps = np.zeros(self.n, dtype=int)
-        x, force = x.copy(), force.copy()
+        time = np.zeros(self.n) if time is None else np.broadcast_to(np.asarray(time, dtype=float), (self.n,))
         disturbed = config.irregularity > 0.0 and phases is not None
+        if self.vehicle.compiled:
+            disturbance = Disturbance(
+                np.ascontiguousarray(phases if disturbed else np.zeros((self.n, 2, 2, 0)), dtype=float),
+                self.irregularity_amplitudes if disturbed else np.zeros(0),
+                self.speed,
+                np.ascontiguousarray(self.magnet_x, dtype=float),
+                self.magnet_side,
+            )
+            x, force, failure, done_steps = agent_step(
+                self.vehicle,
+                x,
+                force,
+                command,
+                config.physics_dt,
+                config.substeps,
+                config.actuator_lag,
+                config.action_mode == "per_magnet",
+                time,
+                disturbance,
+            )
+        else:
+            x, force, failure, done_steps = self._advance_python(x, force, command, time, phases if disturbed else None)
+        envelope = (failure == 0) & outside_envelope(self.observe(x), config)
+        failure[envelope] = 4
+        return x, force, failure, done_steps
+
+    def _advance_python(
+        self, x: Array, force: Array, command: Array, time: Array, phases: Array | None
+    ) -> tuple[Array, Array, Array, Array]:
+        """:func:`~maglev_env.physics.stepping.agent_step`'s scheme with the vehicle's ``rhs`` called from
+        Python at every RK4 stage (any force model)."""
+        config = self.config
+        dt = config.physics_dt
+        failure = np.zeros(self.n, dtype=np.int64)
+        done_steps = np.zeros(self.n, dtype=np.int64)
+        x, force = x.copy(), force.copy()
         for k in range(config.substeps):
             live = failure == 0
             if not live.any():
                 break
             mean_force, new_force = first_order_lag(force, command, dt, config.actuator_lag)
-            if disturbed:
+            if phases is not None:
                 # The irregularity under each magnet, held at the substep's midpoint.
                 midpoint = time + (k + 0.5) * dt
                 offsets = irregularity_offsets(
@@ -233,6 +262,4 @@ class TaskBatch:
             done_steps[advance] += 1
             failure[live & ~finite] = 3
             failure[advance & (events > 0)] = events[advance & (events > 0)]
-        envelope = (failure == 0) & outside_envelope(self.observe(x), config)
-        failure[envelope] = 4
         return x, force, failure, done_steps

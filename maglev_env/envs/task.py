@@ -159,30 +159,3 @@ class DelayLine:
         self.buffer[:-1, rows] = self.buffer[1:, rows].copy()
         self.buffer[-1, rows] = observation
         return self.buffer[0, rows].copy()
-
-
-IRREGULARITY_WAVELENGTHS = np.geomspace(1.0, 30.0, 12)
-"""Wavelengths (m) of the guideway-irregularity profile."""
-
-
-def irregularity_amplitudes(rms: float) -> Array:
-    """Amplitudes ``(K,)`` proportional to the wavelength with sum(a^2) / 2 = rms^2."""
-    shape = IRREGULARITY_WAVELENGTHS / np.sqrt(0.5 * np.sum(IRREGULARITY_WAVELENGTHS**2))
-    return rms * shape
-
-
-def irregularity_offsets(
-    phases: Array, amplitudes: Array, speed: Array, time: Array, magnet_x: Array, magnet_side: Array
-) -> Array:
-    """Guideway irregularity under each magnet, ``(N, 4, n_magnets)``: floor rise, wall intrusion, rates.
-
-    ``phases (N, 2, 2, K)`` (floor/wall, left/right, component) drawn at reset; the magnet at longitudinal
-    position ``x_i`` sees the profile at ``s = v t + x_i``.
-    """
-    k = 2.0 * np.pi / IRREGULARITY_WAVELENGTHS  # (K,)
-    s = speed * time[:, np.newaxis] + magnet_x  # (N, n_mag)
-    phase = phases[:, :, magnet_side, :]  # (N, 2, n_mag, K)
-    argument = k * s[:, np.newaxis, :, np.newaxis] + phase
-    offset = np.sum(amplitudes * np.sin(argument), axis=-1)  # (N, 2, n_mag)
-    rate = np.sum(amplitudes * k * np.cos(argument), axis=-1) * speed[:, :, np.newaxis]
-    return np.concatenate([offset, rate], axis=1)

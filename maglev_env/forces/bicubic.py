@@ -1,11 +1,13 @@
-"""Compiled evaluation of scipy's bicubic force splines (issue 6): same knots, same coefficients.
+"""Compiled evaluation of scipy's bicubic force splines (issue 6): the same piecewise polynomials.
 
 scipy's ``RectBivariateSpline`` fits the force tables and stays the reference; evaluating it costs about
-17 us of Python overhead per call, and the force model needs six calls (lift, guidance and their four
-first derivatives) per ``rhs``. :class:`TensorSplines` evaluates several splines that share their knots in
-one numba-compiled pass: the B-spline basis at each point (de Boor-Cox, The NURBS Book A2.2) is computed once
-and contracted with every spline's coefficients. Arguments outside the knot range are clamped to it, as
-fitpack clamps them. Compiled code is cached on disk (``cache=True``), so only the first import compiles.
+17 us of Python overhead per call, far too much for the ~10^5 magnet evaluations of an agent step. A
+bicubic spline is one bicubic polynomial on each cell of its table (a cell lies inside one knot span), so
+:class:`TensorSplines` samples scipy's splines at 4 x 4 points of every cell once, solves for the 16
+coefficients of each cell's polynomial in the cell's own coordinates ``t, u`` in [0, 1], and the compiled
+:func:`cell_values` evaluates it by Horner's rule with its derivatives: no basis recursion, no work arrays,
+the cell found by one multiplication on a uniform grid (a binary search otherwise). Arguments outside the
+table are clamped to it, as fitpack clamps them. Compiled code is cached on disk (``cache=True``).
 """
 
 from __future__ import annotations
@@ -13,141 +15,130 @@ from __future__ import annotations
 import numpy as np
 from scipy.interpolate import RectBivariateSpline
 
-from maglev_env._jit import kernel
+from maglev_env._jit import inline_kernel, kernel
 from maglev_env.forces.base import Array
 
 DEGREE = 3
-
-
-@kernel
-def _span(knots: Array, n_coefficients: int, x: float) -> int:
-    """Index i with knots[i] <= x < knots[i + 1] among the cubic spans (the last span includes its end)."""
-    low, high = DEGREE, n_coefficients
-    if x >= knots[high]:
-        return high - 1
-    while high - low > 1:
-        middle = (low + high) // 2
-        if x < knots[middle]:
-            high = middle
-        else:
-            low = middle
-    return low
-
-
-def reciprocal_spacings(knots: Array) -> Array:
-    """``inv[d, m] = 1 / (t[m + d] - t[m])`` for d = 0..3 (0 where the interval is empty): the kernels
-    multiply by these instead of dividing (divisions dominated the basis evaluation)."""
-    inv = np.zeros((DEGREE + 1, knots.size))
-    for d in range(1, DEGREE + 1):
-        spacing = knots[d:] - knots[:-d]
-        inv[d, : knots.size - d] = np.divide(1.0, spacing, out=np.zeros_like(spacing), where=spacing > 0.0)
-    return inv
-
-
-@kernel
-def _derivative(inv: Array, i: int, degree: int, lower: Array, lower_row: int, out: Array, out_row: int) -> None:
-    """Derivatives of the ``degree + 1`` non-zero basis functions of span ``i`` from the ``degree``
-    functions one degree lower (or their derivatives) in ``lower[lower_row]``, into ``out[out_row]``:
-    ``dN_{m,p} = p (N_{m,p-1} / (t_{m+p} - t_m) - N_{m+1,p-1} / (t_{m+p+1} - t_{m+1}))``, m = i - p + r
-    (terms with an empty knot interval vanish)."""
-    for r in range(degree + 1):
-        m = i - degree + r
-        total = 0.0
-        if r >= 1:
-            total += lower[lower_row, r - 1] * inv[degree, m]
-        if r <= degree - 1:
-            total -= lower[lower_row, r] * inv[degree, m + 1]
-        out[out_row, r] = degree * total
-
-
-LEFT, RIGHT, LINEAR, QUADRATIC, D_QUADRATIC = 0, 1, 2, 3, 4
-"""Rows of the basis work space."""
-
-
-@kernel
-def _basis(knots: Array, inv: Array, i: int, x: float, order: int, ders: Array, work: Array) -> None:
-    """``ders[d, r]``: the d-th derivative (d <= ``order`` <= 2) of the four non-zero cubic basis
-    functions at ``x`` in span ``i`` (de Boor-Cox, The NURBS Book A2.2); ``inv``: the knots'
-    :func:`reciprocal_spacings`; ``work (5, 4)``: work space."""
-    ders[0, 0] = 1.0
-    for j in range(1, DEGREE + 1):
-        work[LEFT, j] = x - knots[i + 1 - j]
-        work[RIGHT, j] = knots[i + j] - x
-        saved = 0.0
-        for r in range(j):
-            temp = ders[0, r] * inv[j, i + r + 1 - j]  # 1 / (right[r + 1] + left[j - r])
-            ders[0, r] = saved + work[RIGHT, r + 1] * temp
-            saved = work[LEFT, j - r] * temp
-        ders[0, j] = saved
-        if j < DEGREE:  # keep the degree-1 and degree-2 functions for the derivatives
-            for r in range(j + 1):
-                work[LINEAR if j == 1 else QUADRATIC, r] = ders[0, r]
-    if order >= 1:
-        _derivative(inv, i, DEGREE, work, QUADRATIC, ders, 1)
-    if order >= 2:
-        _derivative(inv, i, DEGREE - 1, work, LINEAR, work, D_QUADRATIC)
-        _derivative(inv, i, DEGREE, work, D_QUADRATIC, ders, 2)
-
-
 ORDER_TERMS = ((0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2))
 """Derivative orders (d/dh, d/dg) of the outputs, in output order: value, first, then second derivatives."""
+SAMPLES = np.linspace(0.0, 1.0, DEGREE + 1)
+"""Where each cell's polynomial is sampled (cell coordinates) to find its coefficients."""
+
+
+@inline_kernel
+def locate(breaks: Array, inv_width: Array, uniform: float, x: float) -> tuple[int, float, float]:
+    """Cell ``i`` holding ``x`` (clamped to the table), ``x``'s coordinate ``t`` in it (0 to 1) and the cell's
+    ``1 / width``; ``uniform`` is ``1 / spacing`` of an evenly spaced table (0: search)."""
+    last = breaks.size - 2
+    x = min(max(x, breaks[0]), breaks[last + 1])
+    if uniform > 0.0:
+        i = min(int((x - breaks[0]) * uniform), last)
+    else:
+        low, high = 0, last + 1
+        while high - low > 1:
+            middle = (low + high) // 2
+            if x < breaks[middle]:
+                high = middle
+            else:
+                low = middle
+        i = low
+    return i, (x - breaks[i]) * inv_width[i], inv_width[i]
+
+
+@kernel
+def cell_values(
+    coefficients: Array, i: int, j: int, k: int, t: float, u: float, scale_h: float, scale_g: float
+) -> tuple[float, float, float, float, float, float]:
+    """Spline ``k`` in cell ``(i, j)`` at cell coordinates ``(t, u)``: value, d/dh, d/dg, d2/dh2, d2/dhdg,
+    d2/dg2; ``scale_h``, ``scale_g``: the cell's ``1 / width``. Always all six (the same arithmetic whatever
+    a caller uses, so values agree to the bit between callers).
+
+    Horner's rule in t over the coefficients of each power of t, themselves cubics in u evaluated with
+    their u-derivatives (``p``, ``p_t``, ``p_tt``: the running polynomial and its t-derivatives)."""
+    p = p_t = p_tt = q = q_t = w = 0.0  # in t: of the value (p), of d/du (q), of d2/du2 (w)
+    for a in range(DEGREE, -1, -1):
+        c0, c1 = coefficients[i, j, k, a, 0], coefficients[i, j, k, a, 1]
+        c2, c3 = coefficients[i, j, k, a, 2], coefficients[i, j, k, a, 3]
+        p_tt = p_tt * t + 2.0 * p_t
+        p_t = p_t * t + p
+        p = p * t + (c0 + u * (c1 + u * (c2 + u * c3)))
+        q_t = q_t * t + q
+        q = q * t + (c1 + u * (2.0 * c2 + 3.0 * u * c3))
+        w = w * t + (2.0 * c2 + 6.0 * u * c3)
+    return p, p_t * scale_h, q * scale_g, p_tt * scale_h * scale_h, q_t * scale_h * scale_g, w * scale_g * scale_g
 
 
 @kernel
 def _evaluate(
-    tx: Array, ty: Array, inv_x: Array, inv_y: Array, coefficients: Array, h: Array, g: Array, order: int, out: Array
+    breaks_h: Array,
+    inv_h: Array,
+    uniform_h: float,
+    breaks_g: Array,
+    inv_g: Array,
+    uniform_g: float,
+    coefficients: Array,
+    first: int,
+    h: Array,
+    g: Array,
+    out: Array,
 ) -> None:
-    """``out (K, T, P)``: the first T of :data:`ORDER_TERMS` (1, 3 or 6 for ``order`` 0, 1, 2) of K splines
-    at P points."""
-    n_splines, nx, ny = coefficients.shape
-    bx, by = np.zeros((3, DEGREE + 1)), np.zeros((3, DEGREE + 1))
-    work = np.empty((5, DEGREE + 1))
+    """``out (K, T, P)``: the first T of :data:`ORDER_TERMS` (1, 3 or 6) of splines
+    ``first .. first + K - 1`` at P points."""
     for p in range(h.size):
-        x = min(max(h[p], tx[DEGREE]), tx[nx])
-        y = min(max(g[p], ty[DEGREE]), ty[ny])
-        i = _span(tx, nx, x)
-        j = _span(ty, ny, y)
-        _basis(tx, inv_x, i, x, order, bx, work)
-        _basis(ty, inv_y, j, y, order, by, work)
-        for k in range(n_splines):
-            value = d_h = d_g = d_hh = d_hg = d_gg = 0.0
-            for a in range(DEGREE + 1):
-                row = i - DEGREE + a
-                s0 = s1 = s2 = 0.0
-                for b in range(DEGREE + 1):
-                    c = coefficients[k, row, j - DEGREE + b]
-                    s0 += by[0, b] * c
-                    s1 += by[1, b] * c
-                    s2 += by[2, b] * c
-                value += bx[0, a] * s0
-                d_h += bx[1, a] * s0
-                d_g += bx[0, a] * s1
-                d_hh += bx[2, a] * s0
-                d_hg += bx[1, a] * s1
-                d_gg += bx[0, a] * s2
-            out[k, 0, p] = value
-            if order >= 1:
-                out[k, 1, p], out[k, 2, p] = d_h, d_g
-            if order >= 2:
-                out[k, 3, p], out[k, 4, p], out[k, 5, p] = d_hh, d_hg, d_gg
+        i, t, scale_h = locate(breaks_h, inv_h, uniform_h, h[p])
+        j, u, scale_g = locate(breaks_g, inv_g, uniform_g, g[p])
+        for k in range(out.shape[0]):
+            values = cell_values(coefficients, i, j, first + k, t, u, scale_h, scale_g)
+            for d in range(out.shape[1]):
+                out[k, d, p] = values[d]
+
+
+def _axis(breaks: Array) -> tuple[Array, Array, float]:
+    """Breakpoints, their cells' ``1 / width`` and ``1 / spacing`` if evenly spaced (to 1e-9), else 0."""
+    breaks = np.ascontiguousarray(breaks, dtype=float)
+    width = np.diff(breaks)
+    uniform = np.ptp(width) <= 1e-9 * width.mean()
+    return breaks, 1.0 / width, float(1.0 / width.mean()) if uniform else 0.0
 
 
 class TensorSplines:
-    """Several cubic ``RectBivariateSpline`` s on the same knots, evaluated together (compiled)."""
+    """Several cubic ``RectBivariateSpline`` s on the same knots as per-cell bicubic polynomials (compiled).
 
-    def __init__(self, splines: list[RectBivariateSpline]) -> None:
+    :param splines: the fitted splines.
+    :param breaks: the cells' edges along h and g (default: the distinct knots); every cell must lie inside
+        one knot span (a force table's own grid does).
+    """
+
+    def __init__(self, splines: list[RectBivariateSpline], breaks: tuple[Array, Array] | None = None) -> None:
         tx, ty = splines[0].get_knots()
         for spline in splines:
-            kx, ky = spline.degrees
             sx, sy = spline.get_knots()
-            if (kx, ky) != (DEGREE, DEGREE) or not (np.array_equal(sx, tx) and np.array_equal(sy, ty)):
+            if spline.degrees != (DEGREE, DEGREE) or not (np.array_equal(sx, tx) and np.array_equal(sy, ty)):
                 raise ValueError("TensorSplines needs bicubic splines on the same knots")
-        # fitpack's full knot vectors carry the boundary knots DEGREE + 1 times.
-        self.tx = np.ascontiguousarray(tx, dtype=float)
-        self.ty = np.ascontiguousarray(ty, dtype=float)
-        nx, ny = tx.size - DEGREE - 1, ty.size - DEGREE - 1
-        self.coefficients = np.ascontiguousarray(np.stack([s.get_coeffs().reshape(nx, ny) for s in splines]))
-        self.inv_x, self.inv_y = reciprocal_spacings(self.tx), reciprocal_spacings(self.ty)
+        breaks_h, breaks_g = breaks if breaks is not None else (np.unique(tx), np.unique(ty))
+        for knots, edges, name in ((tx, breaks_h, "h"), (ty, breaks_g, "g")):
+            if not np.all(np.isin(np.unique(knots), edges)) or edges[0] != knots[0] or edges[-1] != knots[-1]:
+                raise ValueError(f"the {name} cells must hold the spline's knots among their edges")
+        self.h_axis, self.g_axis = _axis(breaks_h), _axis(breaks_g)
+        self.coefficients = np.ascontiguousarray(
+            np.stack([self._cell_polynomials(s) for s in splines], axis=2)
+        )  # (cells along h, cells along g, K, 4, 4): c[a, b] multiplies t^a u^b
+
+    def _cell_polynomials(self, spline: RectBivariateSpline) -> Array:
+        """``(I, J, 4, 4)``: each cell's polynomial, from scipy's values at 4 x 4 points of the cell."""
+        (breaks_h, inv_h, _), (breaks_g, inv_g, _) = self.h_axis, self.g_axis
+        h = (breaks_h[:-1, np.newaxis] + SAMPLES / inv_h[:, np.newaxis]).ravel()
+        g = (breaks_g[:-1, np.newaxis] + SAMPLES / inv_g[:, np.newaxis]).ravel()
+        hh, gg = np.meshgrid(h, g, indexing="ij")
+        values = spline.ev(hh.ravel(), gg.ravel()).reshape(inv_h.size, DEGREE + 1, inv_g.size, DEGREE + 1)
+        inverse = np.linalg.inv(np.vander(SAMPLES, DEGREE + 1, increasing=True))  # samples -> power coefficients
+        return np.einsum("pa,iajb,qb->ijpq", inverse, values, inverse)
+
+    @property
+    def data(self) -> tuple:
+        """What the compiled kernels take for these splines: the h and g axes (breaks, ``1 / width``,
+        ``1 / spacing`` or 0) and the coefficients ``(I, J, K, 4, 4)``."""
+        return (*self.h_axis, *self.g_axis, self.coefficients)
 
     def __call__(self, h: Array, g: Array, *, order: int = 1, which: slice = slice(None)) -> Array:
         """``(K, T, *shape)``: each spline's value (``order=0``, T = 1), with d/dh and d/dg (``order=1``, T =
@@ -160,7 +151,9 @@ class TensorSplines:
             h, g = np.broadcast_arrays(h, g)
         shape = h.shape
         hf, gf = np.ascontiguousarray(h.ravel()), np.ascontiguousarray(g.ravel())
-        coefficients = self.coefficients[which]
-        out = np.empty((coefficients.shape[0], (1, 3, 6)[order], hf.size))
-        _evaluate(self.tx, self.ty, self.inv_x, self.inv_y, coefficients, hf, gf, order, out)
+        chosen = range(self.coefficients.shape[2])[which]
+        if chosen.step != 1:
+            raise ValueError(f"which must pick a contiguous range of the splines, got {which!r}")
+        out = np.empty((len(chosen), (1, 3, 6)[order], hf.size))
+        _evaluate(*self.data, chosen.start if len(chosen) else 0, hf, gf, out)
         return out.reshape(*out.shape[:2], *shape)

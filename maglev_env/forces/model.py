@@ -30,8 +30,9 @@ from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
-from maglev_env._jit import kernel
+from maglev_env._jit import inline_kernel, kernel
 from maglev_env.forces.base import Array, ForceConditions, MagnetForces
+from maglev_env.forces.bicubic import cell_values, locate
 from maglev_env.forces.static_map import SplineForceMap
 from maglev_env.params import _check
 from maglev_env.units import MM, MU0
@@ -108,80 +109,196 @@ def speed_factor(kind: str, speed: Array, drag_peak_speed: Array) -> Array:
     raise ValueError(f"unknown speed factor {kind!r}; valid: {list(SPEED_FACTORS)}")
 
 
+EDGE, CIRCULATORY, LIFT_LAGGED, GUIDANCE_LAGGED, TABLE_DRAG = range(5)
+"""Entries of a model's switch array (:meth:`EDSForceModel.kernel_data`): which terms are on."""
+SATURATION, EDGE_GAP, EDGE_LENGTH, EDGE_OFFSET = range(4)
+"""Entries of a model's constant array: the edge term's sat, g_e, l and logistic offset."""
+SPEED, FACTOR, DRAG_RATIO, H_REF, G_REF, CIRCULATION, LIFT_LAG, GUIDANCE_LAG = range(8)
+"""Columns of the stacked conditions ``(R, 8)``: the fields of :class:`ForceConditions`, in order."""
+
+
+@inline_kernel
+def quasi_static_point(
+    breaks_h: Array,
+    inv_h: Array,
+    uniform_h: float,
+    breaks_g: Array,
+    inv_g: Array,
+    uniform_g: float,
+    coefficients: Array,
+    switches: Array,
+    constants: Array,
+    cond: Array,
+    k: int,
+    h: float,
+    g: float,
+    derivatives: bool,
+) -> tuple[float, float, float, float, float, float, float]:
+    """Terms 1-3 of the module docstring at one magnet point ``(h, g)`` with the conditions of row ``k``:
+    ``(lift, guidance, dL/dh, dL/dg, dG/dh, dG/dg, table drag)``; the derivatives are 0 unless
+    ``derivatives``, the table drag (S x the drag spline) 0 unless the model uses it.
+
+    The first seven arguments: :attr:`~maglev_env.forces.bicubic.TensorSplines.data` of lift, guidance, the
+    lift potential U (and drag), passed one by one (a tuple of arrays unpacked at every point costs more
+    than the arithmetic). Edge: ``U_edge = e(g) U(h, g)`` with ``e = E - 1 = -sat s``, ``s`` the logistic of
+    ``(g - g_e)/l + offset``; ``F_L = -dU_edge/dh``, ``F_G = -dU_edge/dg``. Speed: the factor S multiplies the
+    static map. Circulation: ``F_G += S_c (h - h_ref)``, ``F_L -= S_c (g - g_ref)``."""
+    edge = switches[EDGE] != 0
+    i, t, scale_h = locate(breaks_h, inv_h, uniform_h, h)
+    j, u, scale_g = locate(breaks_g, inv_g, uniform_g, g)
+    lift, l_h, l_g, _, _, _ = cell_values(coefficients, i, j, 0, t, u, scale_h, scale_g)
+    guidance, g_h, g_g, _, _, _ = cell_values(coefficients, i, j, 1, t, u, scale_h, scale_g)
+    if not derivatives:
+        l_h = l_g = g_h = g_g = 0.0
+    if edge:
+        pot, pot_h, pot_g, pot_hh, pot_hg, pot_gg = cell_values(coefficients, i, j, 2, t, u, scale_h, scale_g)
+        length = constants[EDGE_LENGTH]
+        s = 1.0 / (1.0 + np.exp(-((g - constants[EDGE_GAP]) / length + constants[EDGE_OFFSET])))
+        e = -constants[SATURATION] * s
+        de = e * (1.0 - s) / length
+        d2e = de * (1.0 - 2.0 * s) / length
+        lift -= e * pot_h
+        guidance -= de * pot + e * pot_g
+        if derivatives:
+            l_h -= e * pot_hh
+            l_g -= de * pot_h + e * pot_hg
+            g_h -= de * pot_h + e * pot_hg
+            g_g -= d2e * pot + 2.0 * de * pot_g + e * pot_gg
+    factor = cond[k, FACTOR]
+    lift, guidance = factor * lift, factor * guidance
+    l_h, l_g, g_h, g_g = factor * l_h, factor * l_g, factor * g_h, factor * g_g
+    if switches[CIRCULATORY] != 0:
+        c = cond[k, CIRCULATION]
+        guidance += c * (h - cond[k, H_REF])
+        lift -= c * (g - cond[k, G_REF])
+        g_h += c
+        l_g -= c
+    table_drag = 0.0
+    if switches[TABLE_DRAG] != 0:
+        table_drag = factor * cell_values(coefficients, i, j, 3, t, u, scale_h, scale_g)[0]
+    return lift, guidance, l_h, l_g, g_h, g_g, table_drag
+
+
+@inline_kernel
+def magnet_forces_point(
+    breaks_h: Array,
+    inv_h: Array,
+    uniform_h: float,
+    breaks_g: Array,
+    inv_g: Array,
+    uniform_g: float,
+    coefficients: Array,
+    switches: Array,
+    constants: Array,
+    cond: Array,
+    k: int,
+    h: float,
+    g: float,
+    h_rate: float,
+    g_rate: float,
+) -> tuple[float, float, float]:
+    """All five terms of the module docstring at one magnet: ``(lift, guidance, drag)`` (N) at gaps
+    ``(h, g)`` and gap rates; the eddy-current lag where switched on, the thin-sheet drag ``(w / v)(F_L +
+    F_G)`` or the table's. What every vehicle's equations of motion call, per magnet."""
+    lift_lagged, guidance_lagged = switches[LIFT_LAGGED] != 0, switches[GUIDANCE_LAGGED] != 0
+    lift, guidance, l_h, l_g, g_h, g_g, table_drag = quasi_static_point(
+        breaks_h,
+        inv_h,
+        uniform_h,
+        breaks_g,
+        inv_g,
+        uniform_g,
+        coefficients,
+        switches,
+        constants,
+        cond,
+        k,
+        h,
+        g,
+        lift_lagged or guidance_lagged,
+    )
+    if lift_lagged:
+        lift -= cond[k, LIFT_LAG] * (l_h * h_rate + l_g * g_rate)
+    if guidance_lagged:
+        guidance -= cond[k, GUIDANCE_LAG] * (g_h * h_rate + g_g * g_rate)
+    drag = table_drag if switches[TABLE_DRAG] != 0 else cond[k, DRAG_RATIO] * (lift + guidance)
+    return lift, guidance, drag
+
+
 @kernel
 def _quasi_static_kernel(
-    splines: Array,
+    splines: tuple,
+    switches: Array,
+    constants: Array,
+    cond: Array,
+    per_row: int,
     h: Array,
     g: Array,
-    speed_factor: Array,
-    circulation: Array,
-    h_ref: Array,
-    g_ref: Array,
-    per_row: int,
-    edge: bool,
-    saturation: float,
-    edge_gap: float,
-    edge_length: float,
-    offset: float,
-    circulatory: bool,
     derivatives: bool,
-    rates: Array,
-    lift_lag: Array,
-    guidance_lag: Array,
-    drag_ratio: Array,
-    lift_lagged: bool,
-    guidance_lagged: bool,
     out: Array,
 ) -> None:
-    """Terms 1-3 of the module docstring at every point: ``out (6, P)`` = lift, guidance, dL/dh, dL/dg,
-    dG/dh, dG/dg. ``splines (K, T, P)``: the static map's lift, guidance (and the lift potential U if
-    ``edge``) with their derivatives (:data:`~maglev_env.forces.bicubic.ORDER_TERMS`); conditions ``(R, 1)``
-    per row (``per_row`` points each, or one row for all).
-
-    Edge: ``U_edge = e(g) U(h, g)`` with ``e = E - 1 = -sat s``, ``s`` the logistic of ``(g - g_e)/l + offset``;
-    ``F_L = -dU_edge/dh``, ``F_G = -dU_edge/dg``. Speed: the factor S multiplies the static map. Circulation:
-    ``F_G += S_c (h - h_ref)``, ``F_L -= S_c (g - g_ref)``.
-
-    With ``out`` of three rows instead (the forces): terms 4-5 as well, ``out (3, P)`` = lift and guidance with
-    the eddy-current lag where switched on (``rates (2, P)``: h_dot, g_dot) and the thin-sheet drag
-    ``drag_ratio (F_L + F_G)`` (replaced by the caller for a table's drag)."""
+    """:func:`quasi_static_point` at P points, ``out (6, P)``; conditions of one row or ``per_row`` points each."""
+    breaks_h, inv_h, uniform_h, breaks_g, inv_g, uniform_g, coefficients = splines
     for p in range(h.size):
-        k = p // per_row if speed_factor.shape[0] > 1 else 0
-        lift, guidance = splines[0, 0, p], splines[1, 0, p]
-        l_h = l_g = g_h = g_g = 0.0
-        if derivatives:
-            l_h, l_g, g_h, g_g = splines[0, 1, p], splines[0, 2, p], splines[1, 1, p], splines[1, 2, p]
-        if edge:
-            s = 1.0 / (1.0 + np.exp(-((g[p] - edge_gap) / edge_length + offset)))
-            e = -saturation * s
-            de = e * (1.0 - s) / edge_length
-            d2e = de * (1.0 - 2.0 * s) / edge_length
-            u, u_h, u_g = splines[2, 0, p], splines[2, 1, p], splines[2, 2, p]
-            lift -= e * u_h
-            guidance -= de * u + e * u_g
-            if derivatives:
-                u_hh, u_hg, u_gg = splines[2, 3, p], splines[2, 4, p], splines[2, 5, p]
-                l_h -= e * u_hh
-                l_g -= de * u_h + e * u_hg
-                g_h -= de * u_h + e * u_hg
-                g_g -= d2e * u + 2.0 * de * u_g + e * u_gg
-        factor = speed_factor[k, 0]
-        lift, guidance = factor * lift, factor * guidance
-        l_h, l_g, g_h, g_g = factor * l_h, factor * l_g, factor * g_h, factor * g_g
-        if circulatory:
-            c = circulation[k, 0]
-            guidance += c * (h[p] - h_ref[k, 0])
-            lift -= c * (g[p] - g_ref[k, 0])
-            g_h += c
-            l_g -= c
-        if out.shape[0] == 6:
-            out[0, p], out[1, p], out[2, p], out[3, p], out[4, p], out[5, p] = lift, guidance, l_h, l_g, g_h, g_g
-        else:
-            if lift_lagged:
-                lift -= lift_lag[k, 0] * (l_h * rates[0, p] + l_g * rates[1, p])
-            if guidance_lagged:
-                guidance -= guidance_lag[k, 0] * (g_h * rates[0, p] + g_g * rates[1, p])
-            out[0, p], out[1, p], out[2, p] = lift, guidance, drag_ratio[k, 0] * (lift + guidance)
+        k = p // per_row if cond.shape[0] > 1 else 0
+        values = quasi_static_point(
+            breaks_h,
+            inv_h,
+            uniform_h,
+            breaks_g,
+            inv_g,
+            uniform_g,
+            coefficients,
+            switches,
+            constants,
+            cond,
+            k,
+            h[p],
+            g[p],
+            derivatives,
+        )
+        out[0, p], out[1, p], out[2, p], out[3, p], out[4, p], out[5, p] = values[:6]
+
+
+@kernel
+def _forces_kernel(
+    splines: tuple,
+    switches: Array,
+    constants: Array,
+    cond: Array,
+    per_row: int,
+    h: Array,
+    g: Array,
+    h_rate: Array,
+    g_rate: Array,
+    out: Array,
+) -> None:
+    """:func:`magnet_forces_point` at P points, ``out (3, P)`` = lift, guidance, drag."""
+    breaks_h, inv_h, uniform_h, breaks_g, inv_g, uniform_g, coefficients = splines
+    for p in range(h.size):
+        k = p // per_row if cond.shape[0] > 1 else 0
+        out[0, p], out[1, p], out[2, p] = magnet_forces_point(
+            breaks_h,
+            inv_h,
+            uniform_h,
+            breaks_g,
+            inv_g,
+            uniform_g,
+            coefficients,
+            switches,
+            constants,
+            cond,
+            k,
+            h[p],
+            g[p],
+            h_rate[p],
+            g_rate[p],
+        )
+
+
+def stack_conditions(cond: ForceConditions) -> Array:
+    """The conditions as the compiled kernels read them: ``(R, 8)``, columns in field order."""
+    return np.ascontiguousarray(np.hstack([np.asarray(c, dtype=float).reshape(-1, 1) for c in cond]))
 
 
 class EDSForceModel:
@@ -247,67 +364,55 @@ class EDSForceModel:
             guidance_lag=guidance_lag,
         )
 
-    def _terms(
-        self, h: Array, g: Array, cond: ForceConditions, derivatives: bool, rates: tuple[Array, Array] | None = None
-    ) -> tuple[tuple[int, ...], Array]:
-        """One compiled spline pass and one compiled combination (:func:`_quasi_static_kernel`): the six
-        quasi-static outputs, or with ``rates`` the three forces. Returns the gaps' shape and ``(6 or 3, P)``."""
-        t = self.terms
-        edge = t.edge_fraction > 0.0
-        order = (2 if edge else 1) if derivatives else (1 if edge else 0)
-        h, g = np.asarray(h, dtype=float), np.asarray(g, dtype=float)
-        if h.shape != g.shape:
-            h, g = np.broadcast_arrays(h, g)
-        shape = h.shape
-        rows = cond.speed_factor.shape[0]
-        if rows > 1 and (h.ndim != 2 or h.shape[0] != rows):
+    def kernel_data(self) -> tuple[tuple, Array, Array]:
+        """``(splines, switches, constants)``: the model as the compiled kernels take it (with conditions
+        from :func:`stack_conditions`); rebuilt when ``terms`` or ``drag_model`` change."""
+        key = (self.terms, self.drag_model)
+        if getattr(self, "_kernel_key", None) != key:
+            t = self.terms
+            edge = t.edge_fraction > 0.0
+            switches = np.array(
+                [
+                    edge,
+                    t.circulation != 0.0,
+                    t.lift_lag_factor > 0.0,
+                    t.guidance_lag_factor > 0.0,
+                    self.drag_model == "table",
+                ],
+                dtype=np.int64,
+            )
+            offset = math.log(t.edge_fraction / (t.edge_saturation - t.edge_fraction)) if edge else 0.0
+            constants = np.array([t.edge_saturation, t.edge_gap, t.edge_length, offset])
+            self._kernel_data = (self.static_map.spline_data, switches, constants)
+            self._kernel_key = key
+        return self._kernel_data
+
+    def _points(self, cond: ForceConditions, *gaps: Array) -> tuple[tuple[int, ...], int, list[Array]]:
+        """The gaps flattened for the kernels: their common shape, points per conditions row, flat arrays."""
+        arrays = [np.asarray(a, dtype=float) for a in gaps]
+        if any(a.shape != arrays[0].shape for a in arrays):
+            arrays = list(np.broadcast_arrays(*arrays))
+        shape = arrays[0].shape
+        rows = np.shape(cond.speed_factor)[0]
+        if rows > 1 and (len(shape) != 2 or shape[0] != rows):
             raise ValueError(f"gaps of shape {shape} for conditions of {rows} rows; expected ({rows}, n_magnets)")
-        splines = self.static_map.splines(h, g, order=order, potential=edge)
-        if rates is None:
-            rate_array, out = np.empty((2, 0)), np.empty((6, h.size))
-        else:
-            rate_array = np.empty((2, h.size))
-            rate_array[0], rate_array[1] = np.ravel(rates[0]), np.ravel(rates[1])
-            out = np.empty((3, h.size))
-        _quasi_static_kernel(
-            splines.reshape(*splines.shape[:2], -1),
-            np.ascontiguousarray(h.ravel()),
-            np.ascontiguousarray(g.ravel()),
-            cond.speed_factor,
-            cond.circulation,
-            cond.h_ref,
-            cond.g_ref,
-            shape[1] if h.ndim == 2 else max(h.size, 1),
-            edge,
-            t.edge_saturation,
-            t.edge_gap,
-            t.edge_length,
-            math.log(t.edge_fraction / (t.edge_saturation - t.edge_fraction)) if edge else 0.0,
-            t.circulation != 0.0,
-            derivatives,
-            rate_array,
-            cond.lift_lag,
-            cond.guidance_lag,
-            cond.drag_ratio,
-            t.lift_lag_factor > 0.0,
-            t.guidance_lag_factor > 0.0,
-            out,
-        )
-        return shape, out
+        per_row = shape[1] if len(shape) == 2 else max(arrays[0].size, 1)
+        return shape, per_row, [np.ascontiguousarray(a.ravel()) for a in arrays]
 
     def quasi_static(self, h: Array, g: Array, cond: ForceConditions, *, derivatives: bool = True) -> tuple[Array, ...]:
         """Quasi-static lift and guidance and their gap derivatives (before lag and drag); with
         ``derivatives=False`` the four derivatives are ``None`` and not computed (the step without lag)."""
-        shape, out = self._terms(h, g, cond, derivatives)
+        shape, per_row, (hf, gf) = self._points(cond, h, g)
+        out = np.empty((6, hf.size))
+        _quasi_static_kernel(*self.kernel_data(), stack_conditions(cond), per_row, hf, gf, derivatives, out)
         values = [v.reshape(shape) for v in out]
         if not derivatives:
             return values[0], values[1], None, None, None, None
         return tuple(values)
 
     def forces(self, h: Array, g: Array, h_rate: Array, g_rate: Array, cond: ForceConditions) -> MagnetForces:
-        lagged = self.terms.lift_lag_factor > 0.0 or self.terms.guidance_lag_factor > 0.0
-        shape, out = self._terms(h, g, cond, lagged, rates=(h_rate, g_rate))
+        shape, per_row, flat = self._points(cond, h, g, h_rate, g_rate)
+        out = np.empty((3, flat[0].size))
+        _forces_kernel(*self.kernel_data(), stack_conditions(cond), per_row, *flat, out)
         lift, guidance, drag = (v.reshape(shape) for v in out)
-        if self.drag_model == "table":
-            drag = cond.speed_factor * self.static_map.drag(h, g)
         return MagnetForces(lift=lift, guidance=guidance, drag=drag)

@@ -167,10 +167,15 @@ class SplineForceMap:
         self._potential = RectBivariateSpline(table.h, table.g, _lift_potential_grid(table), kx=3, ky=3)
         # Compiled evaluation of the same splines, in the order lift, guidance, potential (, drag).
         fitted = [self._lift, self._guidance, self._potential] + ([] if self._drag is None else [self._drag])
-        self._compiled = TensorSplines(fitted)
+        self._compiled = TensorSplines(fitted, breaks=(table.h, table.g))
 
     def valid_gaps(self) -> tuple[tuple[float, float], tuple[float, float]]:
         return (float(self.table.h[0]), float(self.table.h[-1])), (float(self.table.g[0]), float(self.table.g[-1]))
+
+    @property
+    def spline_data(self) -> tuple:
+        """The compiled splines (lift, guidance, potential[, drag]) as the force kernels take them."""
+        return self._compiled.data
 
     @property
     def has_drag(self) -> bool:

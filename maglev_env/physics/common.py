@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Sequence
+from typing import NamedTuple
 
 import numpy as np
 
+from maglev_env._jit import inline_kernel, kernel
 from maglev_env.forces.base import Array, ForceConditions, ForceModel
+from maglev_env.forces.model import EDSForceModel, magnet_forces_point, stack_conditions
 from maglev_env.params import CommonParams, ParameterError
 from maglev_env.physics.base import BatchedSystem
 
@@ -96,6 +100,96 @@ def structural_damping(vehicle: BatchedSystem, zeta: Array) -> Array:
     return 2.0 * zeta * np.sqrt(k_diag * vehicle.mass_matrix_diagonal)
 
 
+class KernelVehicle(NamedTuple):
+    """A vehicle batch as the compiled kernels take it (the same layout for both vehicles): arrays with one
+    row per vehicle, or one row for every state."""
+
+    mass: Array
+    """``(N, 1)`` kg."""
+    inertia: Array
+    """``(N, n_rotations)`` principal moments of inertia (kg m^2)."""
+    damping: Array
+    """``(N, nq)`` structural dampers per coordinate."""
+    gravity: Array
+    """``(N, 1)`` m/s^2."""
+    design_gaps: Array
+    """``(N, 2)``: the design vertical and lateral gaps (m)."""
+    magnet_positions: Array
+    """``(N, n_magnets, 3)``: the magnets' body positions (m), in the vehicle's own axes."""
+
+
+@kernel
+def vehicle_scratch(n_magnets: int) -> tuple:
+    """Work space of one row's equations of motion: ``[l] (3, 3)``, magnet displacements and velocities
+    ``(n, 3)``, gaps ``(4, n)`` (h, g, h_dot, g_dot), magnet forces ``(3, n)`` (lift, guidance, drag), body
+    loads ``(2, 3)``."""
+    return (
+        np.zeros((3, 3)),
+        np.zeros((n_magnets, 3)),
+        np.zeros((n_magnets, 3)),
+        np.zeros((4, n_magnets)),
+        np.zeros((3, n_magnets)),
+        np.zeros((2, 3)),
+    )
+
+
+@kernel
+def magnet_loads_row(gaps: Array, offsets: Array, active: Array, model: tuple, cond: Array, k: int, out: Array) -> None:
+    """Forces on every magnet of one row, ``out (3, n)`` = lift, guidance, drag: the force model at the gaps
+    ``(4, n)`` closed by the guideway's ``offsets (4, n)``, plus the actuators' lift and guidance ``active
+    (2 n,)`` (zeros for none: adding them is exact)."""
+    (breaks_h, inv_h, uniform_h, breaks_g, inv_g, uniform_g, coefficients), switches, constants = model
+    n = gaps.shape[1]
+    for m in range(n):
+        lift, guidance, drag = magnet_forces_point(
+            breaks_h,
+            inv_h,
+            uniform_h,
+            breaks_g,
+            inv_g,
+            uniform_g,
+            coefficients,
+            switches,
+            constants,
+            cond,
+            k,
+            gaps[0, m] - offsets[0, m],
+            gaps[1, m] - offsets[1, m],
+            gaps[2, m] - offsets[2, m],
+            gaps[3, m] - offsets[3, m],
+        )
+        out[0, m], out[1, m], out[2, m] = lift + active[m], guidance + active[n + m], drag
+
+
+@inline_kernel
+def gap_event(h: Array, g: Array, limits: Array) -> int:
+    """0 in range, 1 contact (a gap below the force map's smallest), 2 a gap beyond the map, for one row's
+    gaps ``(n,)``; ``limits`` = (h_min, h_max, g_min, g_max)."""
+    if h.min() < limits[0] or g.min() < limits[2]:
+        return 1
+    if h.max() > limits[1] or g.max() > limits[3]:
+        return 2
+    return 0
+
+
+@kernel
+def _events_kernel(h: Array, g: Array, limits: Array, out: Array) -> None:
+    for n in range(h.shape[0]):
+        out[n] = gap_event(h[n], g[n], limits)
+
+
+def kernel_rows(values: Array | None, n: int, width: int) -> Array:
+    """``values`` as the contiguous float ``(n or 1, width)`` rows the kernels read (a flat ``(width,)``
+    serves every row; ``None`` is one row of zeros: adding it is exact)."""
+    if values is None:
+        return np.zeros((1, width))
+    array = np.asarray(values, dtype=float)
+    array = array.reshape(1, -1) if array.ndim == 1 else array.reshape(array.shape[0], -1)
+    if array.shape[1] != width or array.shape[0] not in (1, n):
+        raise ValueError(f"expected {width} values per row for {n} rows, got shape {np.shape(values)}")
+    return np.ascontiguousarray(array)
+
+
 class RigidVehicle:
     """What the vehicle batches share: coordinates are ``n_translations`` translations, then rotations.
 
@@ -140,10 +234,40 @@ class RigidVehicle:
         """Per row: 0 in range, 1 contact (a gap below the force map's smallest, 1 mm for the shipped
         tables), 2 a gap beyond the force map (the vehicle left the guideway's field)."""
         h, g, _, _ = self.gaps(x)  # type: ignore[attr-defined]
+        out = np.empty(len(h), dtype=np.int64)
+        _events_kernel(np.ascontiguousarray(h), np.ascontiguousarray(g), self.gap_limits, out)
+        return out
+
+    @functools.cached_property
+    def gap_limits(self) -> Array:
+        """``(h_min, h_max, g_min, g_max)`` (m): the force map's range, outside which a row's run ends."""
         (h_min, h_max), (g_min, g_max) = self.force_model.valid_gaps()  # type: ignore[attr-defined]
-        contact = (h.min(axis=1) < h_min) | (g.min(axis=1) < g_min)
-        beyond = (h.max(axis=1) > h_max) | (g.max(axis=1) > g_max)
-        return np.where(contact, 1, np.where(beyond, 2, 0))
+        return np.array([h_min, h_max, g_min, g_max], dtype=float)
+
+    @property
+    def compiled(self) -> bool:
+        """Whether the whole equations of motion run compiled: the force model is an :class:`EDSForceModel`
+        (every registered and tabulated model is). Any other :class:`ForceModel` is called from Python
+        between the compiled kinematics and loads."""
+        return isinstance(self.force_model, EDSForceModel)  # type: ignore[attr-defined]
+
+    @functools.cached_property
+    def kernel_vehicle(self) -> KernelVehicle:
+        """This batch in the compiled kernels' layout (see :class:`KernelVehicle`)."""
+        return KernelVehicle(
+            *(np.ascontiguousarray(a, dtype=float) for a in (self.mass, self.inertia, self.damping, self.gravity)),  # type: ignore[attr-defined]
+            np.ascontiguousarray(self.design_gaps, dtype=float),  # type: ignore[attr-defined]
+            np.ascontiguousarray(self.magnet_positions, dtype=float),  # type: ignore[attr-defined]
+        )
+
+    @functools.cached_property
+    def kernel_conditions(self) -> Array:
+        """The force conditions stacked ``(N, 8)`` for the kernels."""
+        return stack_conditions(self.conditions)  # type: ignore[attr-defined]
+
+    def kernel_model(self) -> tuple:
+        """The force model's compiled data (rebuilt if its terms were replaced)."""
+        return self.force_model.kernel_data()  # type: ignore[attr-defined]
 
     def with_rows(self, rows, other):
         """A copy with ``rows`` replaced by the rows of ``other`` (a batch of ``len(rows)`` vehicles)."""

@@ -36,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from maglev_env._jit import kernel
+from maglev_env._jit import inline_kernel, kernel
 from maglev_env.forces.base import Array, ForceConditions, MagnetForces
 from maglev_env.forces.model import EDSForceModel
 from maglev_env.forces.registry import resolve_force_model
@@ -48,8 +48,11 @@ from maglev_env.physics.common import (
     column,
     equilibrium_mass,
     force_conditions,
+    kernel_rows,
+    magnet_loads_row,
     offset_gaps,
     structural_damping,
+    vehicle_scratch,
 )
 from maglev_env.state import DOF_3DOF
 
@@ -81,6 +84,8 @@ class Vehicle3DOF(RigidVehicle):
     nu = 3
     batched_fields = ("mass", "inertia", "arm_vertical", "arm_lateral", "h0", "g0", "gravity", "damping")
     n_magnets = 2
+    kernel_kind = 3
+    """Which vehicle the compiled agent step runs (:mod:`maglev_env.physics.stepping`)."""
 
     def rhs(
         self, x: Array, u: Array | None = None, active: Array | None = None, gap_offsets: Array | None = None
@@ -92,30 +97,150 @@ class Vehicle3DOF(RigidVehicle):
         """Per-magnet gaps and rates ``(N, 2)``; see :func:`gaps_3dof`."""
         return gaps_3dof(x, self)
 
+    @property
+    def design_gaps(self) -> Array:
+        """``(N, 2)``: h0, g0 (m)."""
+        return np.hstack([self.h0, self.g0])
+
+    @property
+    def magnet_positions(self) -> Array:
+        """``(N, 2, 3)``: body positions (x, y, z) of magnets 1 (0, -b, -a) and 2 (0, +b, -a) (m)."""
+        zero = np.zeros_like(self.arm_lateral)
+        left = np.hstack([zero, -self.arm_lateral, -self.arm_vertical])
+        right = np.hstack([zero, self.arm_lateral, -self.arm_vertical])
+        return np.stack([left, right], axis=1)
+
+
+@inline_kernel
+def gaps_row(x: Array, h0: float, g0: float, a: float, b: float, out: Array) -> None:
+    """``out (4, 2)``: h, g, h_rate, g_rate of both magnets of one state (the module docstring's exact
+    kinematics); ``a``, ``b``: the magnets' depth below and half-span beside the c.g."""
+    z, y, phi, dz, dy, dphi = x[0], x[1], x[2], x[3], x[4], x[5]
+    s, c = np.sin(phi), np.cos(phi)
+    h_common = h0 + z + a * (1.0 - c)
+    g_common = g0 + b * (1.0 - c)
+    out[0, 0], out[0, 1] = h_common - b * s, h_common + b * s
+    out[1, 0], out[1, 1] = g_common + y + a * s, g_common - y - a * s
+    hr_common = dz + a * s * dphi
+    gr_common = b * s * dphi
+    out[2, 0], out[2, 1] = hr_common - b * c * dphi, hr_common + b * c * dphi
+    out[3, 0], out[3, 1] = gr_common + dy + a * c * dphi, gr_common - dy - a * c * dphi
+
+
+@inline_kernel
+def generalized_row(phi: float, magnet: Array, a: float, b: float, out: Array) -> None:
+    """Heave force, slip force and roll moment ``out (3,)`` of the magnet forces ``magnet`` (lift, guidance,
+    ...) x (magnet 1, 2), by virtual work."""
+    s, c = np.sin(phi), np.cos(phi)
+    # Rotated arms of magnets 1 (-b, -a) and 2 (+b, -a); guidance pushes 1 to +y, 2 to -y.
+    arm_y1, arm_y2 = -b * c + a * s, b * c + a * s
+    arm_z1, arm_z2 = -b * s - a * c, b * s - a * c
+    fy1, fy2 = magnet[1, 0], -magnet[1, 1]
+    fz1, fz2 = magnet[0, 0], magnet[0, 1]
+    out[0] = fz1 + fz2
+    out[1] = fy1 + fy2
+    out[2] = (arm_y1 * fz1 - arm_z1 * fy1) + (arm_y2 * fz2 - arm_z2 * fy2)
+
+
+@inline_kernel
+def newton_row(x: Array, generalized: Array, u: Array, vehicle: tuple, k: int, out: Array) -> None:
+    """Newton-Euler in the plane (module docstring) for one row, ``out (6,)``."""
+    mass, inertia, damping, gravity = vehicle[0], vehicle[1], vehicle[2], vehicle[3]
+    m = mass[k, 0]
+    out[0], out[1], out[2] = x[3], x[4], x[5]
+    out[3] = (generalized[0] - m * gravity[k, 0] - damping[k, 0] * x[3] + u[0]) / m
+    out[4] = (generalized[1] - damping[k, 1] * x[4] + u[1]) / m
+    out[5] = (generalized[2] - damping[k, 2] * x[5] + u[2]) / inertia[k, 0]
+
+
+@inline_kernel
+def arms(vehicle: tuple, k: int) -> tuple[float, float]:
+    """(a, b): the magnets' depth below and half-span beside the c.g., from their body positions
+    (0, -b, -a) and (0, +b, -a)."""
+    positions = vehicle[5]
+    return -positions[k, 0, 2], positions[k, 1, 1]
+
+
+@inline_kernel
+def state_gaps_row(x: Array, vehicle: tuple, k: int, scratch: tuple) -> Array:
+    """Gaps of one state, left in ``scratch``; returns them ``(4, 2)``."""
+    gaps = scratch[3]
+    a, b = arms(vehicle, k)
+    gaps_row(x, vehicle[4][k, 0], vehicle[4][k, 1], a, b, gaps)
+    return gaps
+
 
 @kernel
-def _gaps_kernel(x: Array, h0: Array, g0: Array, arm_v: Array, arm_l: Array, out: Array) -> None:
-    """``out (4, N, 2)``: h, g, h_rate, g_rate of both magnets (the module docstring's exact kinematics)."""
+def rhs_row(
+    x: Array,
+    u: Array,
+    active: Array,
+    offsets: Array,
+    vehicle: tuple,
+    k: int,
+    model: tuple,
+    cond: Array,
+    scratch: tuple,
+    out: Array,
+) -> None:
+    """The whole equations of motion of one row, ``out (6,)``: gaps, the force model at both magnets,
+    virtual work and Newton-Euler (vehicle row ``k``: :class:`~maglev_env.physics.common.KernelVehicle`)."""
+    magnet, generalized = scratch[4], scratch[5][0]
+    gaps = state_gaps_row(x, vehicle, k, scratch)
+    magnet_loads_row(gaps, offsets, active, model, cond, k, magnet)
+    a, b = arms(vehicle, k)
+    generalized_row(x[2], magnet, a, b, generalized)
+    newton_row(x, generalized, u, vehicle, k, out)
+
+
+@kernel
+def _rhs_kernel(
+    x: Array, u: Array, active: Array, offsets: Array, vehicle: tuple, model: tuple, cond: Array, out: Array
+) -> None:
+    scratch = vehicle_scratch(2)
+    one = vehicle[0].shape[0] == 1
     for n in range(x.shape[0]):
-        k = n if h0.shape[0] > 1 else 0  # a one-row vehicle serves every state
-        z, y, phi, dz, dy, dphi = x[n, 0], x[n, 1], x[n, 2], x[n, 3], x[n, 4], x[n, 5]
-        a, b = arm_v[k, 0], arm_l[k, 0]
-        s, c = np.sin(phi), np.cos(phi)
-        h_common = h0[k, 0] + z + a * (1.0 - c)
-        g_common = g0[k, 0] + b * (1.0 - c)
-        out[0, n, 0], out[0, n, 1] = h_common - b * s, h_common + b * s
-        out[1, n, 0], out[1, n, 1] = g_common + y + a * s, g_common - y - a * s
-        hr_common = dz + a * s * dphi
-        gr_common = b * s * dphi
-        out[2, n, 0], out[2, n, 1] = hr_common - b * c * dphi, hr_common + b * c * dphi
-        out[3, n, 0], out[3, n, 1] = gr_common + dy + a * c * dphi, gr_common - dy - a * c * dphi
+        rhs_row(
+            x[n],
+            u[0 if u.shape[0] == 1 else n],
+            active[0 if active.shape[0] == 1 else n],
+            offsets[0 if offsets.shape[0] == 1 else n].reshape(4, -1),
+            vehicle,
+            0 if one else n,
+            model,
+            cond,
+            scratch,
+            out[n],
+        )
+
+
+@kernel
+def _gaps_kernel(x: Array, vehicle: tuple, out: Array) -> None:
+    for n in range(x.shape[0]):
+        k = n if vehicle[0].shape[0] > 1 else 0
+        a, b = arms(vehicle, k)
+        gaps_row(x[n], vehicle[4][k, 0], vehicle[4][k, 1], a, b, out[:, n])
+
+
+@kernel
+def _generalized_kernel(x: Array, magnet: Array, vehicle: tuple, out: Array) -> None:
+    for n in range(x.shape[0]):
+        a, b = arms(vehicle, n if vehicle[0].shape[0] > 1 else 0)
+        generalized_row(x[n, 2], magnet[:, n], a, b, out[n])
+
+
+@kernel
+def _newton_kernel(x: Array, generalized: Array, u: Array, vehicle: tuple, out: Array) -> None:
+    for n in range(x.shape[0]):
+        k = n if vehicle[0].shape[0] > 1 else 0
+        newton_row(x[n], generalized[n], u[0 if u.shape[0] == 1 else n], vehicle, k, out[n])
 
 
 def gaps_3dof(x: Array, vehicle: Vehicle3DOF) -> tuple[Array, Array, Array, Array]:
     """Local gaps and gap rates ``(N, 2)`` of magnets 1 and 2 (exact kinematics, module docstring)."""
     x = vehicle.states(x)
     out = np.empty((4, len(x), 2))
-    _gaps_kernel(x, vehicle.h0, vehicle.g0, vehicle.arm_vertical, vehicle.arm_lateral, out)
+    _gaps_kernel(x, vehicle.kernel_vehicle, out)
     return out[0], out[1], out[2], out[3]
 
 
@@ -129,29 +254,12 @@ def magnet_forces_3dof(x: Array, vehicle: Vehicle3DOF, gap_offsets: Array | None
     return vehicle.force_model.forces(h, g, h_rate, g_rate, vehicle.conditions)
 
 
-@kernel
-def _generalized_kernel(phi: Array, lift: Array, guidance: Array, arm_v: Array, arm_l: Array, out: Array) -> None:
-    """Heave force, slip force and roll moment of the magnet forces (virtual work), ``out (N, 3)``."""
-    for n in range(phi.shape[0]):
-        k = n if arm_v.shape[0] > 1 else 0
-        a, b = arm_v[k, 0], arm_l[k, 0]
-        s, c = np.sin(phi[n]), np.cos(phi[n])
-        # Rotated arms of magnets 1 (-b, -a) and 2 (+b, -a); guidance pushes 1 to +y, 2 to -y.
-        arm_y1, arm_y2 = -b * c + a * s, b * c + a * s
-        arm_z1, arm_z2 = -b * s - a * c, b * s - a * c
-        fy1, fy2 = guidance[n, 0], -guidance[n, 1]
-        fz1, fz2 = lift[n, 0], lift[n, 1]
-        out[n, 0] = fz1 + fz2
-        out[n, 1] = fy1 + fy2
-        out[n, 2] = (arm_y1 * fz1 - arm_z1 * fy1) + (arm_y2 * fz2 - arm_z2 * fy2)
-
-
 def generalized_forces_3dof(x: Array, forces: MagnetForces, vehicle: Vehicle3DOF) -> Array:
     """Heave force, slip force and roll moment ``(N, 3)`` of the magnet forces (virtual work)."""
     x = vehicle.states(x)
     out = np.empty((len(x), 3))
-    lift, guidance = (np.ascontiguousarray(f, dtype=float) for f in (forces.lift, forces.guidance))
-    _generalized_kernel(np.ascontiguousarray(x[:, 2]), lift, guidance, vehicle.arm_vertical, vehicle.arm_lateral, out)
+    magnet = np.ascontiguousarray(np.stack(np.broadcast_arrays(forces.lift, forces.guidance)), dtype=float)
+    _generalized_kernel(x, magnet, vehicle.kernel_vehicle, out)
     return out
 
 
@@ -162,21 +270,30 @@ def rhs_3dof(
 
     ``active`` ``(N, 2, 2)``: optional actuator forces per magnet, ``[:, 0]`` lift and ``[:, 1]`` guidance
     (N, same directions as the magnetic ones), added before the kinematics so they act at the magnets.
-    ``gap_offsets``: optional guideway irregularity (see :func:`magnet_forces_3dof`).
+    ``gap_offsets``: optional guideway irregularity (see :func:`magnet_forces_3dof`). With an
+    :class:`~maglev_env.forces.model.EDSForceModel` the whole right-hand side is one compiled call
+    (:func:`rhs_row` per row); any other force model is called between the compiled gaps and loads.
     """
     x = vehicle.states(x)
-    q_dot = x[:, 3:6]
+    n = len(x)
+    u_rows = kernel_rows(u, n, 3)
+    out = np.empty_like(x)
+    if vehicle.compiled:
+        _rhs_kernel(
+            x,
+            u_rows,
+            kernel_rows(active, n, 4),
+            kernel_rows(gap_offsets, n, 8),
+            vehicle.kernel_vehicle,
+            vehicle.kernel_model(),
+            vehicle.kernel_conditions,
+            out,
+        )
+        return out
     forces = magnet_forces_3dof(x, vehicle, gap_offsets)
     if active is not None:
         forces = forces._replace(lift=forces.lift + active[:, 0], guidance=forces.guidance + active[:, 1])
-    generalized = generalized_forces_3dof(x, forces, vehicle)
-    generalized[:, 0:1] -= vehicle.mass * vehicle.gravity
-    generalized -= vehicle.damping * q_dot
-    if u is not None:
-        generalized += u
-    out = np.empty_like(x)
-    out[:, :3] = q_dot
-    out[:, 3:] = generalized / vehicle.mass_matrix_diagonal
+    _newton_kernel(x, generalized_forces_3dof(x, forces, vehicle), u_rows, vehicle.kernel_vehicle, out)
     return out
 
 

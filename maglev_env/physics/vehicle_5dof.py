@@ -46,7 +46,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from maglev_env._jit import kernel
+from maglev_env._jit import inline_kernel, kernel
 from maglev_env.forces.base import Array, ForceConditions, ForceModel, MagnetForces
 from maglev_env.forces.registry import resolve_force_model
 from maglev_env.params import Vehicle5DOFParams
@@ -57,8 +57,11 @@ from maglev_env.physics.common import (
     column,
     equilibrium_mass,
     force_conditions,
+    kernel_rows,
+    magnet_loads_row,
     offset_gaps,
     structural_damping,
+    vehicle_scratch,
 )
 from maglev_env.state import DOF_5DOF
 
@@ -90,6 +93,8 @@ class Vehicle5DOF(RigidVehicle):
     nu = 5
     batched_fields = ("mass", "inertia", "magnet_positions", "z0", "y0", "gravity", "damping")
     n_magnets = 4
+    kernel_kind = 5
+    """Which vehicle the compiled agent step runs (:mod:`maglev_env.physics.stepping`)."""
 
     def rhs(
         self, x: Array, u: Array | None = None, active: Array | None = None, gap_offsets: Array | None = None
@@ -101,8 +106,13 @@ class Vehicle5DOF(RigidVehicle):
         """Per-magnet gaps and rates ``(N, 4)``; see :func:`gaps_5dof`."""
         return gaps_5dof(x, self)
 
+    @property
+    def design_gaps(self) -> Array:
+        """``(N, 2)``: z0, y0 (m)."""
+        return np.hstack([self.z0, self.y0])
 
-@kernel
+
+@inline_kernel
 def _fill_direction_cosines(phi: float, theta: float, psi: float, out: Array) -> None:
     """``[l]`` of Eq. (3) for one set of ZYX Euler angles, into ``out (3, 3)``."""
     sf, cf = np.sin(phi), np.cos(phi)
@@ -146,25 +156,159 @@ class Kinematics(NamedTuple):
     """Magnet velocities in guideway axes (N, 4, 3)."""
 
 
+@inline_kernel
+def kinematics_row(x: Array, r_body: Array, k: int, l_mat: Array, displacement: Array, velocity: Array) -> None:
+    """Rigid-body kinematics of one state ``x (10,)``: ``[l]``, the magnets' displacements ``R_g = [l] r +
+    (0, y, z) - r`` and velocities ``[l](V + Omega x r)`` in guideway axes (``r_body[k]``: body positions)."""
+    _fill_direction_cosines(x[2], x[3], x[4], l_mat)
+    p, q, r = x[7], x[8], x[9]
+    for m in range(r_body.shape[1]):
+        rx, ry, rz = r_body[k, m, 0], r_body[k, m, 1], r_body[k, m, 2]
+        # body-axis point velocity V + Omega x r, V = (0, v, w)
+        vx = q * rz - r * ry
+        vy = x[6] + r * rx - p * rz
+        vz = x[5] + p * ry - q * rx
+        for i in range(3):
+            rotated = l_mat[i, 0] * rx + l_mat[i, 1] * ry + l_mat[i, 2] * rz
+            velocity[m, i] = l_mat[i, 0] * vx + l_mat[i, 1] * vy + l_mat[i, 2] * vz
+            displacement[m, i] = rotated - r_body[k, m, i]
+        displacement[m, 1] += x[1]
+        displacement[m, 2] += x[0]
+
+
+@inline_kernel
+def gaps_row(displacement: Array, velocity: Array, z0: float, y0: float, out: Array) -> None:
+    """Local gaps of one row's magnets from their motion, ``out (4, 4)`` = h, g, h_dot, g_dot:
+    ``h = z0 - dz``, ``g = y0 +- dy`` (+ for the left magnets, whose wall is to their left)."""
+    for m in range(displacement.shape[0]):
+        out[0, m] = z0 - displacement[m, 2]
+        out[1, m] = y0 + WALL_SIDE[m] * displacement[m, 1]
+        out[2, m] = -velocity[m, 2]
+        out[3, m] = WALL_SIDE[m] * velocity[m, 1]
+
+
+@inline_kernel
+def loads_row(l_mat: Array, magnet: Array, r_body: Array, k: int, force: Array, moment: Array) -> None:
+    """Sum of the magnets' forces ``magnet (3, 4)`` (lift, guidance, drag) moved to vehicle axes (``[l]^T
+    F``), and their moments about the c.g., into ``force`` and ``moment (3,)``."""
+    for i in range(3):
+        force[i] = 0.0
+        moment[i] = 0.0
+    for m in range(r_body.shape[1]):
+        # guideway axes: drag along -x, guidance away from the magnet's wall, lift up (-z)
+        gx, gy, gz = -magnet[2, m], WALL_SIDE[m] * magnet[1, m], -magnet[0, m]
+        fx = l_mat[0, 0] * gx + l_mat[1, 0] * gy + l_mat[2, 0] * gz
+        fy = l_mat[0, 1] * gx + l_mat[1, 1] * gy + l_mat[2, 1] * gz
+        fz = l_mat[0, 2] * gx + l_mat[1, 2] * gy + l_mat[2, 2] * gz
+        rx, ry, rz = r_body[k, m, 0], r_body[k, m, 1], r_body[k, m, 2]
+        force[0] += fx
+        force[1] += fy
+        force[2] += fz
+        moment[0] += ry * fz - rz * fy
+        moment[1] += rz * fx - rx * fz
+        moment[2] += rx * fy - ry * fx
+
+
+@inline_kernel
+def newton_euler_row(
+    x: Array, u: Array, l_mat: Array, force: Array, moment: Array, vehicle: tuple, k: int, out: Array
+) -> None:
+    """Newton's and Euler's laws in vehicle axes (module docstring) for one row, ``out (10,)``."""
+    mass, inertia, damping, gravity = vehicle[0], vehicle[1], vehicle[2], vehicle[3]
+    w, v = x[5], x[6]
+    p, q, r = x[7], x[8], x[9]
+    m, g, c, i_mat = mass[k, 0], gravity[k, 0], damping[k], inertia[k]
+    out[5] = g * l_mat[2, 2] + (force[2] - c[0] * w + u[0]) / m - p * v
+    out[6] = g * l_mat[2, 1] + (force[1] - c[1] * v + u[1]) / m + p * w
+    # I Omega_dot = M - Omega x (I Omega) - C Omega + u
+    hx, hy, hz = i_mat[0] * p, i_mat[1] * q, i_mat[2] * r
+    out[7] = (moment[0] - (q * hz - r * hy) - c[2] * p + u[2]) / i_mat[0]
+    out[8] = (moment[1] - (r * hx - p * hz) - c[3] * q + u[3]) / i_mat[1]
+    out[9] = (moment[2] - (p * hy - q * hx) - c[4] * r + u[4]) / i_mat[2]
+    out[0] = l_mat[2, 1] * v + l_mat[2, 2] * w
+    out[1] = l_mat[1, 1] * v + l_mat[1, 2] * w
+    out[2], out[3], out[4] = euler_rates(x[2], x[3], p, q, r)
+
+
+@inline_kernel
+def state_gaps_row(x: Array, vehicle: tuple, k: int, scratch: tuple) -> Array:
+    """Kinematics and gaps of one state, left in ``scratch``; returns the gaps ``(4, 4)``."""
+    l_mat, displacement, velocity, gaps = scratch[0], scratch[1], scratch[2], scratch[3]
+    kinematics_row(x, vehicle[5], k, l_mat, displacement, velocity)
+    gaps_row(displacement, velocity, vehicle[4][k, 0], vehicle[4][k, 1], gaps)
+    return gaps
+
+
+@kernel
+def rhs_row(
+    x: Array,
+    u: Array,
+    active: Array,
+    offsets: Array,
+    vehicle: tuple,
+    k: int,
+    model: tuple,
+    cond: Array,
+    scratch: tuple,
+    out: Array,
+) -> None:
+    """The whole equations of motion of one row, ``out (10,)``: kinematics, gaps, the force model at every
+    magnet, loads and Newton-Euler (vehicle row ``k``: :class:`~maglev_env.physics.common.KernelVehicle`)."""
+    l_mat, magnet, loads = scratch[0], scratch[4], scratch[5]
+    gaps = state_gaps_row(x, vehicle, k, scratch)
+    magnet_loads_row(gaps, offsets, active, model, cond, k, magnet)
+    loads_row(l_mat, magnet, vehicle[5], k, loads[0], loads[1])
+    newton_euler_row(x, u, l_mat, loads[0], loads[1], vehicle, k, out)
+
+
+@kernel
+def _rhs_kernel(
+    x: Array, u: Array, active: Array, offsets: Array, vehicle: tuple, model: tuple, cond: Array, out: Array
+) -> None:
+    scratch = vehicle_scratch(vehicle[5].shape[1])
+    one = vehicle[0].shape[0] == 1
+    for n in range(x.shape[0]):
+        k = 0 if one else n
+        rhs_row(
+            x[n],
+            u[0 if u.shape[0] == 1 else n],
+            active[0 if active.shape[0] == 1 else n],
+            offsets[0 if offsets.shape[0] == 1 else n].reshape(4, -1),
+            vehicle,
+            k,
+            model,
+            cond,
+            scratch,
+            out[n],
+        )
+
+
 @kernel
 def _kinematics_kernel(x: Array, r_body: Array, l_mat: Array, displacement: Array, velocity: Array) -> None:
-    """Rigid-body kinematics of every row: ``R_g = [l] r + (0, y, z)`` and ``[l](V + Omega x r)``."""
     for n in range(x.shape[0]):
-        k = n if r_body.shape[0] > 1 else 0  # a one-row vehicle serves every state
-        _fill_direction_cosines(x[n, 2], x[n, 3], x[n, 4], l_mat[n])
-        p, q, r = x[n, 7], x[n, 8], x[n, 9]
-        for m in range(r_body.shape[1]):
-            rx, ry, rz = r_body[k, m, 0], r_body[k, m, 1], r_body[k, m, 2]
-            # body-axis point velocity V + Omega x r, V = (0, v, w)
-            vx = q * rz - r * ry
-            vy = x[n, 6] + r * rx - p * rz
-            vz = x[n, 5] + p * ry - q * rx
-            for i in range(3):
-                rotated = l_mat[n, i, 0] * rx + l_mat[n, i, 1] * ry + l_mat[n, i, 2] * rz
-                velocity[n, m, i] = l_mat[n, i, 0] * vx + l_mat[n, i, 1] * vy + l_mat[n, i, 2] * vz
-                displacement[n, m, i] = rotated - r_body[k, m, i]
-            displacement[n, m, 1] += x[n, 1]
-            displacement[n, m, 2] += x[n, 0]
+        kinematics_row(x[n], r_body, n if r_body.shape[0] > 1 else 0, l_mat[n], displacement[n], velocity[n])
+
+
+@kernel
+def _gaps_kernel(displacement: Array, velocity: Array, design: Array, out: Array) -> None:
+    for n in range(displacement.shape[0]):
+        k = n if design.shape[0] > 1 else 0
+        gaps_row(displacement[n], velocity[n], design[k, 0], design[k, 1], out[:, n])
+
+
+@kernel
+def _loads_kernel(l_mat: Array, magnet: Array, r_body: Array, force: Array, moment: Array) -> None:
+    for n in range(l_mat.shape[0]):
+        loads_row(l_mat[n], magnet[:, n], r_body, n if r_body.shape[0] > 1 else 0, force[n], moment[n])
+
+
+@kernel
+def _newton_euler_kernel(
+    x: Array, u: Array, l_mat: Array, force: Array, moment: Array, vehicle: tuple, out: Array
+) -> None:
+    for n in range(x.shape[0]):
+        k = n if vehicle[0].shape[0] > 1 else 0
+        newton_euler_row(x[n], u[0 if u.shape[0] == 1 else n], l_mat[n], force[n], moment[n], vehicle, k, out[n])
 
 
 def kinematics_5dof(x: Array, vehicle: Vehicle5DOF) -> Kinematics:
@@ -172,7 +316,7 @@ def kinematics_5dof(x: Array, vehicle: Vehicle5DOF) -> Kinematics:
     x = vehicle.states(x)
     n, n_mag = len(x), vehicle.magnet_positions.shape[1]
     l_mat, displacement, velocity = np.empty((n, 3, 3)), np.empty((n, n_mag, 3)), np.empty((n, n_mag, 3))
-    _kinematics_kernel(x, vehicle.magnet_positions, l_mat, displacement, velocity)
+    _kinematics_kernel(x, vehicle.kernel_vehicle.magnet_positions, l_mat, displacement, velocity)
     return Kinematics(l_mat, displacement, velocity)
 
 
@@ -181,9 +325,9 @@ def gaps_5dof(
 ) -> tuple[Array, Array, Array, Array]:
     """Local gaps and gap rates ``(N, 4)`` of the four magnets (``kinematics``: reuse those of ``x``)."""
     _, displacement, velocity = kinematics if kinematics is not None else kinematics_5dof(x, vehicle)
-    h = vehicle.z0 - displacement[:, :, 2]
-    g = vehicle.y0 + WALL_SIDE * displacement[:, :, 1]
-    return h, g, -velocity[:, :, 2], WALL_SIDE * velocity[:, :, 1]
+    out = np.empty((4, *displacement.shape[:2]))
+    _gaps_kernel(displacement, velocity, vehicle.kernel_vehicle.design_gaps, out)
+    return out[0], out[1], out[2], out[3]
 
 
 def magnet_forces_5dof(
@@ -192,38 +336,6 @@ def magnet_forces_5dof(
     """Per-magnet forces ``(N, 4)`` at state ``x``; ``gap_offsets`` ``(N, 4, 4)`` as in ``magnet_forces_3dof``."""
     h, g, h_rate, g_rate = offset_gaps(gaps_5dof(x, vehicle, kinematics), gap_offsets)
     return vehicle.force_model.forces(h, g, h_rate, g_rate, vehicle.conditions)
-
-
-@kernel
-def _loads_kernel(
-    l_mat: Array,
-    lift: Array,
-    guidance: Array,
-    drag: Array,
-    wall_side: Array,
-    r_body: Array,
-    force: Array,
-    moment: Array,
-) -> None:
-    """Sum of the magnets' forces, moved to vehicle axes (``[l]^T F``), and their moments about the c.g."""
-    for n in range(l_mat.shape[0]):
-        k = n if r_body.shape[0] > 1 else 0
-        for i in range(3):
-            force[n, i] = 0.0
-            moment[n, i] = 0.0
-        for m in range(r_body.shape[1]):
-            # guideway axes: drag along -x, guidance away from the magnet's wall, lift up (-z)
-            gx, gy, gz = -drag[n, m], wall_side[m] * guidance[n, m], -lift[n, m]
-            fx = l_mat[n, 0, 0] * gx + l_mat[n, 1, 0] * gy + l_mat[n, 2, 0] * gz
-            fy = l_mat[n, 0, 1] * gx + l_mat[n, 1, 1] * gy + l_mat[n, 2, 1] * gz
-            fz = l_mat[n, 0, 2] * gx + l_mat[n, 1, 2] * gy + l_mat[n, 2, 2] * gz
-            rx, ry, rz = r_body[k, m, 0], r_body[k, m, 1], r_body[k, m, 2]
-            force[n, 0] += fx
-            force[n, 1] += fy
-            force[n, 2] += fz
-            moment[n, 0] += ry * fz - rz * fy
-            moment[n, 1] += rz * fx - rx * fz
-            moment[n, 2] += rx * fy - ry * fx
 
 
 def body_loads_5dof(
@@ -239,40 +351,9 @@ def body_loads_5dof(
     f = magnet_forces_5dof(x, vehicle, gap_offsets, kinematics)
     lift, guidance = (f.lift, f.guidance) if active is None else (f.lift + active[:, 0], f.guidance + active[:, 1])
     force, moment = np.empty((len(x), 3)), np.empty((len(x), 3))
-    contiguous = [np.ascontiguousarray(a, dtype=float) for a in (lift, guidance, f.drag)]
-    _loads_kernel(kinematics.l_mat, *contiguous, WALL_SIDE, vehicle.magnet_positions, force, moment)
+    magnet = np.ascontiguousarray(np.stack([lift, guidance, f.drag]), dtype=float)
+    _loads_kernel(kinematics.l_mat, magnet, vehicle.kernel_vehicle.magnet_positions, force, moment)
     return force, moment
-
-
-@kernel
-def _newton_euler_kernel(
-    x: Array,
-    u: Array,
-    l_mat: Array,
-    force: Array,
-    moment: Array,
-    mass: Array,
-    gravity: Array,
-    damping: Array,
-    inertia: Array,
-    out: Array,
-) -> None:
-    """Newton's and Euler's laws in vehicle axes (module docstring) for every row."""
-    for n in range(x.shape[0]):
-        w, v = x[n, 5], x[n, 6]
-        p, q, r = x[n, 7], x[n, 8], x[n, 9]
-        k = n if mass.shape[0] > 1 else 0
-        m, g, c, i_mat = mass[k, 0], gravity[k, 0], damping[k], inertia[k]
-        out[n, 5] = g * l_mat[n, 2, 2] + (force[n, 2] - c[0] * w + u[n, 0]) / m - p * v
-        out[n, 6] = g * l_mat[n, 2, 1] + (force[n, 1] - c[1] * v + u[n, 1]) / m + p * w
-        # I Omega_dot = M - Omega x (I Omega) - C Omega + u
-        hx, hy, hz = i_mat[0] * p, i_mat[1] * q, i_mat[2] * r
-        out[n, 7] = (moment[n, 0] - (q * hz - r * hy) - c[2] * p + u[n, 2]) / i_mat[0]
-        out[n, 8] = (moment[n, 1] - (r * hx - p * hz) - c[3] * q + u[n, 3]) / i_mat[1]
-        out[n, 9] = (moment[n, 2] - (p * hy - q * hx) - c[4] * r + u[n, 4]) / i_mat[2]
-        out[n, 0] = l_mat[n, 2, 1] * v + l_mat[n, 2, 2] * w
-        out[n, 1] = l_mat[n, 1, 1] * v + l_mat[n, 1, 2] * w
-        out[n, 2], out[n, 3], out[n, 4] = euler_rates(x[n, 2], x[n, 3], p, q, r)
 
 
 def rhs_5dof(
@@ -282,16 +363,28 @@ def rhs_5dof(
     (N) and moments about x, y, z (N m), in the order of the coordinates (heave, slip, roll, pitch, yaw).
 
     ``active`` ``(N, 2, 4)``: optional actuator lift and guidance forces per magnet (see ``rhs_3dof``);
-    ``gap_offsets`` ``(N, 4, 4)``: optional guideway irregularity (see ``magnet_forces_5dof``). The rigid-body
-    parts (kinematics, loads, Newton-Euler) are numba kernels; the forces come from the force model."""
+    ``gap_offsets`` ``(N, 4, 4)``: optional guideway irregularity (see ``magnet_forces_5dof``). With an
+    :class:`~maglev_env.forces.model.EDSForceModel` the whole right-hand side is one compiled call
+    (:func:`rhs_row` per row); any other force model is called between the compiled kinematics and loads."""
     x = vehicle.states(x)
+    n = len(x)
+    u_rows = kernel_rows(u, n, 5)
+    out = np.empty_like(x)
+    if vehicle.compiled:
+        _rhs_kernel(
+            x,
+            u_rows,
+            kernel_rows(active, n, 8),
+            kernel_rows(gap_offsets, n, 16),
+            vehicle.kernel_vehicle,
+            vehicle.kernel_model(),
+            vehicle.kernel_conditions,
+            out,
+        )
+        return out
     kinematics = kinematics_5dof(x, vehicle)
     force, moment = body_loads_5dof(x, vehicle, active, gap_offsets, kinematics)
-    u = np.zeros((len(x), 5)) if u is None else np.ascontiguousarray(np.broadcast_to(u, (len(x), 5)), dtype=float)
-    out = np.empty_like(x)
-    _newton_euler_kernel(
-        x, u, kinematics.l_mat, force, moment, vehicle.mass, vehicle.gravity, vehicle.damping, vehicle.inertia, out
-    )
+    _newton_euler_kernel(x, u_rows, kinematics.l_mat, force, moment, vehicle.kernel_vehicle, out)
     return out
 
 

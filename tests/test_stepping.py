@@ -1,0 +1,161 @@
+"""The compiled agent step (issue 6) against the straightforward scheme it replaced: the vehicles' ``rhs``
+called from Python at every RK4 stage, with the lag, the guideway profile and the gap events in numpy."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import reference_physics as reference
+
+from maglev_env.envs.core import TaskBatch
+from maglev_env.envs.task import TaskConfig
+from maglev_env.forces.base import ForceConditions, MagnetForces
+from maglev_env.forces.registry import resolve_force_model
+from maglev_env.params import Vehicle3DOFParams, Vehicle5DOFParams
+from maglev_env.physics import build_vehicle_3dof, build_vehicle_5dof, stepping
+from maglev_env.physics.guideway import irregularity_amplitudes, irregularity_offsets
+
+RNG = np.random.default_rng(66)
+PARAMS = {
+    "3dof": [Vehicle3DOFParams(h0=0.02 + 0.003 * i, zeta=0.01 * i) for i in range(3)],
+    "5dof": [Vehicle5DOFParams(z0=0.009 + 0.001 * i, zc=0.002 * i, speed=30.0 + 4 * i) for i in range(3)],
+}
+CONFIGS = {
+    "per-magnet, lagged actuators": TaskConfig(),
+    "generalized, ideal actuators, rough guideway": TaskConfig(
+        action_mode="generalized", actuator_lag=0.0, irregularity=3e-4
+    ),
+}
+
+
+class PythonForces:
+    """A force model the compiled step cannot take (any user's :class:`ForceModel`): the vehicles then call
+    it from Python between their compiled kinematics and loads."""
+
+    def __init__(self, model):
+        self.model, self.name = model, "python:" + model.name
+
+    def conditions(self, **kwargs) -> ForceConditions:
+        return self.model.conditions(**kwargs)
+
+    def forces(self, h, g, h_rate, g_rate, cond) -> MagnetForces:
+        return self.model.forces(h, g, h_rate, g_rate, cond)
+
+    def valid_gaps(self):
+        return self.model.valid_gaps()
+
+
+def start(task: TaskBatch, scale: float = 0.3) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """States displaced by ``scale`` of the envelope, random actuator forces, actions and phases."""
+    nq = task.vehicle.nq
+    x = task.x_eq.copy()
+    x[:, :nq] += scale * RNG.uniform(-1.0, 1.0, (task.n, nq)) * task.scales.displacement
+    force = RNG.uniform(-1.0, 1.0, (task.n, task.nu)) * task.force_scale
+    actions = RNG.uniform(-1.0, 1.0, (task.n, task.nu))
+    phases = np.stack([task.draw_irregularity(RNG) for _ in range(task.n)])
+    return x, force, actions, phases
+
+
+def python_step(task: TaskBatch, x, force, action, time, phases):
+    """The Python scheme plus the envelope check ``advance`` adds."""
+    disturbed = task.config.irregularity > 0.0
+    x_new, f_new, failure, done = task._advance_python(
+        x, force, action * task.force_scale, time, phases if disturbed else None
+    )
+    envelope = (failure == 0) & (np.abs(task.observe(x_new)[:, : task.vehicle.nq]).max(axis=1) > task.config.envelope)
+    failure[envelope] = 4
+    return x_new, f_new, failure, done
+
+
+@pytest.mark.parametrize("vehicle", ["3dof", "5dof"])
+@pytest.mark.parametrize("config", list(CONFIGS), ids=list(CONFIGS))
+def test_compiled_agent_step_equals_the_python_scheme(vehicle, config):
+    task = TaskBatch(vehicle, PARAMS[vehicle], CONFIGS[config], None)
+    assert task.vehicle.compiled
+    x, force, _, phases = start(task)
+    time = np.array([0.0, 0.37, 1.5])
+    for _ in range(5):
+        action = RNG.uniform(-1.0, 1.0, (task.n, task.nu))
+        got = task.advance(x, force, action, time, phases)
+        expected = python_step(task, x, force, action, time, phases)
+        for a, b in zip(got[:2], expected[:2], strict=True):
+            np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-14 * np.abs(b).max())
+        np.testing.assert_array_equal(got[2], expected[2])
+        np.testing.assert_array_equal(got[3], expected[3])
+        x, force = got[0], got[1]
+        time = time + got[3] * task.config.physics_dt
+
+
+@pytest.mark.parametrize("vehicle", ["3dof", "5dof"])
+def test_rows_that_fail_mid_step_stop_where_the_python_scheme_stops(vehicle):
+    """Row 0 runs into the floor within the agent step (contact after a few substeps: state taken), row 1
+    starts with a non-finite velocity (state kept, force updated), row 2 goes on."""
+    task = TaskBatch(vehicle, PARAMS[vehicle], TaskConfig(), None)
+    x, force, action, _ = start(task, scale=0.0)
+    nq = task.vehicle.nq
+    heave_toward_floor = 1.0 if vehicle == "5dof" else -1.0  # 5-DOF heave is positive down
+    x[0, nq] = heave_toward_floor * 3.0  # 3 m/s toward the floor: the ~10 mm gap closes within 10 ms
+    x[1, nq + 1] = np.nan
+    got = task.advance(x, force, action, np.zeros(3))
+    expected = python_step(task, x, force, action, np.zeros(3), None)
+    assert got[2].tolist() == [1, 3, 0] == expected[2].tolist()
+    assert 0 < got[3][0] < task.config.substeps and got[3].tolist() == expected[3].tolist()
+    np.testing.assert_allclose(got[0][[0, 2]], expected[0][[0, 2]], rtol=1e-12)
+    np.testing.assert_array_equal(got[0][1], x[1])
+    np.testing.assert_allclose(got[1], expected[1], rtol=1e-12)
+
+
+def test_all_cores_give_the_numbers_of_one():
+    """A batch large enough for the parallel loop steps to the bit as its rows do one at a time."""
+    n = stepping.PARALLEL_ROWS + 3
+    params = [Vehicle5DOFParams(zc=0.003 * (i % 3), speed=30.0 + i % 5) for i in range(n)]
+    task = TaskBatch("5dof", params, TaskConfig(irregularity=2e-4), None)
+    x, force, action, phases = start(task)
+    time = RNG.uniform(0.0, 2.0, n)
+    together = task.advance(x, force, action, time, phases)
+    for i in (0, 7, n - 1):
+        row = task.select([i])
+        alone = row.advance(x[[i]], force[[i]], action[[i]], time[[i]], phases[[i]])
+        for a, b in zip(together, alone, strict=True):
+            np.testing.assert_array_equal(a[i], b[0])
+
+
+@pytest.mark.parametrize("build", [build_vehicle_3dof, build_vehicle_5dof])
+def test_a_python_force_model_gives_the_compiled_numbers(build):
+    """The same physics through the Python path (a user's force model) and the compiled one: the rhs with
+    every input, and whole agent steps."""
+    preset = "cai1995_3dof" if build is build_vehicle_3dof else "cai1995_5dof"
+    fast = build(force_model=preset)
+    slow = build(force_model=PythonForces(resolve_force_model(preset)))
+    assert fast.compiled and not slow.compiled
+    nx, n_mag = fast.nx, fast.n_magnets
+    x = RNG.normal(0.0, 2e-4, (4, nx))
+    u, active, offsets = (
+        RNG.normal(0, 20.0, (4, fast.nu)),
+        RNG.normal(0, 10.0, (4, 2, n_mag)),
+        RNG.normal(0, 1e-4, (4, 4, n_mag)),
+    )
+    np.testing.assert_allclose(slow.rhs(x, u, active, offsets), fast.rhs(x, u, active, offsets), rtol=1e-13, atol=1e-13)
+    vehicle = "3dof" if build is build_vehicle_3dof else "5dof"
+    params = [PARAMS[vehicle][0]] * 2
+    config = TaskConfig(irregularity=2e-4)
+    fast_task = TaskBatch(vehicle, params, config, preset)
+    slow_task = TaskBatch(vehicle, params, config, PythonForces(resolve_force_model(preset)))
+    x, force, action, phases = start(fast_task)
+    got = slow_task.advance(x, force, action, np.zeros(2), phases)
+    expected = fast_task.advance(x, force, action, np.zeros(2), phases)
+    for a, b in zip(got, expected, strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-15)
+
+
+def test_guideway_profile_equals_the_numpy_formula():
+    n, k = 3, 12
+    phases = RNG.uniform(0.0, 2 * np.pi, (n, 2, 2, k))
+    amplitudes = irregularity_amplitudes(5e-4)
+    speed = np.array([[30.0], [36.0], [41.0]])
+    time, magnet_x = RNG.uniform(0, 3, n), RNG.uniform(-0.2, 0.2, (n, 4))
+    side = np.array([0, 1, 0, 1])
+    got = irregularity_offsets(phases, amplitudes, speed, time, magnet_x, side)
+    expected = reference.irregularity_offsets(phases, amplitudes, speed, time, magnet_x, side)
+    np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12 * np.abs(expected).max())
+    assert np.sqrt(0.5 * np.sum(amplitudes**2)) == pytest.approx(5e-4, rel=1e-12)
