@@ -165,11 +165,12 @@ def magnet_loads_row(gaps: Array, offsets: Array, active: Array, model: tuple, c
 def gap_event(h: Array, g: Array, limits: Array) -> int:
     """0 in range, 1 contact (a gap below the force map's smallest), 2 a gap beyond the map, for one row's
     gaps ``(n,)``; ``limits`` = (h_min, h_max, g_min, g_max)."""
-    if h.min() < limits[0] or g.min() < limits[2]:
-        return 1
-    if h.max() > limits[1] or g.max() > limits[3]:
-        return 2
-    return 0
+    beyond = False
+    for m in range(h.size):
+        if h[m] < limits[0] or g[m] < limits[2]:
+            return 1
+        beyond = beyond or h[m] > limits[1] or g[m] > limits[3]
+    return 2 if beyond else 0
 
 
 @kernel
@@ -178,16 +179,17 @@ def _events_kernel(h: Array, g: Array, limits: Array, out: Array) -> None:
         out[n] = gap_event(h[n], g[n], limits)
 
 
-def kernel_rows(values: Array | None, n: int, width: int) -> Array:
-    """``values`` as the contiguous float ``(n or 1, width)`` rows the kernels read (a flat ``(width,)``
-    serves every row; ``None`` is one row of zeros: adding it is exact)."""
+def kernel_rows(values: Array | None, n: int, shape: tuple[int, ...]) -> Array:
+    """``values`` as the contiguous float ``(n or 1, *shape)`` rows the kernels read (one row without the
+    leading axis serves every state; ``None`` is one row of zeros: adding it is exact)."""
     if values is None:
-        return np.zeros((1, width))
+        return np.zeros((1, *shape))
     array = np.asarray(values, dtype=float)
-    array = array.reshape(1, -1) if array.ndim == 1 else array.reshape(array.shape[0], -1)
-    if array.shape[1] != width or array.shape[0] not in (1, n):
-        raise ValueError(f"expected {width} values per row for {n} rows, got shape {np.shape(values)}")
-    return np.ascontiguousarray(array)
+    size = int(np.prod(shape))
+    rows = 1 if array.ndim <= len(shape) else array.shape[0]
+    if array.size != rows * size or rows not in (1, n):
+        raise ValueError(f"expected {shape} values per row for {n} rows, got shape {np.shape(values)}")
+    return np.ascontiguousarray(array.reshape(rows, *shape))
 
 
 class RigidVehicle:

@@ -14,7 +14,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from maglev_env._jit import kernel, parallel_kernel
+from maglev_env._jit import inline_kernel, kernel, parallel_kernel
 from maglev_env.forces.base import Array
 from maglev_env.physics import vehicle_3dof, vehicle_5dof
 from maglev_env.physics.actuators import lag_coefficients, lag_step
@@ -94,6 +94,15 @@ def rk4_row(
         out[i] = x[i] + (dt / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
 
+@inline_kernel
+def all_finite(x: Array) -> bool:
+    """Whether every entry of ``x`` is finite (without numpy's temporary array)."""
+    for value in x:  # noqa: SIM110 (numba compiles no generator expressions)
+        if not np.isfinite(value):
+            return False
+    return True
+
+
 class Disturbance(NamedTuple):
     """The guideway profile each row passes over (:mod:`maglev_env.physics.guideway`)."""
 
@@ -138,7 +147,9 @@ def step_row(
     leaves a gap (state taken, code 1 or 2)."""
     mean, end, zero_u, zero_active, offsets, stages, x_next = work
     phases, amplitudes, speed, magnet_x, magnet_side = disturbance
-    disturbed = amplitudes.size > 0 and amplitudes.max() > 0.0
+    disturbed = False
+    for amplitude in amplitudes:
+        disturbed = disturbed or amplitude > 0.0
     row_x, row_force = x[n], force[n]
     for step in range(substeps):
         lag_step(row_force, command[n], decay, ratio, mean, end)
@@ -148,7 +159,7 @@ def step_row(
         u, active = (zero_u, mean) if per_magnet else (mean, zero_active)
         rk4_row(kind, row_x, u, active, offsets, vehicle, n, model, cond, dt, scratch, stages, x_next)
         row_force[:] = end
-        if not np.all(np.isfinite(x_next)):
+        if not all_finite(x_next):
             failure[n] = NON_FINITE
             return
         row_x[:] = x_next

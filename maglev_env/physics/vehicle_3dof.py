@@ -204,7 +204,7 @@ def _rhs_kernel(
             x[n],
             u[0 if u.shape[0] == 1 else n],
             active[0 if active.shape[0] == 1 else n],
-            offsets[0 if offsets.shape[0] == 1 else n].reshape(4, -1),
+            offsets[0 if offsets.shape[0] == 1 else n],
             vehicle,
             0 if one else n,
             model,
@@ -276,14 +276,14 @@ def rhs_3dof(
     """
     x = vehicle.states(x)
     n = len(x)
-    u_rows = kernel_rows(u, n, 3)
+    u_rows = kernel_rows(u, n, (3,))
     out = np.empty_like(x)
     if vehicle.compiled:
         _rhs_kernel(
             x,
             u_rows,
-            kernel_rows(active, n, 4),
-            kernel_rows(gap_offsets, n, 8),
+            kernel_rows(active, n, (4,)),
+            kernel_rows(gap_offsets, n, (4, 2)),
             vehicle.kernel_vehicle,
             vehicle.kernel_model(),
             vehicle.kernel_conditions,

@@ -273,7 +273,7 @@ def _rhs_kernel(
             x[n],
             u[0 if u.shape[0] == 1 else n],
             active[0 if active.shape[0] == 1 else n],
-            offsets[0 if offsets.shape[0] == 1 else n].reshape(4, -1),
+            offsets[0 if offsets.shape[0] == 1 else n],
             vehicle,
             k,
             model,
@@ -368,14 +368,14 @@ def rhs_5dof(
     (:func:`rhs_row` per row); any other force model is called between the compiled kinematics and loads."""
     x = vehicle.states(x)
     n = len(x)
-    u_rows = kernel_rows(u, n, 5)
+    u_rows = kernel_rows(u, n, (5,))
     out = np.empty_like(x)
     if vehicle.compiled:
         _rhs_kernel(
             x,
             u_rows,
-            kernel_rows(active, n, 8),
-            kernel_rows(gap_offsets, n, 16),
+            kernel_rows(active, n, (8,)),
+            kernel_rows(gap_offsets, n, (4, 4)),
             vehicle.kernel_vehicle,
             vehicle.kernel_model(),
             vehicle.kernel_conditions,
