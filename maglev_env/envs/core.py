@@ -9,7 +9,7 @@ from __future__ import annotations
 import copy
 import dataclasses
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -98,6 +98,21 @@ def draw_params(rng: np.random.Generator, base: CommonParams, spec: dict[str, tu
     if not spec:
         return base
     return dataclasses.replace(base, **{name: float(rng.uniform(lo, hi)) for name, (lo, hi) in spec.items()})
+
+
+class AgentStep(NamedTuple):
+    """What :meth:`TaskBatch.advance` returns, one row per environment."""
+
+    x: Array
+    """New states ``(N, nx)``."""
+    force: Array
+    """New actuator forces ``(N, nu)``."""
+    failure: Array
+    """``(N,)`` index into :data:`FAILURES` (0: the episode goes on)."""
+    substeps: Array
+    """``(N,)`` physics steps completed (fewer than ``substeps`` where a row failed)."""
+    observation: Array
+    """``(N, 2 nq)`` float32 observation of the new states (before sensor noise and delay)."""
 
 
 class TaskBatch:
@@ -192,11 +207,11 @@ class TaskBatch:
 
     def advance(
         self, x: Array, force: Array, action: Array, time: Array | None = None, phases: Array | None = None
-    ) -> tuple[Array, Array, Array, Array]:
+    ) -> AgentStep:
         """One agent step of every row: ``substeps`` RK4 steps with the actuators following the command.
 
-        Returns the new state and actuator forces, the failure code (index into :data:`FAILURES`) and the
-        number of physics steps each row completed; a row that fails stops where it failed. Compiled in one
+        Returns the new states, actuator forces, failure codes, the physics steps each row completed and the
+        new observations (:class:`AgentStep`); a row that fails stops where it failed. Compiled in one
         call (:func:`~maglev_env.physics.stepping.agent_step`) for the registered force models; a custom
         :class:`~maglev_env.forces.base.ForceModel` runs the same scheme substep by substep from Python.
         """
@@ -226,9 +241,9 @@ class TaskBatch:
             )
         else:
             x, force, failure, done_steps = self._advance_python(x, force, command, time, phases if disturbed else None)
-        envelope = (failure == 0) & outside_envelope(self.observe(x), config)
-        failure[envelope] = 4
-        return x, force, failure, done_steps
+        observation = self.observe(x)
+        failure[(failure == 0) & outside_envelope(observation, config)] = 4
+        return AgentStep(x, force, failure, done_steps, observation)
 
     def _advance_python(
         self, x: Array, force: Array, command: Array, time: Array, phases: Array | None

@@ -20,7 +20,8 @@ from maglev_env.envs.task import OBSERVATION_BOUND, DelayLine, reward_terms
 
 
 def validated_action(action: Any, shape: tuple[int, ...]) -> np.ndarray:
-    """Float64 copy of ``action`` clipped to [-1, 1]; ``ValueError`` for a wrong shape, dtype or NaN."""
+    """Float64 copy of ``action`` (one env's, or a vector env's batch) clipped to [-1, 1]; ``ValueError`` for a
+    wrong shape, dtype or NaN."""
     array = np.asarray(action)
     if array.dtype.kind not in "fiu":
         raise ValueError(
@@ -28,9 +29,13 @@ def validated_action(action: Any, shape: tuple[int, ...]) -> np.ndarray:
         )
     if array.shape != shape:
         raise ValueError(f"action has shape {array.shape}; expected {shape}")
-    if not np.all(np.isfinite(array)):
-        raise ValueError(f"action holds NaN or infinite values: {array!r}; expected finite values in [-1, 1]")
-    return np.clip(array.astype(np.float64), -1.0, 1.0)
+    finite = np.isfinite(array)
+    if not finite.all():
+        where = f" in rows {np.flatnonzero(~finite.all(axis=-1)).tolist()}" if array.ndim > 1 else f": {array!r}"
+        raise ValueError(f"action holds NaN or infinite values{where}; expected finite values in [-1, 1]")
+    out = array.astype(np.float64)
+    np.maximum(out, -1.0, out=out)
+    return np.minimum(out, 1.0, out=out)
 
 
 def initial_offset(rng: np.random.Generator, task: TaskBatch, row: int, options: dict[str, Any] | None) -> np.ndarray:
@@ -153,8 +158,10 @@ class MaglevEnv(gym.Env):
         """The true physical state ``(n_state,)`` (SI; the equilibrium is ``x_eq[0]``), a copy."""
         return self._x[0].copy()
 
-    def _observation(self) -> np.ndarray:
-        observed = self.task.observe(self._x)
+    def _observation(self, observed: np.ndarray | None = None) -> np.ndarray:
+        """What the agent sees of the true ``observed`` (default: observe the current state): with sensor
+        noise and latency."""
+        observed = self.task.observe(self._x) if observed is None else observed
         if self.config.observation_noise > 0.0:
             noise = self.np_random.normal(0.0, self.config.observation_noise, observed.shape)
             observed = np.clip(observed + noise, -OBSERVATION_BOUND, OBSERVATION_BOUND).astype(np.float32)
@@ -217,12 +224,12 @@ class MaglevEnv(gym.Env):
     def step(self, action: Any):
         a = validated_action(action, self.action_space.shape)
         time = np.array([self._substeps_done * self.config.physics_dt])
-        self._x, self._force, failure, steps = self.task.advance(
-            self._x, self._force, a[np.newaxis], time, self._phases
-        )
-        self._substeps_done += int(steps[0])
+        result = self.task.advance(self._x, self._force, a[np.newaxis], time, self._phases)
+        self._x, self._force = result.x, result.force
+        self._substeps_done += int(result.substeps[0])
         self._record()
-        terms = reward_terms(self.task.observe(self._x), a[np.newaxis], failure, self.config)
+        terms = reward_terms(result.observation, a[np.newaxis], result.failure, self.config)
         reward = float(sum(v[0] for v in terms.values()))
-        code = int(failure[0])
-        return self._observation(), reward, code > 0, False, self._info(FAILURES[code] if code else None, terms)
+        code = int(result.failure[0])
+        info = self._info(FAILURES[code] if code else None, terms)
+        return self._observation(result.observation), reward, code > 0, False, info

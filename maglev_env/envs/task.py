@@ -119,20 +119,24 @@ def task_scales(static_gap: Array, arms: Array, omega_ref: Array) -> Scales:
 def observe(x: Array, x_eq: Array, scales: Scales) -> Array:
     """``(N, 2 nq)`` float32: scaled displacements then scaled velocities about the equilibrium."""
     nq = scales.displacement.shape[1]
-    dq = (x[:, :nq] - x_eq[:, :nq]) / scales.displacement
-    dv = (x[:, nq:] - x_eq[:, nq:]) / scales.velocity
-    return np.clip(np.hstack([dq, dv]), -OBSERVATION_BOUND, OBSERVATION_BOUND).astype(np.float32)
+    out = np.subtract(x, x_eq)
+    out[:, :nq] /= scales.displacement
+    out[:, nq:] /= scales.velocity
+    np.maximum(out, -OBSERVATION_BOUND, out=out)  # np.clip's wrapper costs more than the clipping
+    np.minimum(out, OBSERVATION_BOUND, out=out)
+    return out.astype(np.float32)
 
 
 def reward_terms(observation: Array, action: Array, failure: Array, config: TaskConfig) -> dict[str, Array]:
     """The quadratic regulation cost, term by term ``(N,)`` (negative: higher is better), and the failure
     penalty where ``failure`` (``(N,)`` codes, 0 = none) is set."""
     nq = observation.shape[1] // 2
-    obs = observation.astype(np.float64)
+    squares = np.square(observation, dtype=np.float64)
+    effort = np.square(action, dtype=np.float64)  # reductions as array methods: np.sum's wrapper costs more
     return {
-        "displacement": -config.weight_displacement * np.sum(obs[:, :nq] ** 2, axis=1),
-        "velocity": -config.weight_velocity * np.sum(obs[:, nq:] ** 2, axis=1),
-        "control": -config.weight_control * np.sum(np.asarray(action, np.float64) ** 2, axis=1),
+        "displacement": -config.weight_displacement * squares[:, :nq].sum(axis=1),
+        "velocity": -config.weight_velocity * squares[:, nq:].sum(axis=1),
+        "control": -config.weight_control * effort.sum(axis=1),
         "failure": np.where(np.asarray(failure) > 0, -config.failure_penalty, 0.0),
     }
 

@@ -99,9 +99,10 @@ class MaglevVectorEnv(VectorEnv):
         self._needs_reset[rows] = False
         self._delay.fill(self.task.observe(self._x)[rows], rows)
 
-    def _observation(self, rows: np.ndarray) -> np.ndarray:
-        """Observations of ``rows`` (noise drawn from each row's own generator, as the single env does)."""
-        observed = self.task.observe(self._x)[rows]
+    def _observation(self, rows: np.ndarray, observed: np.ndarray | None = None) -> np.ndarray:
+        """What the agents of ``rows`` see of their true ``observed`` (default: observe their states), noise
+        drawn from each row's own generator as the single env draws it."""
+        observed = self.task.observe(self._x)[rows] if observed is None else observed
         if self.config.observation_noise > 0.0:
             noise = (
                 np.stack(
@@ -173,17 +174,18 @@ class MaglevVectorEnv(VectorEnv):
                 f"sub-environments {np.flatnonzero(self._needs_reset).tolist()} ended; with autoreset_mode=DISABLED "
                 "reset them first: reset(options={'reset_mask': mask})"
             )
-        a = np.stack([validated_action(actions[i], self.single_action_space.shape) for i in range(self.num_envs)])
+        a = validated_action(actions, self.action_space.shape)
         n = self.num_envs
         resetting = self._needs_reset.copy() if self.autoreset_mode == AutoresetMode.NEXT_STEP else np.zeros(n, bool)
         stepping = np.flatnonzero(~resetting)
         time = self._substeps_done * self.config.physics_dt
-        x, force, failure, steps = self.task.advance(self._x, self._force, a, time, self._phases)
-        self._x[stepping], self._force[stepping] = x[stepping], force[stepping]
-        self._substeps_done[stepping] += steps[stepping]
+        result = self.task.advance(self._x, self._force, a, time, self._phases)
+        self._x[stepping], self._force[stepping] = result.x[stepping], result.force[stepping]
+        self._substeps_done[stepping] += result.substeps[stepping]
         self._elapsed[stepping] += 1
+        failure = result.failure
         failure[resetting] = 0
-        terms = reward_terms(self.task.observe(self._x), a, failure, self.config)
+        terms = reward_terms(result.observation, a, failure, self.config)
         for value in terms.values():
             value[resetting] = 0.0
         reward = sum(terms.values())
@@ -192,7 +194,7 @@ class MaglevVectorEnv(VectorEnv):
         done = terminated | truncated
         infos = self._infos(failure, terms, ~resetting)
         observation = np.zeros((n, self.single_observation_space.shape[0]), np.float32)
-        observation[stepping] = self._observation(stepping)
+        observation[stepping] = self._observation(stepping, result.observation[stepping])
         if resetting.any():
             rows = np.flatnonzero(resetting)
             self._reset_rows(rows, None)

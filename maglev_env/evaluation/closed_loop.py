@@ -38,7 +38,7 @@ def discrete_plant(task: Any, row: int = 0) -> tuple[Array, Array]:
     batch = task.select([row] * 2 * n_in)
     x = batch.x_eq + perturbed[:, :nx]
     force, action = perturbed[:, nx : nx + nu], perturbed[:, nx + nu :]
-    x_next, f_next, failure, _ = batch.advance(x, force, action)
+    x_next, f_next, failure, *_ = batch.advance(x, force, action)
     if failure.any():
         raise RuntimeError("the linearisation step left the equilibrium's neighbourhood; this is a bug")
     out = np.hstack([x_next - batch.x_eq, f_next])  # (2 n_in, nx + nu)

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.interpolate import RectBivariateSpline
 
-from maglev_env._jit import inline_kernel, kernel
+from maglev_env._jit import kernel, row_kernel
 from maglev_env.forces.base import Array
 
 DEGREE = 3
@@ -25,7 +25,7 @@ SAMPLES = np.linspace(0.0, 1.0, DEGREE + 1)
 """Where each cell's polynomial is sampled (cell coordinates) to find its coefficients."""
 
 
-@inline_kernel
+@row_kernel
 def locate(breaks: Array, inv_width: Array, uniform: float, x: float) -> tuple[int, float, float]:
     """Cell ``i`` holding ``x`` (clamped to the table), ``x``'s coordinate ``t`` in it (0 to 1) and the cell's
     ``1 / width``; ``uniform`` is ``1 / spacing`` of an evenly spaced table (0: search)."""
@@ -45,7 +45,7 @@ def locate(breaks: Array, inv_width: Array, uniform: float, x: float) -> tuple[i
     return i, (x - breaks[i]) * inv_width[i], inv_width[i]
 
 
-@kernel
+@row_kernel
 def cell_values(
     coefficients: Array, i: int, j: int, k: int, t: float, u: float, scale_h: float, scale_g: float
 ) -> tuple[float, float, float, float, float, float]:

@@ -30,7 +30,7 @@ from dataclasses import asdict, dataclass, fields
 
 import numpy as np
 
-from maglev_env._jit import inline_kernel, kernel
+from maglev_env._jit import kernel, row_kernel
 from maglev_env.forces.base import Array, ForceConditions, MagnetForces
 from maglev_env.forces.bicubic import cell_values, locate
 from maglev_env.forces.static_map import SplineForceMap
@@ -117,7 +117,7 @@ SPEED, FACTOR, DRAG_RATIO, H_REF, G_REF, CIRCULATION, LIFT_LAG, GUIDANCE_LAG = r
 """Columns of the stacked conditions ``(R, 8)``: the fields of :class:`ForceConditions`, in order."""
 
 
-@inline_kernel
+@row_kernel
 def quasi_static_point(
     breaks_h: Array,
     inv_h: Array,
@@ -179,7 +179,7 @@ def quasi_static_point(
     return lift, guidance, l_h, l_g, g_h, g_g, table_drag
 
 
-@inline_kernel
+@row_kernel
 def magnet_forces_point(
     breaks_h: Array,
     inv_h: Array,
@@ -367,8 +367,8 @@ class EDSForceModel:
     def kernel_data(self) -> tuple[tuple, Array, Array]:
         """``(splines, switches, constants)``: the model as the compiled kernels take it (with conditions
         from :func:`stack_conditions`); rebuilt when ``terms`` or ``drag_model`` change."""
-        key = (self.terms, self.drag_model)
-        if getattr(self, "_kernel_key", None) != key:
+        key = getattr(self, "_kernel_key", None)
+        if key is None or key[0] is not self.terms or key[1] != self.drag_model:  # terms are frozen: identity
             t = self.terms
             edge = t.edge_fraction > 0.0
             switches = np.array(
@@ -384,7 +384,7 @@ class EDSForceModel:
             offset = math.log(t.edge_fraction / (t.edge_saturation - t.edge_fraction)) if edge else 0.0
             constants = np.array([t.edge_saturation, t.edge_gap, t.edge_length, offset])
             self._kernel_data = (self.static_map.spline_data, switches, constants)
-            self._kernel_key = key
+            self._kernel_key = (self.terms, self.drag_model)
         return self._kernel_data
 
     def _points(self, cond: ForceConditions, *gaps: Array) -> tuple[tuple[int, ...], int, list[Array]]:

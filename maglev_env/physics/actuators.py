@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from maglev_env._jit import kernel
+from maglev_env._jit import row_kernel
 from maglev_env.forces.base import Array
 
 
@@ -19,7 +19,7 @@ def lag_coefficients(dt: float, lag: float) -> tuple[float, float]:
     return decay, (lag / dt) * (1.0 - decay)
 
 
-@kernel
+@row_kernel
 def lag_step(force: Array, command: Array, decay: float, ratio: float, mean: Array, end: Array) -> None:
     """Exact solution of ``lag f_dot + f = command`` over one step with the command held, for each actuator:
     ``end = c + (f - c) decay``, ``mean = c + (f - c) ratio`` (the force averaged over the step, what an

@@ -9,7 +9,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from maglev_env._jit import inline_kernel, kernel
+from maglev_env._jit import kernel, row_kernel
 from maglev_env.forces.base import Array, ForceConditions, ForceModel
 from maglev_env.forces.model import EDSForceModel, magnet_forces_point, stack_conditions
 from maglev_env.params import CommonParams, ParameterError
@@ -133,7 +133,7 @@ def vehicle_scratch(n_magnets: int) -> tuple:
     )
 
 
-@kernel
+@row_kernel
 def magnet_loads_row(gaps: Array, offsets: Array, active: Array, model: tuple, cond: Array, k: int, out: Array) -> None:
     """Forces on every magnet of one row, ``out (3, n)`` = lift, guidance, drag: the force model at the gaps
     ``(4, n)`` closed by the guideway's ``offsets (4, n)``, plus the actuators' lift and guidance ``active
@@ -161,7 +161,7 @@ def magnet_loads_row(gaps: Array, offsets: Array, active: Array, model: tuple, c
         out[0, m], out[1, m], out[2, m] = lift + active[m], guidance + active[n + m], drag
 
 
-@inline_kernel
+@row_kernel
 def gap_event(h: Array, g: Array, limits: Array) -> int:
     """0 in range, 1 contact (a gap below the force map's smallest), 2 a gap beyond the map, for one row's
     gaps ``(n,)``; ``limits`` = (h_min, h_max, g_min, g_max)."""

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from maglev_env._jit import kernel
+from maglev_env._jit import kernel, row_kernel
 from maglev_env.forces.base import Array
 
 IRREGULARITY_WAVELENGTHS = np.geomspace(1.0, 30.0, 12)
@@ -24,7 +24,7 @@ def irregularity_amplitudes(rms: float) -> Array:
     return rms * shape
 
 
-@kernel
+@row_kernel
 def irregularity_row(
     phases: Array, amplitudes: Array, speed: float, time: float, magnet_x: Array, magnet_side: Array, out: Array
 ) -> None:

@@ -14,7 +14,7 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from maglev_env._jit import inline_kernel, kernel, parallel_kernel
+from maglev_env._jit import kernel, parallel_kernel, row_kernel
 from maglev_env.forces.base import Array
 from maglev_env.physics import vehicle_3dof, vehicle_5dof
 from maglev_env.physics.actuators import lag_coefficients, lag_step
@@ -29,7 +29,7 @@ NON_FINITE = 3
 """Failure code of a row whose state stopped being finite (``maglev_env.envs.core.FAILURES``)."""
 
 
-@kernel
+@row_kernel
 def rhs_row(
     kind: int,
     x: Array,
@@ -50,17 +50,18 @@ def rhs_row(
         vehicle_5dof.rhs_row(x, u, active, offsets, vehicle, k, model, cond, scratch, out)
 
 
-@kernel
+@row_kernel
 def event_row(kind: int, x: Array, vehicle: tuple, k: int, limits: Array, scratch: tuple) -> int:
     """:func:`~maglev_env.physics.common.gap_event` of one state."""
     if kind == THREE_DOF:
-        gaps = vehicle_3dof.state_gaps_row(x, vehicle, k, scratch)
+        vehicle_3dof.state_gaps_row(x, vehicle, k, scratch)
     else:
-        gaps = vehicle_5dof.state_gaps_row(x, vehicle, k, scratch)
+        vehicle_5dof.state_gaps_row(x, vehicle, k, scratch)
+    gaps = scratch[3]
     return gap_event(gaps[0], gaps[1], limits)
 
 
-@kernel
+@row_kernel
 def rk4_row(
     kind: int,
     x: Array,
@@ -94,7 +95,7 @@ def rk4_row(
         out[i] = x[i] + (dt / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
 
-@inline_kernel
+@row_kernel
 def all_finite(x: Array) -> bool:
     """Whether every entry of ``x`` is finite (without numpy's temporary array)."""
     for value in x:  # noqa: SIM110 (numba compiles no generator expressions)
@@ -118,7 +119,7 @@ class Disturbance(NamedTuple):
     """``(n_magnets,)`` 0 left, 1 right."""
 
 
-@kernel
+@row_kernel
 def step_row(
     kind: int,
     n: int,
@@ -158,11 +159,13 @@ def step_row(
             irregularity_row(phases[n], amplitudes, speed[n, 0], midpoint, magnet_x[n], magnet_side, offsets)
         u, active = (zero_u, mean) if per_magnet else (mean, zero_active)
         rk4_row(kind, row_x, u, active, offsets, vehicle, n, model, cond, dt, scratch, stages, x_next)
-        row_force[:] = end
+        for i in range(row_force.size):
+            row_force[i] = end[i]
         if not all_finite(x_next):
             failure[n] = NON_FINITE
             return
-        row_x[:] = x_next
+        for i in range(row_x.size):
+            row_x[i] = x_next[i]
         done[n] += 1
         code = event_row(kind, row_x, vehicle, n, limits, scratch)
         if code > 0:

@@ -36,7 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
-from maglev_env._jit import inline_kernel, kernel
+from maglev_env._jit import kernel, row_kernel
 from maglev_env.forces.base import Array, ForceConditions, MagnetForces
 from maglev_env.forces.model import EDSForceModel
 from maglev_env.forces.registry import resolve_force_model
@@ -111,7 +111,7 @@ class Vehicle3DOF(RigidVehicle):
         return np.stack([left, right], axis=1)
 
 
-@inline_kernel
+@row_kernel
 def gaps_row(x: Array, h0: float, g0: float, a: float, b: float, out: Array) -> None:
     """``out (4, 2)``: h, g, h_rate, g_rate of both magnets of one state (the module docstring's exact
     kinematics); ``a``, ``b``: the magnets' depth below and half-span beside the c.g."""
@@ -127,7 +127,7 @@ def gaps_row(x: Array, h0: float, g0: float, a: float, b: float, out: Array) -> 
     out[3, 0], out[3, 1] = gr_common + dy + a * c * dphi, gr_common - dy - a * c * dphi
 
 
-@inline_kernel
+@row_kernel
 def generalized_row(phi: float, magnet: Array, a: float, b: float, out: Array) -> None:
     """Heave force, slip force and roll moment ``out (3,)`` of the magnet forces ``magnet`` (lift, guidance,
     ...) x (magnet 1, 2), by virtual work."""
@@ -142,7 +142,7 @@ def generalized_row(phi: float, magnet: Array, a: float, b: float, out: Array) -
     out[2] = (arm_y1 * fz1 - arm_z1 * fy1) + (arm_y2 * fz2 - arm_z2 * fy2)
 
 
-@inline_kernel
+@row_kernel
 def newton_row(x: Array, generalized: Array, u: Array, vehicle: tuple, k: int, out: Array) -> None:
     """Newton-Euler in the plane (module docstring) for one row, ``out (6,)``."""
     mass, inertia, damping, gravity = vehicle[0], vehicle[1], vehicle[2], vehicle[3]
@@ -153,7 +153,7 @@ def newton_row(x: Array, generalized: Array, u: Array, vehicle: tuple, k: int, o
     out[5] = (generalized[2] - damping[k, 2] * x[5] + u[2]) / inertia[k, 0]
 
 
-@inline_kernel
+@row_kernel
 def arms(vehicle: tuple, k: int) -> tuple[float, float]:
     """(a, b): the magnets' depth below and half-span beside the c.g., from their body positions
     (0, -b, -a) and (0, +b, -a)."""
@@ -161,16 +161,14 @@ def arms(vehicle: tuple, k: int) -> tuple[float, float]:
     return -positions[k, 0, 2], positions[k, 1, 1]
 
 
-@inline_kernel
-def state_gaps_row(x: Array, vehicle: tuple, k: int, scratch: tuple) -> Array:
-    """Gaps of one state, left in ``scratch``; returns them ``(4, 2)``."""
-    gaps = scratch[3]
+@row_kernel
+def state_gaps_row(x: Array, vehicle: tuple, k: int, scratch: tuple) -> None:
+    """Gaps of one state, into ``scratch[3]`` ``(4, 2)``."""
     a, b = arms(vehicle, k)
-    gaps_row(x, vehicle[4][k, 0], vehicle[4][k, 1], a, b, gaps)
-    return gaps
+    gaps_row(x, vehicle[4][k, 0], vehicle[4][k, 1], a, b, scratch[3])
 
 
-@kernel
+@row_kernel
 def rhs_row(
     x: Array,
     u: Array,
@@ -186,8 +184,8 @@ def rhs_row(
     """The whole equations of motion of one row, ``out (6,)``: gaps, the force model at both magnets,
     virtual work and Newton-Euler (vehicle row ``k``: :class:`~maglev_env.physics.common.KernelVehicle`)."""
     magnet, generalized = scratch[4], scratch[5][0]
-    gaps = state_gaps_row(x, vehicle, k, scratch)
-    magnet_loads_row(gaps, offsets, active, model, cond, k, magnet)
+    state_gaps_row(x, vehicle, k, scratch)
+    magnet_loads_row(scratch[3], offsets, active, model, cond, k, magnet)
     a, b = arms(vehicle, k)
     generalized_row(x[2], magnet, a, b, generalized)
     newton_row(x, generalized, u, vehicle, k, out)

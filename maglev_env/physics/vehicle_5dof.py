@@ -46,7 +46,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from maglev_env._jit import inline_kernel, kernel
+from maglev_env._jit import kernel, row_kernel
 from maglev_env.forces.base import Array, ForceConditions, ForceModel, MagnetForces
 from maglev_env.forces.registry import resolve_force_model
 from maglev_env.params import Vehicle5DOFParams
@@ -112,7 +112,7 @@ class Vehicle5DOF(RigidVehicle):
         return np.hstack([self.z0, self.y0])
 
 
-@inline_kernel
+@row_kernel
 def _fill_direction_cosines(phi: float, theta: float, psi: float, out: Array) -> None:
     """``[l]`` of Eq. (3) for one set of ZYX Euler angles, into ``out (3, 3)``."""
     sf, cf = np.sin(phi), np.cos(phi)
@@ -156,7 +156,7 @@ class Kinematics(NamedTuple):
     """Magnet velocities in guideway axes (N, 4, 3)."""
 
 
-@inline_kernel
+@row_kernel
 def kinematics_row(x: Array, r_body: Array, k: int, l_mat: Array, displacement: Array, velocity: Array) -> None:
     """Rigid-body kinematics of one state ``x (10,)``: ``[l]``, the magnets' displacements ``R_g = [l] r +
     (0, y, z) - r`` and velocities ``[l](V + Omega x r)`` in guideway axes (``r_body[k]``: body positions)."""
@@ -176,7 +176,7 @@ def kinematics_row(x: Array, r_body: Array, k: int, l_mat: Array, displacement: 
         displacement[m, 2] += x[0]
 
 
-@inline_kernel
+@row_kernel
 def gaps_row(displacement: Array, velocity: Array, z0: float, y0: float, out: Array) -> None:
     """Local gaps of one row's magnets from their motion, ``out (4, 4)`` = h, g, h_dot, g_dot:
     ``h = z0 - dz``, ``g = y0 +- dy`` (+ for the left magnets, whose wall is to their left)."""
@@ -187,7 +187,7 @@ def gaps_row(displacement: Array, velocity: Array, z0: float, y0: float, out: Ar
         out[3, m] = WALL_SIDE[m] * velocity[m, 1]
 
 
-@inline_kernel
+@row_kernel
 def loads_row(l_mat: Array, magnet: Array, r_body: Array, k: int, force: Array, moment: Array) -> None:
     """Sum of the magnets' forces ``magnet (3, 4)`` (lift, guidance, drag) moved to vehicle axes (``[l]^T
     F``), and their moments about the c.g., into ``force`` and ``moment (3,)``."""
@@ -209,7 +209,7 @@ def loads_row(l_mat: Array, magnet: Array, r_body: Array, k: int, force: Array, 
         moment[2] += rx * fy - ry * fx
 
 
-@inline_kernel
+@row_kernel
 def newton_euler_row(
     x: Array, u: Array, l_mat: Array, force: Array, moment: Array, vehicle: tuple, k: int, out: Array
 ) -> None:
@@ -230,16 +230,15 @@ def newton_euler_row(
     out[2], out[3], out[4] = euler_rates(x[2], x[3], p, q, r)
 
 
-@inline_kernel
-def state_gaps_row(x: Array, vehicle: tuple, k: int, scratch: tuple) -> Array:
-    """Kinematics and gaps of one state, left in ``scratch``; returns the gaps ``(4, 4)``."""
+@row_kernel
+def state_gaps_row(x: Array, vehicle: tuple, k: int, scratch: tuple) -> None:
+    """Kinematics and gaps of one state, into ``scratch`` (the gaps ``(4, 4)`` in ``scratch[3]``)."""
     l_mat, displacement, velocity, gaps = scratch[0], scratch[1], scratch[2], scratch[3]
     kinematics_row(x, vehicle[5], k, l_mat, displacement, velocity)
     gaps_row(displacement, velocity, vehicle[4][k, 0], vehicle[4][k, 1], gaps)
-    return gaps
 
 
-@kernel
+@row_kernel
 def rhs_row(
     x: Array,
     u: Array,
@@ -255,8 +254,8 @@ def rhs_row(
     """The whole equations of motion of one row, ``out (10,)``: kinematics, gaps, the force model at every
     magnet, loads and Newton-Euler (vehicle row ``k``: :class:`~maglev_env.physics.common.KernelVehicle`)."""
     l_mat, magnet, loads = scratch[0], scratch[4], scratch[5]
-    gaps = state_gaps_row(x, vehicle, k, scratch)
-    magnet_loads_row(gaps, offsets, active, model, cond, k, magnet)
+    state_gaps_row(x, vehicle, k, scratch)
+    magnet_loads_row(scratch[3], offsets, active, model, cond, k, magnet)
     loads_row(l_mat, magnet, vehicle[5], k, loads[0], loads[1])
     newton_euler_row(x, u, l_mat, loads[0], loads[1], vehicle, k, out)
 
