@@ -32,6 +32,8 @@ class ParameterError(ValueError):
 
 def _check(name: str, value: object, low: float, high: float = math.inf, *, low_open: bool = True) -> None:
     """Raise :class:`ParameterError` unless ``value`` is a finite real number in the interval."""
+    if type(value) is float and value - value == 0.0 and value <= high and (value > low if low_open else value >= low):
+        return  # the common case (a finite float in range), before the general checks: grids validate 10^5
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise ParameterError(name, f"{name} must be a real number, got {value!r}")
     if not math.isfinite(value):
@@ -40,6 +42,24 @@ def _check(name: str, value: object, low: float, high: float = math.inf, *, low_
     if below or value > high:
         left = "(" if low_open else "["
         raise ParameterError(name, f"{name} = {value!r} is out of range; allowed: {left}{low:g}, {high:g}]")
+
+
+def grid_points(base: CommonParams, names: list[str], points: np.ndarray) -> list[CommonParams]:
+    """``base`` with the fields ``names`` set to each row of ``points`` (a sweep's grid), validated as
+    ``dataclasses.replace`` validates them (``__post_init__``) but without its per-call field introspection,
+    which costs more than the checks themselves on a 100 x 100 grid."""
+    cls, fields = type(base), vars(base)
+    unknown = sorted(set(names) - set(fields))
+    if unknown:
+        raise ValueError(f"unknown parameters {unknown}; valid: {sorted(fields)}")
+    out = []
+    for values in points.tolist():
+        point = object.__new__(cls)
+        point.__dict__.update(fields)
+        point.__dict__.update(zip(names, values, strict=True))
+        point.__post_init__()
+        out.append(point)
+    return out
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -3,6 +3,7 @@ equilibrium against scipy's root finder."""
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 import pytest
 import reference_physics as reference
@@ -169,3 +170,21 @@ def test_compiled_force_terms_equal_the_numpy_reference_on_scipys_splines(preset
     expected = reference.ReferenceModel(model).forces(h, g, h_rate, g_rate, vehicle.conditions)
     for a, b in zip(got, expected, strict=True):
         np.testing.assert_allclose(a, b, rtol=1e-10, atol=1e-10 * np.abs(b).max())
+
+
+def test_kernel_caches_are_keyed_by_all_of_the_package_sources(tmp_path, monkeypatch):
+    """numba keys a cached function by its own file, but its machine code holds the kernels it calls: the
+    package's kernels are keyed by every package source instead, so editing a callee's module recompiles
+    its callers (a stale caller crashed once its callee's signature changed)."""
+    from maglev_env import _jit
+    from maglev_env.physics import stepping
+
+    assert type(stepping._step_serial._cache._impl.locator).__name__.startswith("MaglevEnv")
+    assert stepping._step_serial._cache._impl.locator.get_source_stamp() == _jit._package_stamp()
+    outside = numba.njit(cache=True)(lambda v: v + 1.0)  # defined in tests/: numba's own locator
+    assert not type(outside._cache._impl.locator).__name__.startswith("MaglevEnv")
+    (tmp_path / "kernels.py").write_text("x = 1\n")
+    monkeypatch.setattr(_jit, "PACKAGE", tmp_path)
+    before = _jit._package_stamp()
+    (tmp_path / "kernels.py").write_text("x = 2\n")
+    assert _jit._package_stamp() != before

@@ -17,7 +17,7 @@ import numpy as np
 from maglev_env import __version__
 from maglev_env.analysis import claims_3dof, claims_5dof
 from maglev_env.analysis.plots import _pyplot, plot_stability_map, plot_time_histories, save_atomic
-from maglev_env.diagnostics.linearize import linearize
+from maglev_env.diagnostics.linearize import state_matrix
 from maglev_env.forces.registry import read_preset, resolve_force_model
 from maglev_env.io import git_revision, write_text_atomic
 from maglev_env.physics.vehicle_3dof import DEFAULT_PRESET_3DOF, build_vehicle_3dof
@@ -35,7 +35,7 @@ def plot_fig3(model, path: Path, offsets_mm: np.ndarray) -> Path:
         vehicle = build_vehicle_3dof([params] * len(offsets_mm), model)
         x = np.zeros((len(offsets_mm), 6))
         x[:, 1] = offsets_mm * MM
-        a, _ = linearize(vehicle, x)
+        a = state_matrix(vehicle, x)
         growth = np.linalg.eigvals(a).real.max(axis=1)
         ax.plot(offsets_mm, growth, label=f"g0 = {g0:.0f} mm")
     ax.axhline(0.0, color="k", lw=0.8)

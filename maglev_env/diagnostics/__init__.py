@@ -1,7 +1,7 @@
 """Equilibrium, linearisation, eigen-analysis and stability maps."""
 
 from maglev_env.diagnostics.equilibrium import find_equilibrium
-from maglev_env.diagnostics.linearize import linearize, stiffness_matrix
+from maglev_env.diagnostics.linearize import linearize, state_matrix, stiffness_matrix
 from maglev_env.diagnostics.stability import (
     KINDS,
     Mode,
@@ -28,5 +28,6 @@ __all__ = [
     "poles",
     "reports_from_matrices",
     "spectral_abscissa",
+    "state_matrix",
     "stiffness_matrix",
 ]

@@ -39,6 +39,15 @@ def linearize(
     return jac[:, :, :nx], jac[:, :, nx:]
 
 
+def state_matrix(system: BatchedSystem, x0: Array | None = None, *, step: float = DEFAULT_STEP) -> Array:
+    """``A = df/dx (N, nx, nx)`` at ``x0`` with no input: :func:`linearize`'s A without the ``2 nu`` input
+    perturbations (a third fewer rows for the 5-DOF vehicle), for eigen-analyses."""
+    n, nx = system.n_batch, system.nx
+    x0 = np.zeros((n, nx)) if x0 is None else np.asarray(x0, dtype=float).reshape(n, nx)
+    tiled = system.select(np.repeat(np.arange(n), 2 * nx))
+    return _central_differences(tiled.rhs, x0, step)
+
+
 def acceleration_jacobian(system: BatchedSystem, q0: Array, *, step: float = DEFAULT_STEP) -> Array:
     """``d q_ddot / dq (N, nq, nq)`` at rest at the coordinates ``q0 (N, nq)`` (one ``rhs`` call)."""
     n, nq = q0.shape

@@ -12,12 +12,13 @@ The tolerance ``tol = abs_tol + rel_tol |s|`` absorbs the central-difference err
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from maglev_env.diagnostics.linearize import linearize
+from maglev_env.diagnostics.linearize import state_matrix
 from maglev_env.forces.base import Array
 from maglev_env.physics.base import BatchedSystem
 
@@ -28,6 +29,24 @@ REL_TOL = 1.0e-6
 """Tolerance on Re(s) relative to |s|."""
 DOMINANT_FRACTION = 0.3
 """A coordinate is dominant in a mode if its scaled amplitude is at least this fraction of the largest."""
+
+
+PARALLEL_EIG = 2048
+"""Batches of at least this many matrices are eigen-decomposed on all cores (numpy's LAPACK loop releases
+the GIL, so threads over chunks of the batch run in parallel; each matrix is solved alone either way)."""
+
+
+def eig(a: Array) -> tuple[Array, Array]:
+    """``numpy.linalg.eig`` of a batch ``(N, n, n)``, split over the cores for large N (same results)."""
+    a = np.asarray(a, dtype=float)
+    workers = os.cpu_count() or 1
+    if len(a) < PARALLEL_EIG or workers == 1:
+        return np.linalg.eig(a)
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(workers) as pool:
+        parts = list(pool.map(np.linalg.eig, np.array_split(a, workers)))
+    return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
 
 
 def poles(a: Array) -> Array:
@@ -137,13 +156,13 @@ def analyse(system: BatchedSystem, x0: Array | None = None) -> list[StabilityRep
     from maglev_env.diagnostics.equilibrium import find_equilibrium
 
     x0 = find_equilibrium(system) if x0 is None else x0
-    a, _ = linearize(system, x0)
+    a = state_matrix(system, x0)
     return reports_from_matrices(a, system.dof_names, system.dof_scales)
 
 
 def reports_from_matrices(a: Array, dof_names: tuple[str, ...], scales: Array) -> list[StabilityReport]:
     """Per-row :class:`StabilityReport` of state matrices ``A (N, nx, nx)``."""
-    s, vectors = np.linalg.eig(a)
+    s, vectors = eig(a)
     nq = len(dof_names)
     share = participation(vectors, nq, scales)
     kinds = mode_kinds(s)

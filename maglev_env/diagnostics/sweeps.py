@@ -11,11 +11,11 @@ from typing import Any
 import numpy as np
 
 from maglev_env.diagnostics.equilibrium import find_equilibrium
-from maglev_env.diagnostics.linearize import linearize
-from maglev_env.diagnostics.stability import classify, mode_kinds, participation, spectral_abscissa
+from maglev_env.diagnostics.linearize import state_matrix
+from maglev_env.diagnostics.stability import classify, eig, mode_kinds, participation, spectral_abscissa
 from maglev_env.forces.base import Array
 from maglev_env.forces.model import EDSForceModel
-from maglev_env.params import CommonParams, Vehicle3DOFParams, Vehicle5DOFParams
+from maglev_env.params import CommonParams, Vehicle3DOFParams, Vehicle5DOFParams, grid_points
 from maglev_env.physics.base import BatchedSystem
 from maglev_env.physics.vehicle_3dof import build_vehicle_3dof
 from maglev_env.physics.vehicle_5dof import build_vehicle_5dof
@@ -86,11 +86,11 @@ def analyse_grid(
     if not columns or any(c.size == 0 for c in columns):
         raise ValueError("a sweep needs at least one value on every axis")
     grid = np.stack([g.ravel() for g in np.meshgrid(*columns, indexing="ij")], axis=1)
-    rows = [dataclasses.replace(base, **dict(zip(axes, map(float, point), strict=True))) for point in grid]
+    rows = grid_points(base, list(axes), grid)
     build = builder_for(base)
     vehicle = build(rows) if force_model is None else build(rows, force_model)
-    a, _ = linearize(vehicle, find_equilibrium(vehicle))
-    s, vectors = np.linalg.eig(a)
+    a = state_matrix(vehicle, find_equilibrium(vehicle))
+    s, vectors = eig(a)
     return StabilityMap(
         parameter=",".join(axes),
         values=grid[:, 0] if grid.shape[1] == 1 else grid,

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import brentq
 
-from maglev_env.diagnostics.linearize import linearize
+from maglev_env.diagnostics.linearize import state_matrix
 from maglev_env.forces.base import Array
 
 RELATIVE_STEP = 1e-5
@@ -181,7 +181,7 @@ def closed_loop(task: Any, policy: Any, row: int = 0) -> ClosedLoop:
     multipliers = np.linalg.eigvals(phi + coupling)
     # Ideal actuators (no lag) leave dead-beat force states (multiplier 0, s = -inf): not modes; dropped.
     multipliers = multipliers[np.abs(multipliers) > 1e-12]
-    a, _ = linearize(task.vehicle.select([row]), task.x_eq[row : row + 1])
+    a = state_matrix(task.vehicle.select([row]), task.x_eq[row : row + 1])
     dt = task.config.control_dt
     return ClosedLoop(
         open_loop=np.linalg.eigvals(a[0]),

@@ -28,7 +28,9 @@ SAMPLES = np.linspace(0.0, 1.0, DEGREE + 1)
 @row_kernel
 def locate(breaks: Array, inv_width: Array, uniform: float, x: float) -> tuple[int, float, float]:
     """Cell ``i`` holding ``x`` (clamped to the table), ``x``'s coordinate ``t`` in it (0 to 1) and the cell's
-    ``1 / width``; ``uniform`` is ``1 / spacing`` of an evenly spaced table (0: search)."""
+    ``1 / width``; ``uniform`` is ``1 / spacing`` of an evenly spaced table (0: search). NaN gives ``t`` NaN."""
+    if x != x:  # NaN: no cell to find (an index from it would read outside the table); NaN values follow
+        return 0, x, inv_width[0]
     last = breaks.size - 2
     x = min(max(x, breaks[0]), breaks[last + 1])
     if uniform > 0.0:
@@ -127,10 +129,9 @@ class TensorSplines:
     def _cell_polynomials(self, spline: RectBivariateSpline) -> Array:
         """``(I, J, 4, 4)``: each cell's polynomial, from scipy's values at 4 x 4 points of the cell."""
         (breaks_h, inv_h, _), (breaks_g, inv_g, _) = self.h_axis, self.g_axis
-        h = (breaks_h[:-1, np.newaxis] + SAMPLES / inv_h[:, np.newaxis]).ravel()
+        h = (breaks_h[:-1, np.newaxis] + SAMPLES / inv_h[:, np.newaxis]).ravel()  # non-decreasing
         g = (breaks_g[:-1, np.newaxis] + SAMPLES / inv_g[:, np.newaxis]).ravel()
-        hh, gg = np.meshgrid(h, g, indexing="ij")
-        values = spline.ev(hh.ravel(), gg.ravel()).reshape(inv_h.size, DEGREE + 1, inv_g.size, DEGREE + 1)
+        values = spline(h, g, grid=True).reshape(inv_h.size, DEGREE + 1, inv_g.size, DEGREE + 1)
         inverse = np.linalg.inv(np.vander(SAMPLES, DEGREE + 1, increasing=True))  # samples -> power coefficients
         return np.einsum("pa,iajb,qb->ijpq", inverse, values, inverse)
 

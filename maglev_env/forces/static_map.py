@@ -99,7 +99,7 @@ class ForceTable:
         body = [line for line in lines if line.strip() and not line.startswith("#")]
         if len(body) < 2:
             raise ValueError(f"force table {path.name!r} has no header line and data rows")
-        data = np.genfromtxt(body, delimiter=",", names=True, dtype=float)
+        data = _read_columns(body)
         names = data.dtype.names or ()
         missing = [c for c in REQUIRED_COLUMNS if c not in names]
         if missing:
@@ -144,6 +144,19 @@ class ForceTable:
         hh, gg = np.meshgrid(np.asarray(h, float), np.asarray(g, float), indexing="ij")
         lift, guidance = function(hh, gg)
         return cls(h=np.asarray(h, float), g=np.asarray(g, float), lift=lift, guidance=guidance, source=source)
+
+
+def _read_columns(lines: list[str]) -> np.ndarray:
+    """A header line and numeric rows as a structured array: numpy's fast reader, or ``genfromtxt`` (missing
+    fields become NaN, which the table's checks then name) for anything it refuses."""
+    names = [name.strip() for name in lines[0].split(",")]
+    try:
+        values = np.loadtxt(lines[1:], delimiter=",", ndmin=2)
+    except ValueError:
+        return np.genfromtxt(lines, delimiter=",", names=True, dtype=float)
+    if values.shape[1] != len(names) or len(set(names)) != len(names):
+        return np.genfromtxt(lines, delimiter=",", names=True, dtype=float)
+    return np.rec.fromarrays(values.T, names=names)
 
 
 FORCES, POTENTIAL, FORCES_AND_POTENTIAL, DRAG = slice(0, 2), slice(2, 3), slice(0, 3), slice(3, 4)

@@ -295,7 +295,7 @@ class RigidVehicle:
         index = np.arange(self.n_batch)[rows]
         return dataclasses.replace(
             self,
-            params=tuple(self.params[i] for i in index),  # type: ignore[attr-defined]
+            params=tuple(map(self.params.__getitem__, index.tolist())),  # type: ignore[attr-defined]
             conditions=ForceConditions(*(c[index] for c in self.conditions)),  # type: ignore[attr-defined]
             **{name: getattr(self, name)[index] for name in self.batched_fields},
         )

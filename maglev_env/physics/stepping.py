@@ -25,6 +25,9 @@ THREE_DOF, FIVE_DOF = 3, 5
 """Vehicle kinds (``kernel_kind`` of the vehicle classes)."""
 PARALLEL_ROWS = 32
 """Batches of at least this many rows step on all cores."""
+PARALLEL_RHS_ROWS = 2048
+"""Batches of at least this many rows evaluate one ``rhs`` on all cores (a row's rhs is ~40x cheaper than
+its agent step, so the threads' start-up needs more rows to pay)."""
 NON_FINITE = 3
 """Failure code of a row whose state stopped being finite (``maglev_env.envs.core.FAILURES``)."""
 
@@ -265,7 +268,7 @@ def _step_parallel(
     for n in numba.prange(x.shape[0]):
         step_row(
             kind,
-            n,
+            np.int64(n),  # see _rhs_parallel
             per_magnet,
             x,
             force,
@@ -285,6 +288,84 @@ def _step_parallel(
             vehicle_scratch(n_magnets),
             step_work(x.shape[1], nq, force.shape[1], n_magnets),
         )
+
+
+@row_kernel
+def batch_row(
+    kind: int,
+    n: int,
+    x: Array,
+    u: Array,
+    active: Array,
+    offsets: Array,
+    vehicle: tuple,
+    model: tuple,
+    cond: Array,
+    scratch: tuple,
+    out: Array,
+) -> None:
+    """Row ``n`` of a batched rhs (inputs and vehicle: one row for all or one per state)."""
+    rhs_row(
+        kind,
+        x[n],
+        u[min(n, u.shape[0] - 1)],
+        active[min(n, active.shape[0] - 1)],
+        offsets[min(n, offsets.shape[0] - 1)],
+        vehicle,
+        min(n, vehicle[0].shape[0] - 1),
+        model,
+        cond,
+        scratch,
+        out[n],
+    )
+
+
+@kernel
+def _rhs_serial(kind, x, u, active, offsets, vehicle, model, cond, out):
+    scratch = vehicle_scratch(vehicle[5].shape[1])
+    for n in range(x.shape[0]):
+        batch_row(kind, n, x, u, active, offsets, vehicle, model, cond, scratch, out)
+
+
+@parallel_kernel
+def _rhs_parallel(kind, x, u, active, offsets, vehicle, model, cond, out):
+    mass, inertia, damping, gravity, design_gaps, positions = vehicle  # see _step_parallel
+    (breaks_h, inv_h, uniform_h, breaks_g, inv_g, uniform_g, coefficients), switches, constants = model
+    for n in numba.prange(x.shape[0]):
+        batch_row(
+            kind,
+            np.int64(n),  # a parallel loop's index is unsigned: min(n, rows - 1) would promote it to a float
+            x,
+            u,
+            active,
+            offsets,
+            KernelVehicle(mass, inertia, damping, gravity, design_gaps, positions),
+            ((breaks_h, inv_h, uniform_h, breaks_g, inv_g, uniform_g, coefficients), switches, constants),
+            cond,
+            vehicle_scratch(positions.shape[1]),
+            out,
+        )
+
+
+def vehicle_rhs(vehicle, x: Array, u: Array, active: Array, offsets: Array) -> Array:
+    """The compiled equations of motion of every row (``vehicle.compiled``): ``x (N, nx)`` and the kernels'
+    rows of generalised inputs ``u``, actuator forces ``active (., 2 n_magnets)`` and guideway offsets
+    ``offsets (., 4, n_magnets)`` (one row or N). On all cores from :data:`PARALLEL_RHS_ROWS` rows (stability
+    maps and linearisations evaluate 10^5 rows at once)."""
+    out = np.empty_like(x)
+    run = _rhs_parallel if len(x) >= PARALLEL_RHS_ROWS else _rhs_serial
+    run(
+        vehicle.kernel_kind,
+        x,
+        u,
+        active,
+        offsets,
+        vehicle.kernel_vehicle,
+        vehicle.kernel_model(),
+        vehicle.kernel_conditions,
+        out,
+    )
+    return out
 
 
 def agent_step(

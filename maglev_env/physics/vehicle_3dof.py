@@ -52,7 +52,6 @@ from maglev_env.physics.common import (
     magnet_loads_row,
     offset_gaps,
     structural_damping,
-    vehicle_scratch,
 )
 from maglev_env.state import DOF_3DOF
 
@@ -192,27 +191,6 @@ def rhs_row(
 
 
 @kernel
-def _rhs_kernel(
-    x: Array, u: Array, active: Array, offsets: Array, vehicle: tuple, model: tuple, cond: Array, out: Array
-) -> None:
-    scratch = vehicle_scratch(2)
-    one = vehicle[0].shape[0] == 1
-    for n in range(x.shape[0]):
-        rhs_row(
-            x[n],
-            u[0 if u.shape[0] == 1 else n],
-            active[0 if active.shape[0] == 1 else n],
-            offsets[0 if offsets.shape[0] == 1 else n],
-            vehicle,
-            0 if one else n,
-            model,
-            cond,
-            scratch,
-            out[n],
-        )
-
-
-@kernel
 def _gaps_kernel(x: Array, vehicle: tuple, out: Array) -> None:
     for n in range(x.shape[0]):
         k = n if vehicle[0].shape[0] > 1 else 0
@@ -275,19 +253,11 @@ def rhs_3dof(
     x = vehicle.states(x)
     n = len(x)
     u_rows = kernel_rows(u, n, (3,))
-    out = np.empty_like(x)
     if vehicle.compiled:
-        _rhs_kernel(
-            x,
-            u_rows,
-            kernel_rows(active, n, (4,)),
-            kernel_rows(gap_offsets, n, (4, 2)),
-            vehicle.kernel_vehicle,
-            vehicle.kernel_model(),
-            vehicle.kernel_conditions,
-            out,
-        )
-        return out
+        from maglev_env.physics.stepping import vehicle_rhs  # (stepping imports this module)
+
+        return vehicle_rhs(vehicle, x, u_rows, kernel_rows(active, n, (4,)), kernel_rows(gap_offsets, n, (4, 2)))
+    out = np.empty_like(x)
     forces = magnet_forces_3dof(x, vehicle, gap_offsets)
     if active is not None:
         forces = forces._replace(lift=forces.lift + active[:, 0], guidance=forces.guidance + active[:, 1])

@@ -61,7 +61,6 @@ from maglev_env.physics.common import (
     magnet_loads_row,
     offset_gaps,
     structural_damping,
-    vehicle_scratch,
 )
 from maglev_env.state import DOF_5DOF
 
@@ -261,28 +260,6 @@ def rhs_row(
 
 
 @kernel
-def _rhs_kernel(
-    x: Array, u: Array, active: Array, offsets: Array, vehicle: tuple, model: tuple, cond: Array, out: Array
-) -> None:
-    scratch = vehicle_scratch(vehicle[5].shape[1])
-    one = vehicle[0].shape[0] == 1
-    for n in range(x.shape[0]):
-        k = 0 if one else n
-        rhs_row(
-            x[n],
-            u[0 if u.shape[0] == 1 else n],
-            active[0 if active.shape[0] == 1 else n],
-            offsets[0 if offsets.shape[0] == 1 else n],
-            vehicle,
-            k,
-            model,
-            cond,
-            scratch,
-            out[n],
-        )
-
-
-@kernel
 def _kinematics_kernel(x: Array, r_body: Array, l_mat: Array, displacement: Array, velocity: Array) -> None:
     for n in range(x.shape[0]):
         kinematics_row(x[n], r_body, n if r_body.shape[0] > 1 else 0, l_mat[n], displacement[n], velocity[n])
@@ -368,19 +345,11 @@ def rhs_5dof(
     x = vehicle.states(x)
     n = len(x)
     u_rows = kernel_rows(u, n, (5,))
-    out = np.empty_like(x)
     if vehicle.compiled:
-        _rhs_kernel(
-            x,
-            u_rows,
-            kernel_rows(active, n, (8,)),
-            kernel_rows(gap_offsets, n, (4, 4)),
-            vehicle.kernel_vehicle,
-            vehicle.kernel_model(),
-            vehicle.kernel_conditions,
-            out,
-        )
-        return out
+        from maglev_env.physics.stepping import vehicle_rhs  # (stepping imports this module)
+
+        return vehicle_rhs(vehicle, x, u_rows, kernel_rows(active, n, (8,)), kernel_rows(gap_offsets, n, (4, 4)))
+    out = np.empty_like(x)
     kinematics = kinematics_5dof(x, vehicle)
     force, moment = body_loads_5dof(x, vehicle, active, gap_offsets, kinematics)
     _newton_euler_kernel(x, u_rows, kinematics.l_mat, force, moment, vehicle.kernel_vehicle, out)
