@@ -107,7 +107,7 @@ def test_rows_that_fail_mid_step_stop_where_the_python_scheme_stops(vehicle):
 
 def test_all_cores_give_the_numbers_of_one():
     """A batch large enough for the parallel loop steps to the bit as its rows do one at a time."""
-    n = stepping.PARALLEL_ROWS + 3
+    n = max(stepping.PARALLEL_ROWS, 12)
     params = [Vehicle5DOFParams(zc=0.003 * (i % 3), speed=30.0 + i % 5) for i in range(n)]
     task = TaskBatch("5dof", params, TaskConfig(irregularity=2e-4), None)
     x, force, action, phases = start(task)

@@ -23,8 +23,9 @@ from maglev_env.physics.guideway import irregularity_row
 
 THREE_DOF, FIVE_DOF = 3, 5
 """Vehicle kinds (``kernel_kind`` of the vehicle classes)."""
-PARALLEL_ROWS = 32
-"""Batches of at least this many rows step on all cores."""
+PARALLEL_ROWS = 2
+"""Batches of at least this many rows step on all cores (measured on 2 cores: 1.4x at 4 rows, 1.7x at 16;
+a row's agent step is ~40 us, far above the threads' start-up)."""
 PARALLEL_RHS_ROWS = 2048
 """Batches of at least this many rows evaluate one ``rhs`` on all cores (a row's rhs is ~40x cheaper than
 its agent step, so the threads' start-up needs more rows to pay)."""
