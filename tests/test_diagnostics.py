@@ -86,3 +86,29 @@ def test_stability_map_rejects_unknown_parameters(dipole_full):
         stability_map(Vehicle3DOFParams(), "banana", [1.0], dipole_full)
     with pytest.raises(ValueError, match="h0"):
         stability_map(Vehicle3DOFParams(), "h0", [-1.0], dipole_full)
+
+
+def test_batched_helpers_of_the_stability_maps_equal_the_plain_ones():
+    """The threaded eig, the input-free state matrix and the fast grid points give exactly what numpy's
+    eig, linearize's A and dataclasses.replace give."""
+    import dataclasses
+
+    from maglev_env.diagnostics.linearize import linearize, state_matrix
+    from maglev_env.diagnostics.stability import PARALLEL_EIG, eig
+    from maglev_env.params import ParameterError, Vehicle5DOFParams, grid_points
+    from maglev_env.physics import build_vehicle_5dof
+
+    a = np.random.default_rng(3).normal(size=(PARALLEL_EIG + 7, 6, 6))
+    for got, expected in zip(eig(a), np.linalg.eig(a), strict=True):
+        np.testing.assert_array_equal(got, expected)
+    vehicle = build_vehicle_5dof([Vehicle5DOFParams(zc=zc) for zc in (0.0, 0.003)])
+    x0 = np.random.default_rng(4).normal(0.0, 1e-4, (2, 10))
+    np.testing.assert_array_equal(state_matrix(vehicle, x0), linearize(vehicle, x0)[0])
+    base = Vehicle5DOFParams(zeta=0.01)
+    points = np.array([[0.01, 0.012], [0.02, 0.011]])
+    expected = [dataclasses.replace(base, z0=z0, y0=y0) for z0, y0 in points]
+    assert grid_points(base, ["z0", "y0"], points) == expected
+    with pytest.raises(ParameterError, match=r"z0 = -1\.0 is out of range"):
+        grid_points(base, ["z0"], np.array([[-1.0]]))
+    with pytest.raises(ValueError, match="unknown parameters"):
+        grid_points(base, ["colour"], np.array([[1.0]]))

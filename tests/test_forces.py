@@ -324,3 +324,28 @@ def test_compiled_splines_equal_scipys():
         compiled(h[:, 0], h[:3, 0])
     with pytest.raises(ValueError, match="order"):
         compiled(h, g, order=3)
+
+
+def test_uneven_tables_and_quoted_headers_read_and_interpolate(tmp_path):
+    """An uneven grid (a cell's last sample rounded past the next edge broke the cell fit once) gives scipy's
+    spline; quoted and spaced header names are read as genfromtxt read them."""
+    h = np.array([2.5, 4.4, 12.8, 15.6, 23.1, 24.9, 27.5, 31.6, 32.3, 32.6]) * MM
+    g = np.linspace(2.0, 30.0, 8) * MM
+    hh, gg = np.meshgrid(h, g, indexing="ij")
+    lift, guidance = np.exp(-hh / 0.01) * (1 + gg), np.exp(-gg / 0.01) * (1 + hh)
+    rows = "".join(
+        f"{a},{b},{c},{d}\n" for a, b, c, d in zip(hh.ravel(), gg.ravel(), lift.ravel(), guidance.ravel(), strict=True)
+    )
+    for header in ('"h_m","g_m","lift_N","guidance_N"', "h m,g m,lift N,guidance N"):
+        path = tmp_path / "uneven.csv"
+        path.write_text(header + "\n" + rows)
+        smap = SplineForceMap(ForceTable.from_csv(path))
+        assert smap._compiled.h_axis[2] == 0.0  # uneven: cells found by search
+        points = np.random.default_rng(8).uniform([h[0], g[0]], [h[-1], g[-1]], (200, 2))
+        got = smap.evaluate(points[:, 0], points[:, 1])
+        np.testing.assert_allclose(got.lift, smap._lift.ev(points[:, 0], points[:, 1]), rtol=1e-12, atol=1e-13)
+        np.testing.assert_allclose(got.guidance_dg, smap._guidance.ev(points[:, 0], points[:, 1], dy=1), rtol=1e-9)
+    with pytest.raises(ValueError, match="strictly increasing"):
+        from maglev_env.forces.bicubic import TensorSplines
+
+        TensorSplines([smap._lift], breaks=(np.sort(np.append(h, h[3])), g))  # an empty cell

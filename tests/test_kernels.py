@@ -174,8 +174,9 @@ def test_compiled_force_terms_equal_the_numpy_reference_on_scipys_splines(preset
 
 def test_kernel_caches_are_keyed_by_all_of_the_package_sources(tmp_path, monkeypatch):
     """numba keys a cached function by its own file, but its machine code holds the kernels it calls: the
-    package's kernels are keyed by every package source instead, so editing a callee's module recompiles
-    its callers (a stale caller crashed once its callee's signature changed)."""
+    package's kernels get a locator whose stamp is a digest of every package source (so a change to any of
+    them invalidates every cached kernel: a stale caller crashed once its callee's signature changed), and
+    that digest follows a file's contents; functions outside the package keep numba's own locator."""
     from maglev_env import _jit
     from maglev_env.physics import stepping
 

@@ -1,5 +1,8 @@
-"""The compiled agent step (issue 6) against the straightforward scheme it replaced: the vehicles' ``rhs``
-called from Python at every RK4 stage, with the lag, the guideway profile and the gap events in numpy."""
+"""The compiled agent step (issue 6) against the scheme it replaced, run from Python substep by substep
+(``TaskBatch._advance_python``: RK4 in numpy over the vehicles' ``rhs``, the failure bookkeeping in numpy).
+Both call the same compiled rhs, lag and profile, which have their own references: tests/test_kernels.py (rhs
+and forces against the old numpy physics), test_integrators.py (the lag against its closed form) and the
+profile against its numpy formula below."""
 
 from __future__ import annotations
 
@@ -13,7 +16,7 @@ from maglev_env.forces.base import ForceConditions, MagnetForces
 from maglev_env.forces.registry import resolve_force_model
 from maglev_env.params import Vehicle3DOFParams, Vehicle5DOFParams
 from maglev_env.physics import build_vehicle_3dof, build_vehicle_5dof, stepping
-from maglev_env.physics.guideway import irregularity_amplitudes, irregularity_offsets
+from maglev_env.physics.guideway import IRREGULARITY_WAVELENGTHS, irregularity_amplitudes, irregularity_offsets
 
 RNG = np.random.default_rng(66)
 PARAMS = {
@@ -159,3 +162,99 @@ def test_guideway_profile_equals_the_numpy_formula():
     expected = reference.irregularity_offsets(phases, amplitudes, speed, time, magnet_x, side)
     np.testing.assert_allclose(got, expected, rtol=1e-12, atol=1e-12 * np.abs(expected).max())
     assert np.sqrt(0.5 * np.sum(amplitudes**2)) == pytest.approx(5e-4, rel=1e-12)
+
+
+def test_bad_shapes_are_refused_and_one_profile_serves_every_row():
+    task = TaskBatch("5dof", PARAMS["5dof"], TaskConfig(irregularity=2e-4), None)
+    x, force, action, phases = start(task)
+    with pytest.raises(ValueError, match=r"force must have shape \(3, 8\)"):
+        task.advance(x, force[:, :5], action, np.zeros(3), phases)
+    with pytest.raises(ValueError, match="time must have shape"):
+        stepping.agent_step(
+            task.vehicle, x, force, action, 1e-3, 1, 0.0, True, np.zeros(2), task_disturbance(task, phases)
+        )
+    one = task.advance(x, force, action, np.zeros(3), phases[:1])
+    repeated = task.advance(x, force, action, np.zeros(3), np.repeat(phases[:1], 3, axis=0))
+    for a, b in zip(one, repeated, strict=True):
+        np.testing.assert_array_equal(a, b)
+    k = IRREGULARITY_WAVELENGTHS.size
+    speed, magnet_x = np.full((1, 1), 36.0), np.zeros((1, 4))
+    with pytest.raises(ValueError, match="amplitudes must have shape"):
+        irregularity_offsets(np.zeros((1, 2, 2, 20)), np.ones(20), speed, np.zeros(1), magnet_x, [0, 1, 0, 1])
+    with pytest.raises(ValueError, match="magnet_side must be"):
+        irregularity_offsets(np.zeros((1, 2, 2, k)), np.ones(k), speed, np.zeros(1), magnet_x, [0, 1, 0, 5])
+
+
+def task_disturbance(task, phases):
+    return stepping.Disturbance(
+        phases, task.irregularity_amplitudes, task.speed, np.ascontiguousarray(task.magnet_x), task.magnet_side
+    )
+
+
+@pytest.mark.parametrize("build", [build_vehicle_3dof, build_vehicle_5dof])
+def test_rhs_inputs_take_their_documented_shapes_on_both_paths(build):
+    """``u (nu,)``, ``active (2, n)`` and ``gap_offsets (4, n)`` without the leading axis are one row for every
+    state, on the compiled path and a Python force model's alike; other shapes name the argument."""
+    preset = "cai1995_3dof" if build is build_vehicle_3dof else "cai1995_5dof"
+    fast = build(force_model=preset)
+    slow = build(force_model=PythonForces(resolve_force_model(preset)))
+    n_mag = fast.n_magnets
+    x = RNG.normal(0.0, 2e-4, (3, fast.nx))
+    u, active, offsets = RNG.normal(0, 20.0, fast.nu), RNG.normal(0, 10.0, (2, n_mag)), RNG.normal(0, 1e-4, (4, n_mag))
+    tiled = (np.tile(u, (3, 1)), np.tile(active, (3, 1, 1)), np.tile(offsets, (3, 1, 1)))
+    expected = fast.rhs(x, *tiled)
+    for vehicle in (fast, slow):
+        np.testing.assert_allclose(vehicle.rhs(x, u, active, offsets), expected, rtol=1e-13, atol=1e-13)
+        np.testing.assert_allclose(
+            vehicle.rhs(x, u[None], active[None], offsets[None]), expected, rtol=1e-13, atol=1e-13
+        )
+        with pytest.raises(ValueError, match="active must have shape"):
+            vehicle.rhs(x, None, active.reshape(1, -1))
+        with pytest.raises(ValueError, match="gap_offsets must have shape"):
+            vehicle.rhs(x, None, None, offsets[:, :1])
+
+
+def test_rhs_on_all_cores_gives_the_numbers_of_one():
+    n = stepping.PARALLEL_RHS_ROWS + 5
+    vehicle = build_vehicle_5dof([Vehicle5DOFParams(zc=0.001 * (i % 4)) for i in range(n)])
+    x = RNG.normal(0.0, 3e-4, (n, 10))
+    together = vehicle.rhs(x)
+    rows = [0, 1000, n - 1]
+    np.testing.assert_array_equal(together[rows], vehicle.select(rows).rhs(x[rows]))
+
+
+def test_a_forked_child_steps_after_the_parent_ran_all_cores():
+    """numba's default GNU OpenMP layer killed a child forked after a parallel kernel ran; the package asks
+    for a fork-safe layer (Gymnasium's AsyncVectorEnv and multiprocessing fork on Linux)."""
+    import multiprocessing
+
+    task = TaskBatch("5dof", PARAMS["5dof"], TaskConfig(), None)
+    x, force, action, _ = start(task)
+    expected = task.advance(x, force, action, np.zeros(3)).x
+    queue = multiprocessing.get_context("fork").Queue()
+
+    def child():
+        queue.put(task.advance(x, force, action, np.zeros(3)).x)
+
+    process = multiprocessing.get_context("fork").Process(target=child)
+    process.start()
+    got = queue.get(timeout=60)
+    process.join(timeout=60)
+    assert process.exitcode == 0
+    np.testing.assert_array_equal(got, expected)
+
+
+def test_two_threads_stepping_at_once_get_their_own_numbers():
+    from concurrent.futures import ThreadPoolExecutor
+
+    task = TaskBatch("5dof", PARAMS["5dof"], TaskConfig(), None)
+    x, force, action, _ = start(task)
+    expected = task.advance(x, force, action, np.zeros(3)).x
+
+    def run(_):
+        return [task.advance(x, force, action, np.zeros(3)).x for _ in range(20)]
+
+    with ThreadPoolExecutor(2) as pool:
+        for result in pool.map(run, range(2)):
+            for got in result:
+                np.testing.assert_array_equal(got, expected)

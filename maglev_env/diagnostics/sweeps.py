@@ -64,7 +64,7 @@ def stability_map(
     """Eigen-analysis of ``base`` with ``parameter`` set to each of ``values`` (SI), batched.
 
     All operating points are resolved into one vehicle batch, linearised at their equilibria in a single
-    ``rhs`` call and eigen-decomposed with one ``numpy.linalg.eig`` call.
+    ``rhs`` call and eigen-decomposed in one batch (:func:`~maglev_env.diagnostics.stability.eig`).
     """
     values = np.asarray(values, dtype=float).ravel()
     return analyse_grid(base, {parameter: values}, force_model)

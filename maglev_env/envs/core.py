@@ -151,10 +151,10 @@ class TaskBatch:
         """Longitudinal position (m) and side (0 left, 1 right) of each magnet, for the irregularity."""
         if self.vehicle_name == "3dof":
             self.magnet_x = np.zeros((self.n, 2))
-            self.magnet_side = np.array([0, 1])
+            self.magnet_side = np.array([0, 1], dtype=np.int64)
         else:
             self.magnet_x = self.vehicle.magnet_positions[:, :, 0].copy()
-            self.magnet_side = (self.vehicle.magnet_positions[0, :, 1] > 0).astype(int)
+            self.magnet_side = (self.vehicle.magnet_positions[0, :, 1] > 0).astype(np.int64)
         self.speed = np.array([[p.speed] for p in self.params])
 
     def draw_irregularity(self, rng: np.random.Generator) -> Array:
@@ -220,8 +220,12 @@ class TaskBatch:
         time = np.zeros(self.n) if time is None else np.broadcast_to(np.asarray(time, dtype=float), (self.n,))
         disturbed = config.irregularity > 0.0 and phases is not None
         if self.vehicle.compiled:
+            k = IRREGULARITY_WAVELENGTHS.size
             disturbance = Disturbance(
-                np.ascontiguousarray(phases if disturbed else np.zeros((self.n, 2, 2, 0)), dtype=float),
+                np.ascontiguousarray(
+                    np.broadcast_to(phases, (self.n, 2, 2, k)) if disturbed else np.zeros((self.n, 2, 2, 0)),
+                    dtype=float,
+                ),
                 self.irregularity_amplitudes if disturbed else np.zeros(0),
                 self.speed,
                 np.ascontiguousarray(self.magnet_x, dtype=float),

@@ -15,6 +15,11 @@ import numpy as np
 
 from maglev_env.forces.base import Array
 from maglev_env.params import ParameterError, _check
+from maglev_env.physics.guideway import (  # noqa: F401 (moved to physics/guideway.py; importable from here too)
+    IRREGULARITY_WAVELENGTHS,
+    irregularity_amplitudes,
+    irregularity_offsets,
+)
 
 ACTION_MODES = ("per_magnet", "generalized")
 OBSERVATION_BOUND = 10.0

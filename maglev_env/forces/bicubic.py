@@ -99,6 +99,8 @@ def _axis(breaks: Array) -> tuple[Array, Array, float]:
     """Breakpoints, their cells' ``1 / width`` and ``1 / spacing`` if evenly spaced (to 1e-9), else 0."""
     breaks = np.ascontiguousarray(breaks, dtype=float)
     width = np.diff(breaks)
+    if breaks.ndim != 1 or breaks.size < 2 or not np.all(width > 0.0):
+        raise ValueError(f"cell edges must be a strictly increasing 1-D array of 2 or more, got {breaks!r}")
     uniform = np.ptp(width) <= 1e-9 * width.mean()
     return breaks, 1.0 / width, float(1.0 / width.mean()) if uniform else 0.0
 
@@ -129,8 +131,10 @@ class TensorSplines:
     def _cell_polynomials(self, spline: RectBivariateSpline) -> Array:
         """``(I, J, 4, 4)``: each cell's polynomial, from scipy's values at 4 x 4 points of the cell."""
         (breaks_h, inv_h, _), (breaks_g, inv_g, _) = self.h_axis, self.g_axis
-        h = (breaks_h[:-1, np.newaxis] + SAMPLES / inv_h[:, np.newaxis]).ravel()  # non-decreasing
-        g = (breaks_g[:-1, np.newaxis] + SAMPLES / inv_g[:, np.newaxis]).ravel()
+        # A cell's last sample can round past the next break: keep the samples non-decreasing, as scipy's
+        # grid evaluation needs (a shift of one rounding unit).
+        h = np.maximum.accumulate((breaks_h[:-1, np.newaxis] + SAMPLES / inv_h[:, np.newaxis]).ravel())
+        g = np.maximum.accumulate((breaks_g[:-1, np.newaxis] + SAMPLES / inv_g[:, np.newaxis]).ravel())
         values = spline(h, g, grid=True).reshape(inv_h.size, DEGREE + 1, inv_g.size, DEGREE + 1)
         inverse = np.linalg.inv(np.vander(SAMPLES, DEGREE + 1, increasing=True))  # samples -> power coefficients
         return np.einsum("pa,iajb,qb->ijpq", inverse, values, inverse)

@@ -149,7 +149,7 @@ class ForceTable:
 def _read_columns(lines: list[str]) -> np.ndarray:
     """A header line and numeric rows as a structured array: numpy's fast reader, or ``genfromtxt`` (missing
     fields become NaN, which the table's checks then name) for anything it refuses."""
-    names = [name.strip() for name in lines[0].split(",")]
+    names = [name.strip().strip("\"'").strip().replace(" ", "_") for name in lines[0].split(",")]  # as genfromtxt
     try:
         values = np.loadtxt(lines[1:], delimiter=",", ndmin=2)
     except ValueError:

@@ -102,7 +102,7 @@ def structural_damping(vehicle: BatchedSystem, zeta: Array) -> Array:
 
 class KernelVehicle(NamedTuple):
     """A vehicle batch as the compiled kernels take it (the same layout for both vehicles): arrays with one
-    row per vehicle, or one row for every state."""
+    row per vehicle (the batched ``rhs`` also takes one row for every state; the agent step one per state)."""
 
     mass: Array
     """``(N, 1)`` kg."""
@@ -179,17 +179,24 @@ def _events_kernel(h: Array, g: Array, limits: Array, out: Array) -> None:
         out[n] = gap_event(h[n], g[n], limits)
 
 
-def kernel_rows(values: Array | None, n: int, shape: tuple[int, ...]) -> Array:
-    """``values`` as the contiguous float ``(n or 1, *shape)`` rows the kernels read (one row without the
-    leading axis serves every state; ``None`` is one row of zeros: adding it is exact)."""
+def kernel_rows(values: Array | None, n: int, shape: tuple[int, ...], name: str) -> Array | None:
+    """``values`` as the contiguous float ``(n or 1, *shape)`` rows the kernels and the Python path read
+    (one row, with or without its leading axis, serves every state); ``None`` stays ``None``. ``ValueError``
+    naming ``name`` for any other shape."""
     if values is None:
-        return np.zeros((1, *shape))
+        return None
     array = np.asarray(values, dtype=float)
-    size = int(np.prod(shape))
-    rows = 1 if array.ndim <= len(shape) else array.shape[0]
-    if array.size != rows * size or rows not in (1, n):
-        raise ValueError(f"expected {shape} values per row for {n} rows, got shape {np.shape(values)}")
-    return np.ascontiguousarray(array.reshape(rows, *shape))
+    if array.ndim == len(shape):
+        array = array[np.newaxis]
+    if array.shape[1:] != shape or array.shape[0] not in (1, n):
+        rows = f"(1 or {n}, {', '.join(map(str, shape))})"
+        raise ValueError(f"{name} must have shape {shape} or {rows}, got {np.shape(values)}")
+    return np.ascontiguousarray(array)
+
+
+def zero_rows(values: Array | None, shape: tuple[int, ...]) -> Array:
+    """:func:`kernel_rows`' result for the kernels: one row of zeros for ``None`` (adding it is exact)."""
+    return np.zeros((1, *shape)) if values is None else values
 
 
 class RigidVehicle:

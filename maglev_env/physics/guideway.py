@@ -55,17 +55,24 @@ def irregularity_offsets(
     phases: Array, amplitudes: Array, speed: Array, time: Array, magnet_x: Array, magnet_side: Array
 ) -> Array:
     """The profile under each magnet of every row, ``(N, 4, n_magnets)`` (see :func:`irregularity_row`):
-    ``phases (N, 2, 2, K)`` drawn at reset, ``speed (N, 1)``, ``time (N,)``, ``magnet_x (N, n_magnets)``."""
-    phases = np.ascontiguousarray(phases, dtype=float)
+    ``phases (N, 2, 2, K)`` drawn at reset, ``speed (N, 1)``, ``time (N,)`` (each broadcast to the rows of
+    ``magnet_x (N, n_magnets)``); ``ValueError`` for shapes that do not fit."""
     magnet_x = np.ascontiguousarray(magnet_x, dtype=float)
-    out = np.empty((phases.shape[0], 4, magnet_x.shape[1]))
+    n, n_magnets, k = magnet_x.shape[0], magnet_x.shape[1], WAVENUMBERS.size
+    amplitudes = np.ascontiguousarray(amplitudes, dtype=float)
+    magnet_side = np.ascontiguousarray(magnet_side, dtype=np.int64)
+    if amplitudes.shape != (k,):
+        raise ValueError(f"amplitudes must have shape ({k},) (the profile's components), got {amplitudes.shape}")
+    if magnet_side.shape != (n_magnets,) or not np.isin(magnet_side, (0, 1)).all():
+        raise ValueError(f"magnet_side must be {n_magnets} values 0 (left) or 1 (right), got {magnet_side!r}")
+    out = np.empty((n, 4, n_magnets))
     _irregularity_kernel(
-        phases,
-        np.ascontiguousarray(amplitudes, dtype=float),
-        np.ascontiguousarray(speed, dtype=float),
-        np.ascontiguousarray(np.broadcast_to(time, phases.shape[:1]), dtype=float),
+        np.ascontiguousarray(np.broadcast_to(phases, (n, 2, 2, k)), dtype=float),
+        amplitudes,
+        np.ascontiguousarray(np.broadcast_to(speed, (n, 1)), dtype=float),
+        np.ascontiguousarray(np.broadcast_to(time, (n,)), dtype=float),
         magnet_x,
-        np.ascontiguousarray(magnet_side, dtype=np.int64),
+        magnet_side,
         out,
     )
     return out

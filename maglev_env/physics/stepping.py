@@ -9,6 +9,8 @@ and the profile :func:`~maglev_env.physics.guideway.irregularity_row`. Rows are 
 
 from __future__ import annotations
 
+import contextlib
+import threading
 from typing import NamedTuple
 
 import numba
@@ -19,13 +21,16 @@ from maglev_env.forces.base import Array
 from maglev_env.physics import vehicle_3dof, vehicle_5dof
 from maglev_env.physics.actuators import lag_coefficients, lag_step
 from maglev_env.physics.common import KernelVehicle, gap_event, vehicle_scratch
-from maglev_env.physics.guideway import irregularity_row
+from maglev_env.physics.guideway import WAVENUMBERS, irregularity_row
 
 THREE_DOF, FIVE_DOF = 3, 5
 """Vehicle kinds (``kernel_kind`` of the vehicle classes)."""
 PARALLEL_ROWS = 2
 """Batches of at least this many rows step on all cores (measured on 2 cores: 1.4x at 4 rows, 1.7x at 16;
 a row's agent step is ~40 us, far above the threads' start-up)."""
+PARALLEL_LOCK = threading.Lock()
+"""One parallel kernel at a time per process: numba's fork-safe workqueue layer (see :mod:`maglev_env._jit`)
+aborts on concurrent parallel calls from two threads."""
 PARALLEL_RHS_ROWS = 2048
 """Batches of at least this many rows evaluate one ``rhs`` on all cores (a row's rhs is ~40x cheaper than
 its agent step, so the threads' start-up needs more rows to pay)."""
@@ -121,6 +126,25 @@ class Disturbance(NamedTuple):
     """``(N, n_magnets)`` longitudinal magnet positions (m)."""
     magnet_side: Array
     """``(n_magnets,)`` 0 left, 1 right."""
+
+
+def check_disturbance(disturbance: Disturbance, n: int, n_magnets: int) -> None:
+    """``ValueError`` unless the profile's arrays fit a batch of ``n`` rows (the kernel reads row n of each)."""
+    phases, amplitudes, speed, magnet_x, magnet_side = disturbance
+    k = amplitudes.shape[0]
+    expected = {
+        "phases": (phases.shape, (n, 2, 2, k)),
+        "speed": (speed.shape, (n, 1)),
+        "magnet_x": (magnet_x.shape, (n, n_magnets)),
+        "magnet_side": (magnet_side.shape, (n_magnets,)),
+    }
+    for name, (got, shape) in expected.items():
+        if got != shape:
+            raise ValueError(f"disturbance.{name} must have shape {shape}, got {got}")
+    if k not in (0, WAVENUMBERS.size):
+        raise ValueError(f"the guideway profile has {WAVENUMBERS.size} components, got {k} amplitudes")
+    if magnet_side.dtype != np.int64 or not np.isin(magnet_side, (0, 1)).all():
+        raise ValueError(f"disturbance.magnet_side must be int64 0 (left) or 1 (right), got {magnet_side!r}")
 
 
 @row_kernel
@@ -355,17 +379,18 @@ def vehicle_rhs(vehicle, x: Array, u: Array, active: Array, offsets: Array) -> A
     maps and linearisations evaluate 10^5 rows at once)."""
     out = np.empty_like(x)
     run = _rhs_parallel if len(x) >= PARALLEL_RHS_ROWS else _rhs_serial
-    run(
-        vehicle.kernel_kind,
-        x,
-        u,
-        active,
-        offsets,
-        vehicle.kernel_vehicle,
-        vehicle.kernel_model(),
-        vehicle.kernel_conditions,
-        out,
-    )
+    with PARALLEL_LOCK if run is _rhs_parallel else contextlib.nullcontext():
+        run(
+            vehicle.kernel_kind,
+            x,
+            u,
+            active,
+            offsets,
+            vehicle.kernel_vehicle,
+            vehicle.kernel_model(),
+            vehicle.kernel_conditions,
+            out,
+        )
     return out
 
 
@@ -386,31 +411,42 @@ def agent_step(
     ``lag`` (per-magnet actuators if ``per_magnet``, else generalised forces), ``time (N,)`` s.
 
     Returns new arrays: state, actuator forces, failure code (0, 1 contact, 2 left the map, 3 non-finite)
-    and the substeps each row completed."""
+    and the substeps each row completed. Every array has one row per vehicle row (``ValueError``
+    otherwise: the kernel reads row n of each)."""
+    n = vehicle.n_batch
+    nu = 2 * vehicle.n_magnets if per_magnet else vehicle.nq
     x = np.array(x, dtype=float, order="C")
     force = np.array(force, dtype=float, order="C")
-    n = len(x)
+    command = np.ascontiguousarray(command, dtype=float)
+    time = np.ascontiguousarray(time, dtype=float)
+    check_disturbance(disturbance, n, vehicle.n_magnets)
+    for name, array, shape in (("x", x, (n, vehicle.nx)), ("force", force, (n, nu)), ("command", command, (n, nu))):
+        if array.shape != shape:
+            raise ValueError(f"{name} must have shape {shape} for this batch, got {array.shape}")
+    if time.shape != (n,):
+        raise ValueError(f"time must have shape ({n},), got {time.shape}")
     failure, done = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
     decay, ratio = lag_coefficients(dt, lag)
     run = _step_parallel if n >= PARALLEL_ROWS else _step_serial
-    run(
-        vehicle.kernel_kind,
-        vehicle.nq,
-        per_magnet,
-        x,
-        force,
-        np.ascontiguousarray(command, dtype=float),
-        dt,
-        int(substeps),
-        decay,
-        ratio,
-        np.ascontiguousarray(time, dtype=float),
-        disturbance,
-        vehicle.kernel_vehicle,
-        vehicle.kernel_model(),
-        vehicle.kernel_conditions,
-        vehicle.gap_limits,
-        failure,
-        done,
-    )
+    with PARALLEL_LOCK if run is _step_parallel else contextlib.nullcontext():
+        run(
+            vehicle.kernel_kind,
+            vehicle.nq,
+            per_magnet,
+            x,
+            force,
+            command,
+            dt,
+            int(substeps),
+            decay,
+            ratio,
+            time,
+            disturbance,
+            vehicle.kernel_vehicle,
+            vehicle.kernel_model(),
+            vehicle.kernel_conditions,
+            vehicle.gap_limits,
+            failure,
+            done,
+        )
     return x, force, failure, done

@@ -52,6 +52,7 @@ from maglev_env.physics.common import (
     magnet_loads_row,
     offset_gaps,
     structural_damping,
+    zero_rows,
 )
 from maglev_env.state import DOF_3DOF
 
@@ -252,11 +253,14 @@ def rhs_3dof(
     """
     x = vehicle.states(x)
     n = len(x)
-    u_rows = kernel_rows(u, n, (3,))
+    u = kernel_rows(u, n, (3,), "u")
+    active = kernel_rows(active, n, (2, 2), "active")
+    gap_offsets = kernel_rows(gap_offsets, n, (4, 2), "gap_offsets")
+    u_rows = zero_rows(u, (3,))
     if vehicle.compiled:
         from maglev_env.physics.stepping import vehicle_rhs  # (stepping imports this module)
 
-        return vehicle_rhs(vehicle, x, u_rows, kernel_rows(active, n, (4,)), kernel_rows(gap_offsets, n, (4, 2)))
+        return vehicle_rhs(vehicle, x, u_rows, zero_rows(active, (2, 2)).reshape(-1, 4), zero_rows(gap_offsets, (4, 2)))
     out = np.empty_like(x)
     forces = magnet_forces_3dof(x, vehicle, gap_offsets)
     if active is not None:

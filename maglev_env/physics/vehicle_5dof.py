@@ -61,6 +61,7 @@ from maglev_env.physics.common import (
     magnet_loads_row,
     offset_gaps,
     structural_damping,
+    zero_rows,
 )
 from maglev_env.state import DOF_5DOF
 
@@ -344,11 +345,14 @@ def rhs_5dof(
     (:func:`rhs_row` per row); any other force model is called between the compiled kinematics and loads."""
     x = vehicle.states(x)
     n = len(x)
-    u_rows = kernel_rows(u, n, (5,))
+    u = kernel_rows(u, n, (5,), "u")
+    active = kernel_rows(active, n, (2, 4), "active")
+    gap_offsets = kernel_rows(gap_offsets, n, (4, 4), "gap_offsets")
+    u_rows = zero_rows(u, (5,))
     if vehicle.compiled:
         from maglev_env.physics.stepping import vehicle_rhs  # (stepping imports this module)
 
-        return vehicle_rhs(vehicle, x, u_rows, kernel_rows(active, n, (8,)), kernel_rows(gap_offsets, n, (4, 4)))
+        return vehicle_rhs(vehicle, x, u_rows, zero_rows(active, (2, 4)).reshape(-1, 8), zero_rows(gap_offsets, (4, 4)))
     out = np.empty_like(x)
     kinematics = kinematics_5dof(x, vehicle)
     force, moment = body_loads_5dof(x, vehicle, active, gap_offsets, kinematics)
