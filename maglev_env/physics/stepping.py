@@ -143,7 +143,7 @@ def check_disturbance(disturbance: Disturbance, n: int, n_magnets: int) -> None:
             raise ValueError(f"disturbance.{name} must have shape {shape}, got {got}")
     if k not in (0, WAVENUMBERS.size):
         raise ValueError(f"the guideway profile has {WAVENUMBERS.size} components, got {k} amplitudes")
-    if magnet_side.dtype != np.int64 or not np.isin(magnet_side, (0, 1)).all():
+    if magnet_side.dtype != np.int64 or not set(magnet_side.tolist()) <= {0, 1}:
         raise ValueError(f"disturbance.magnet_side must be int64 0 (left) or 1 (right), got {magnet_side!r}")
 
 
