@@ -9,7 +9,6 @@ keys every maglev_env kernel by all of the package's sources instead.
 from __future__ import annotations
 
 import hashlib
-import os
 import warnings
 from collections.abc import Callable
 from pathlib import Path
@@ -62,22 +61,10 @@ def _key_cache_by_package() -> None:
 _key_cache_by_package()
 
 
-def _prefer_fork_safe_threads() -> None:
-    """Unless the user chose a threading layer, ask numba for a fork-safe one: the GNU OpenMP layer it
-    picks by default kills a child forked after a parallel kernel ran ("fork() called from a process
-    already using GNU OpenMP"), and Gymnasium's AsyncVectorEnv and multiprocessing fork on Linux. numba then
-    takes TBB if installed, else its own workqueue (which takes one parallel call at a time per process)."""
-    if os.environ.get("NUMBA_THREADING_LAYER") is None and numba.config.THREADING_LAYER == "default":
-        numba.config.THREADING_LAYER = "forksafe"
-
-
-_prefer_fork_safe_threads()
-
-
 def _compile(function: Callable[..., Any], **options: Any) -> Callable[..., Any]:
-    # error_model="numpy": a division by zero gives inf or NaN, which the step reports as a non-finite
-    # state, instead of an exception (which a parallel loop would drop).
-    options = {"error_model": "numpy", **options}
+    # error_model="numpy": a division by zero gives inf or NaN, which the step reports as a non-finite state,
+    # not an exception; nogil: the compiled loops release the GIL, so blocks of rows run on threads at once.
+    options = {"error_model": "numpy", "nogil": True, **options}
     try:
         return numba.njit(cache=True, **options)(function)
     except RuntimeError as error:  # numba: "cannot cache function ...: no locator available"
@@ -101,8 +88,3 @@ def row_kernel(function: Callable[..., Any]) -> Callable[..., Any]:
         return _compile(function, _nrt=False)
     except (KeyError, TypeError):  # pragma: no cover - numba without the _nrt option
         return _compile(function)
-
-
-def parallel_kernel(function: Callable[..., Any]) -> Callable[..., Any]:
-    """:func:`kernel` with ``parallel=True``: ``numba.prange`` loops run on all cores."""
-    return _compile(function, parallel=True)

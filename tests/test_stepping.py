@@ -224,8 +224,8 @@ def test_rhs_on_all_cores_gives_the_numbers_of_one():
 
 
 def test_a_forked_child_steps_after_the_parent_ran_all_cores():
-    """numba's default GNU OpenMP layer killed a child forked after a parallel kernel ran; the package asks
-    for a fork-safe layer (Gymnasium's AsyncVectorEnv and multiprocessing fork on Linux)."""
+    """A child forked after the parent stepped on all cores steps too (numba's OpenMP loops killed such a
+    child; Gymnasium's AsyncVectorEnv and multiprocessing fork on Linux), with the parent's numbers."""
     import multiprocessing
 
     task = TaskBatch("5dof", PARAMS["5dof"], TaskConfig(), None)

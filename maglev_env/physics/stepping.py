@@ -4,19 +4,23 @@ One call advances N rows by one agent period without returning to Python between
 equations of motion (:func:`maglev_env.physics.vehicle_3dof.rhs_row`, :func:`~maglev_env.physics.vehicle_5dof.rhs_row`)
 are the same compiled functions the vehicles' ``rhs`` runs, the lag is :func:`~maglev_env.physics.actuators.lag_step`
 and the profile :func:`~maglev_env.physics.guideway.irregularity_row`. Rows are independent: above
-:data:`PARALLEL_ROWS` they run on all cores (numba ``prange``), with the same numbers as one core.
+:data:`PARALLEL_ROWS` they run on all cores, in blocks on Python threads (the compiled loops release the
+GIL; numba's own parallel loops need an OpenMP runtime that kills a process forked after using it, and their
+fork-safe fallback was slower than one core on small batches), with the same numbers as one core.
 """
 
 from __future__ import annotations
 
-import contextlib
+import itertools
+import os
 import threading
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from typing import NamedTuple
 
-import numba
 import numpy as np
 
-from maglev_env._jit import kernel, parallel_kernel, row_kernel
+from maglev_env._jit import kernel, row_kernel
 from maglev_env.forces.base import Array
 from maglev_env.physics import vehicle_3dof, vehicle_5dof
 from maglev_env.physics.actuators import lag_coefficients, lag_step
@@ -25,15 +29,12 @@ from maglev_env.physics.guideway import WAVENUMBERS, irregularity_row
 
 THREE_DOF, FIVE_DOF = 3, 5
 """Vehicle kinds (``kernel_kind`` of the vehicle classes)."""
-PARALLEL_ROWS = 2
-"""Batches of at least this many rows step on all cores (measured on 2 cores: 1.4x at 4 rows, 1.7x at 16;
-a row's agent step is ~40 us, far above the threads' start-up)."""
-PARALLEL_LOCK = threading.Lock()
-"""One parallel kernel at a time per process: numba's fork-safe workqueue layer (see :mod:`maglev_env._jit`)
-aborts on concurrent parallel calls from two threads."""
+PARALLEL_ROWS = 16
+"""Batches of at least this many rows step on all cores: contiguous blocks of rows, one per core, each run
+by the compiled loop with the GIL released (measured on 2 cores: 1.2-1.4x from 16 rows; below, the thread
+hand-off costs what it saves)."""
 PARALLEL_RHS_ROWS = 2048
-"""Batches of at least this many rows evaluate one ``rhs`` on all cores (a row's rhs is ~40x cheaper than
-its agent step, so the threads' start-up needs more rows to pay)."""
+"""The same for one ``rhs`` evaluation (~40x cheaper a row than an agent step)."""
 NON_FINITE = 3
 """Failure code of a row whose state stopped being finite (``maglev_env.envs.core.FAILURES``)."""
 
@@ -264,57 +265,6 @@ def _step_serial(
         )
 
 
-@parallel_kernel
-def _step_parallel(
-    kind,
-    nq,
-    per_magnet,
-    x,
-    force,
-    command,
-    dt,
-    substeps,
-    decay,
-    ratio,
-    time,
-    disturbance,
-    vehicle,
-    model,
-    cond,
-    limits,
-    failure,
-    done,
-):
-    # numba's parallel loops take arrays, not tuples of them: unpack here, repack per row.
-    phases, amplitudes, speed, magnet_x, magnet_side = disturbance
-    mass, inertia, damping, gravity, design_gaps, positions = vehicle
-    (breaks_h, inv_h, uniform_h, breaks_g, inv_g, uniform_g, coefficients), switches, constants = model
-    n_magnets = positions.shape[1]
-    for n in numba.prange(x.shape[0]):
-        step_row(
-            kind,
-            np.int64(n),  # see _rhs_parallel
-            per_magnet,
-            x,
-            force,
-            command,
-            dt,
-            substeps,
-            decay,
-            ratio,
-            time,
-            Disturbance(phases, amplitudes, speed, magnet_x, magnet_side),
-            KernelVehicle(mass, inertia, damping, gravity, design_gaps, positions),
-            ((breaks_h, inv_h, uniform_h, breaks_g, inv_g, uniform_g, coefficients), switches, constants),
-            cond,
-            limits,
-            failure,
-            done,
-            vehicle_scratch(n_magnets),
-            step_work(x.shape[1], nq, force.shape[1], n_magnets),
-        )
-
-
 @row_kernel
 def batch_row(
     kind: int,
@@ -352,46 +302,70 @@ def _rhs_serial(kind, x, u, active, offsets, vehicle, model, cond, out):
         batch_row(kind, n, x, u, active, offsets, vehicle, model, cond, scratch, out)
 
 
-@parallel_kernel
-def _rhs_parallel(kind, x, u, active, offsets, vehicle, model, cond, out):
-    mass, inertia, damping, gravity, design_gaps, positions = vehicle  # see _step_parallel
-    (breaks_h, inv_h, uniform_h, breaks_g, inv_g, uniform_g, coefficients), switches, constants = model
-    for n in numba.prange(x.shape[0]):
-        batch_row(
-            kind,
-            np.int64(n),  # a parallel loop's index is unsigned: min(n, rows - 1) would promote it to a float
-            x,
-            u,
-            active,
-            offsets,
-            KernelVehicle(mass, inertia, damping, gravity, design_gaps, positions),
-            ((breaks_h, inv_h, uniform_h, breaks_g, inv_g, uniform_g, coefficients), switches, constants),
-            cond,
-            vehicle_scratch(positions.shape[1]),
-            out,
-        )
-
-
 def vehicle_rhs(vehicle, x: Array, u: Array, active: Array, offsets: Array) -> Array:
     """The compiled equations of motion of every row (``vehicle.compiled``): ``x (N, nx)`` and the kernels'
     rows of generalised inputs ``u``, actuator forces ``active (., 2 n_magnets)`` and guideway offsets
     ``offsets (., 4, n_magnets)`` (one row or N). On all cores from :data:`PARALLEL_RHS_ROWS` rows (stability
     maps and linearisations evaluate 10^5 rows at once)."""
     out = np.empty_like(x)
-    run = _rhs_parallel if len(x) >= PARALLEL_RHS_ROWS else _rhs_serial
-    with PARALLEL_LOCK if run is _rhs_parallel else contextlib.nullcontext():
-        run(
-            vehicle.kernel_kind,
-            x,
-            u,
-            active,
-            offsets,
-            vehicle.kernel_vehicle,
-            vehicle.kernel_model(),
-            vehicle.kernel_conditions,
-            out,
-        )
+    kind, data, model, cond = (
+        vehicle.kernel_kind,
+        vehicle.kernel_vehicle,
+        vehicle.kernel_model(),
+        vehicle.kernel_conditions,
+    )
+
+    def rows(a: int, b: int) -> None:
+        cut = lambda array: array if len(array) == 1 else array[a:b]  # noqa: E731 (one row serves all)
+        vehicle_rows = data if len(data.mass) == 1 else KernelVehicle(*(array[a:b] for array in data))
+        _rhs_serial(kind, x[a:b], cut(u), cut(active), cut(offsets), vehicle_rows, model, cut(cond), out[a:b])
+
+    on_all_cores(rows, len(x), PARALLEL_RHS_ROWS)
     return out
+
+
+def threads() -> int:
+    """Cores this process may run on (at most 8)."""
+    try:
+        return min(len(os.sched_getaffinity(0)), 8)
+    except AttributeError:  # pragma: no cover - not Linux
+        return min(os.cpu_count() or 1, 8)
+
+
+_POOL: ThreadPoolExecutor | None = None
+_POOL_LOCK = threading.Lock()
+
+
+def _pool() -> ThreadPoolExecutor:
+    global _POOL
+    with _POOL_LOCK:
+        if _POOL is None:
+            _POOL = ThreadPoolExecutor(max(threads() - 1, 1), thread_name_prefix="maglev-rows")
+        return _POOL
+
+
+def _forget_pool() -> None:
+    """In a forked child: the parent's pool threads do not exist there."""
+    global _POOL
+    _POOL = None
+
+
+os.register_at_fork(after_in_child=_forget_pool)
+
+
+def on_all_cores(run_rows: Callable[[int, int], None], n: int, minimum: int) -> None:
+    """``run_rows(a, b)`` over contiguous blocks of the ``n`` rows, one per core (this thread takes the
+    first), from ``minimum`` rows up; else one call. The compiled kernels release the GIL, so the blocks run
+    at once, and each row's numbers are those of one core (rows are independent)."""
+    workers = min(threads(), n)
+    if workers < 2 or n < minimum:
+        run_rows(0, n)
+        return
+    bounds = np.linspace(0, n, workers + 1).astype(int)
+    futures = [_pool().submit(run_rows, int(a), int(b)) for a, b in itertools.pairwise(bounds[1:])]
+    run_rows(int(bounds[0]), int(bounds[1]))
+    for future in futures:
+        future.result()
 
 
 def agent_step(
@@ -427,26 +401,35 @@ def agent_step(
         raise ValueError(f"time must have shape ({n},), got {time.shape}")
     failure, done = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
     decay, ratio = lag_coefficients(dt, lag)
-    run = _step_parallel if n >= PARALLEL_ROWS else _step_serial
-    with PARALLEL_LOCK if run is _step_parallel else contextlib.nullcontext():
-        run(
-            vehicle.kernel_kind,
+    kind, data, model, cond = (
+        vehicle.kernel_kind,
+        vehicle.kernel_vehicle,
+        vehicle.kernel_model(),
+        vehicle.kernel_conditions,
+    )
+    phases, amplitudes, speed, magnet_x, magnet_side = disturbance
+
+    def rows(a: int, b: int) -> None:
+        _step_serial(
+            kind,
             vehicle.nq,
             per_magnet,
-            x,
-            force,
-            command,
+            x[a:b],
+            force[a:b],
+            command[a:b],
             dt,
             int(substeps),
             decay,
             ratio,
-            time,
-            disturbance,
-            vehicle.kernel_vehicle,
-            vehicle.kernel_model(),
-            vehicle.kernel_conditions,
+            time[a:b],
+            Disturbance(phases[a:b], amplitudes, speed[a:b], magnet_x[a:b], magnet_side),
+            KernelVehicle(*(array[a:b] for array in data)),
+            model,
+            cond[a:b],
             vehicle.gap_limits,
-            failure,
-            done,
+            failure[a:b],
+            done[a:b],
         )
+
+    on_all_cores(rows, n, PARALLEL_ROWS)
     return x, force, failure, done
