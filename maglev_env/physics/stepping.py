@@ -361,9 +361,9 @@ def on_all_cores(run_rows: Callable[[int, int], None], n: int, minimum: int) -> 
     if workers < 2 or n < minimum:
         run_rows(0, n)
         return
-    bounds = np.linspace(0, n, workers + 1).astype(int)
-    futures = [_pool().submit(run_rows, int(a), int(b)) for a, b in itertools.pairwise(bounds[1:])]
-    run_rows(int(bounds[0]), int(bounds[1]))
+    bounds = [n * i // workers for i in range(workers + 1)]
+    futures = [_pool().submit(run_rows, a, b) for a, b in itertools.pairwise(bounds[1:])]
+    run_rows(bounds[0], bounds[1])
     for future in futures:
         future.result()
 
@@ -410,6 +410,7 @@ def agent_step(
     phases, amplitudes, speed, magnet_x, magnet_side = disturbance
 
     def rows(a: int, b: int) -> None:
+        whole = a == 0 and b == n  # (one block: the arrays as they are)
         _step_serial(
             kind,
             vehicle.nq,
@@ -422,8 +423,8 @@ def agent_step(
             decay,
             ratio,
             time[a:b],
-            Disturbance(phases[a:b], amplitudes, speed[a:b], magnet_x[a:b], magnet_side),
-            KernelVehicle(*(array[a:b] for array in data)),
+            disturbance if whole else Disturbance(phases[a:b], amplitudes, speed[a:b], magnet_x[a:b], magnet_side),
+            data if whole else KernelVehicle(*(array[a:b] for array in data)),
             model,
             cond[a:b],
             vehicle.gap_limits,
