@@ -49,11 +49,11 @@ def locate(breaks: Array, inv_width: Array, uniform: float, x: float) -> tuple[i
 
 @row_kernel
 def cell_values(
-    coefficients: Array, i: int, j: int, k: int, t: float, u: float, scale_h: float, scale_g: float
+    coefficients: Array, i: int, j: int, k: int, t: float, u: float, scale_h: float, scale_g: float, second: bool
 ) -> tuple[float, float, float, float, float, float]:
     """Spline ``k`` in cell ``(i, j)`` at cell coordinates ``(t, u)``: value, d/dh, d/dg, d2/dh2, d2/dhdg,
-    d2/dg2; ``scale_h``, ``scale_g``: the cell's ``1 / width``. Always all six (the same arithmetic whatever
-    a caller uses, so values agree to the bit between callers).
+    d2/dg2 (the last three 0 unless ``second``); ``scale_h``, ``scale_g``: the cell's ``1 / width``. The value
+    and first derivatives are the same arithmetic either way.
 
     Horner's rule in t over the coefficients of each power of t, themselves cubics in u evaluated with
     their u-derivatives (``p``, ``p_t``, ``p_tt``: the running polynomial and its t-derivatives)."""
@@ -61,12 +61,13 @@ def cell_values(
     for a in range(DEGREE, -1, -1):
         c0, c1 = coefficients[i, j, k, a, 0], coefficients[i, j, k, a, 1]
         c2, c3 = coefficients[i, j, k, a, 2], coefficients[i, j, k, a, 3]
-        p_tt = p_tt * t + 2.0 * p_t
+        if second:
+            p_tt = p_tt * t + 2.0 * p_t
+            q_t = q_t * t + q
+            w = w * t + (2.0 * c2 + 6.0 * u * c3)
         p_t = p_t * t + p
         p = p * t + (c0 + u * (c1 + u * (c2 + u * c3)))
-        q_t = q_t * t + q
         q = q * t + (c1 + u * (2.0 * c2 + 3.0 * u * c3))
-        w = w * t + (2.0 * c2 + 6.0 * u * c3)
     return p, p_t * scale_h, q * scale_g, p_tt * scale_h * scale_h, q_t * scale_h * scale_g, w * scale_g * scale_g
 
 
@@ -90,7 +91,7 @@ def _evaluate(
         i, t, scale_h = locate(breaks_h, inv_h, uniform_h, h[p])
         j, u, scale_g = locate(breaks_g, inv_g, uniform_g, g[p])
         for k in range(out.shape[0]):
-            values = cell_values(coefficients, i, j, first + k, t, u, scale_h, scale_g)
+            values = cell_values(coefficients, i, j, first + k, t, u, scale_h, scale_g, out.shape[1] == 6)
             for d in range(out.shape[1]):
                 out[k, d, p] = values[d]
 

@@ -146,12 +146,14 @@ def quasi_static_point(
     edge = switches[EDGE] != 0
     i, t, scale_h = locate(breaks_h, inv_h, uniform_h, h)
     j, u, scale_g = locate(breaks_g, inv_g, uniform_g, g)
-    lift, l_h, l_g, _, _, _ = cell_values(coefficients, i, j, 0, t, u, scale_h, scale_g)
-    guidance, g_h, g_g, _, _, _ = cell_values(coefficients, i, j, 1, t, u, scale_h, scale_g)
+    lift, l_h, l_g, _, _, _ = cell_values(coefficients, i, j, 0, t, u, scale_h, scale_g, False)
+    guidance, g_h, g_g, _, _, _ = cell_values(coefficients, i, j, 1, t, u, scale_h, scale_g, False)
     if not derivatives:
         l_h = l_g = g_h = g_g = 0.0
     if edge:
-        pot, pot_h, pot_g, pot_hh, pot_hg, pot_gg = cell_values(coefficients, i, j, 2, t, u, scale_h, scale_g)
+        pot, pot_h, pot_g, pot_hh, pot_hg, pot_gg = cell_values(
+            coefficients, i, j, 2, t, u, scale_h, scale_g, derivatives
+        )
         length = constants[EDGE_LENGTH]
         s = 1.0 / (1.0 + np.exp(-((g - constants[EDGE_GAP]) / length + constants[EDGE_OFFSET])))
         e = -constants[SATURATION] * s
@@ -175,7 +177,7 @@ def quasi_static_point(
         l_g -= c
     table_drag = 0.0
     if switches[TABLE_DRAG] != 0:
-        table_drag = factor * cell_values(coefficients, i, j, 3, t, u, scale_h, scale_g)[0]
+        table_drag = factor * cell_values(coefficients, i, j, 3, t, u, scale_h, scale_g, False)[0]
     return lift, guidance, l_h, l_g, g_h, g_g, table_drag
 
 
