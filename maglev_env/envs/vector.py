@@ -26,6 +26,9 @@ from maglev_env.envs.core import (
 from maglev_env.envs.maglev import initial_offset, validated_action
 from maglev_env.envs.task import OBSERVATION_BOUND, DelayLine, reward_terms
 
+FAILURE_NAMES = np.array([None, *FAILURES[1:]], dtype=object)
+"""``info["failure"]`` by failure code (None: the episode goes on)."""
+
 
 class MaglevVectorEnv(VectorEnv):
     """N :class:`~maglev_env.envs.maglev.MaglevEnv` in one batch (same arguments, plus ``num_envs``,
@@ -118,7 +121,7 @@ class MaglevVectorEnv(VectorEnv):
         """Infos with the keys of the single env's info, masked (``_key``) to ``rows``."""
         infos: dict[str, Any] = {
             "time": self._substeps_done * self.config.physics_dt,
-            "failure": np.array([FAILURES[c] if c else None for c in failure], dtype=object),
+            "failure": FAILURE_NAMES[failure],
             "classification": self.task.classification.copy(),
             "spectral_abscissa": self.task.spectral_abscissa.copy(),
         }
@@ -180,9 +183,14 @@ class MaglevVectorEnv(VectorEnv):
         stepping = np.flatnonzero(~resetting)
         time = self._substeps_done * self.config.physics_dt
         result = self.task.advance(self._x, self._force, a, time, self._phases)
-        self._x[stepping], self._force[stepping] = result.x[stepping], result.force[stepping]
-        self._substeps_done[stepping] += result.substeps[stepping]
-        self._elapsed[stepping] += 1
+        if len(stepping) == n:  # (the usual step: no row waits for its reset)
+            self._x, self._force = result.x, result.force
+            self._substeps_done += result.substeps
+            self._elapsed += 1
+        else:
+            self._x[stepping], self._force[stepping] = result.x[stepping], result.force[stepping]
+            self._substeps_done[stepping] += result.substeps[stepping]
+            self._elapsed[stepping] += 1
         failure = result.failure
         failure[resetting] = 0
         terms = reward_terms(result.observation, a, failure, self.config)
