@@ -1,4 +1,5 @@
-"""Steps shared by the vehicle builders: parameter columns, mass from equilibrium, structural damping."""
+"""What both vehicles share: parameter columns, mass from equilibrium, structural damping, and the compiled
+per-row pieces (the kernels' vehicle layout, the force model at every magnet, gap events)."""
 
 from __future__ import annotations
 
