@@ -258,3 +258,44 @@ def test_two_threads_stepping_at_once_get_their_own_numbers():
         for result in pool.map(run, range(2)):
             for got in result:
                 np.testing.assert_array_equal(got, expected)
+
+
+@pytest.fixture(scope="module")
+def table_with_drag(tmp_path_factory):
+    """A user's measured table with its own drag column (point-dipole values on a 2-40 mm grid)."""
+    from maglev_env.forces import make_force_model
+    from maglev_env.forces.static_map import point_dipole_l_corner
+
+    h = g = np.linspace(2.0, 40.0, 20) * 1e-3
+    hh, gg = np.meshgrid(h, g, indexing="ij")
+    lift, guidance = point_dipole_l_corner(hh, gg)
+    path = tmp_path_factory.mktemp("table") / "measured.csv"
+    columns = np.column_stack([hh.ravel(), gg.ravel(), lift.ravel(), guidance.ravel(), 0.2 * lift.ravel()])
+    np.savetxt(path, columns, delimiter=",", header="h_m,g_m,lift_N,guidance_N,drag_N", comments="")
+    model = make_force_model("tabulated", table=path)
+    assert model.drag_model == "table"
+    return model
+
+
+@pytest.mark.parametrize("vehicle", ["3dof", "5dof"])
+@pytest.mark.parametrize("model_name", ["dipole_full", "table_with_drag"])
+def test_every_force_model_steps_as_the_python_scheme(vehicle, model_name, request):
+    """Beyond the presets: the dipole model with every term on (edge, circulation, both lags) and a measured
+    table with its own drag, on a rough guideway."""
+    model = request.getfixturevalue(model_name)
+    params = (
+        [Vehicle3DOFParams(h0=0.02), Vehicle3DOFParams(h0=0.024)]
+        if vehicle == "3dof"
+        else [Vehicle5DOFParams(z0=0.01), Vehicle5DOFParams(z0=0.012, zc=0.003)]
+    )
+    task = TaskBatch(vehicle, params, TaskConfig(irregularity=2e-4), model)
+    assert task.vehicle.compiled
+    x, force, action, phases = start(task)
+    time = np.array([0.0, 0.8])
+    for _ in range(3):
+        got = task.advance(x, force, action, time, phases)
+        expected = python_step(task, x, force, action, time, phases)
+        for a, b in zip(got[:2], expected[:2], strict=True):
+            np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-14 * np.abs(b).max())
+        np.testing.assert_array_equal(got[2], expected[2])
+        x, force, time = got[0], got[1], time + got[3] * task.config.physics_dt
