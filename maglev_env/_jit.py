@@ -1,4 +1,5 @@
-"""One place that compiles the physics kernels (numba), so every module caches them the same way.
+"""One place that compiles the physics kernels (numba), so every module caches them the same way, and runs
+them on all cores (:func:`on_all_cores`).
 
 Numba's disk cache keys a compiled function by its own source file only, yet the machine code holds every
 kernel it calls, compiled in: after an edit (or an upgrade) of a callee's module the caller's stale code
@@ -9,8 +10,12 @@ keys every maglev_env kernel by all of the package's sources instead.
 from __future__ import annotations
 
 import hashlib
+import itertools
+import os
+import threading
 import warnings
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -88,3 +93,47 @@ def row_kernel(function: Callable[..., Any]) -> Callable[..., Any]:
         return _compile(function, _nrt=False)
     except (KeyError, TypeError):  # pragma: no cover - numba without the _nrt option
         return _compile(function)
+
+
+def threads() -> int:
+    """Cores this process may run on (at most 8)."""
+    try:
+        return min(len(os.sched_getaffinity(0)), 8)
+    except AttributeError:  # pragma: no cover - not Linux
+        return min(os.cpu_count() or 1, 8)
+
+
+_POOL: ThreadPoolExecutor | None = None
+_POOL_LOCK = threading.Lock()
+
+
+def _pool() -> ThreadPoolExecutor:
+    global _POOL
+    with _POOL_LOCK:
+        if _POOL is None:
+            _POOL = ThreadPoolExecutor(max(threads() - 1, 1), thread_name_prefix="maglev-rows")
+        return _POOL
+
+
+def _forget_pool() -> None:
+    """In a forked child: the parent's pool threads do not exist there."""
+    global _POOL
+    _POOL = None
+
+
+os.register_at_fork(after_in_child=_forget_pool)
+
+
+def on_all_cores(run_rows: Callable[[int, int], None], n: int, minimum: int) -> None:
+    """``run_rows(a, b)`` over contiguous blocks of the ``n`` rows, one per core (this thread takes the
+    first), from ``minimum`` rows up; else one call. The compiled kernels (and numpy's LAPACK loops) release
+    the GIL, so the blocks run at once, and each row's numbers are those of one core (rows are independent)."""
+    workers = min(threads(), n)
+    if workers < 2 or n < minimum:
+        run_rows(0, n)
+        return
+    bounds = [n * i // workers for i in range(workers + 1)]
+    futures = [_pool().submit(run_rows, a, b) for a, b in itertools.pairwise(bounds[1:])]
+    run_rows(bounds[0], bounds[1])
+    for future in futures:
+        future.result()

@@ -12,12 +12,12 @@ The tolerance ``tol = abs_tol + rel_tol |s|`` absorbs the central-difference err
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from maglev_env._jit import on_all_cores
 from maglev_env.diagnostics.linearize import state_matrix
 from maglev_env.forces.base import Array
 from maglev_env.physics.base import BatchedSystem
@@ -32,21 +32,21 @@ DOMINANT_FRACTION = 0.3
 
 
 PARALLEL_EIG = 2048
-"""Batches of at least this many matrices are eigen-decomposed on all cores (numpy's LAPACK loop releases
-the GIL, so threads over chunks of the batch run in parallel; each matrix is solved alone either way)."""
+"""Batches of at least this many matrices are eigen-decomposed on all cores."""
 
 
 def eig(a: Array) -> tuple[Array, Array]:
-    """``numpy.linalg.eig`` of a batch ``(N, n, n)``, split over the cores for large N (same results)."""
+    """``numpy.linalg.eig`` of a batch ``(N, n, n)``, in blocks on all cores from :data:`PARALLEL_EIG`
+    matrices (:func:`~maglev_env._jit.on_all_cores`; each matrix is solved alone either way: same results)."""
     a = np.asarray(a, dtype=float)
-    workers = os.cpu_count() or 1
-    if len(a) < PARALLEL_EIG or workers == 1:
-        return np.linalg.eig(a)
-    from concurrent.futures import ThreadPoolExecutor
+    parts: dict[int, tuple[Array, Array]] = {}
 
-    with ThreadPoolExecutor(workers) as pool:
-        parts = list(pool.map(np.linalg.eig, np.array_split(a, workers)))
-    return np.concatenate([p[0] for p in parts]), np.concatenate([p[1] for p in parts])
+    def rows(start: int, stop: int) -> None:
+        parts[start] = np.linalg.eig(a[start:stop])
+
+    on_all_cores(rows, len(a), PARALLEL_EIG)
+    blocks = [parts[start] for start in sorted(parts)]
+    return np.concatenate([b[0] for b in blocks]), np.concatenate([b[1] for b in blocks])
 
 
 def poles(a: Array) -> Array:

@@ -157,23 +157,6 @@ class TaskBatch:
             self.magnet_side = (self.vehicle.magnet_positions[0, :, 1] > 0).astype(np.int64)
         self.speed = np.array([[p.speed] for p in self.params])
 
-    @property
-    def _flat_guideway(self) -> Disturbance:
-        """The agent step's :class:`~maglev_env.physics.stepping.Disturbance` without a profile (kept: the
-        rows' positions only change with the rows)."""
-        key = (self.speed, self.magnet_x)
-        cached = getattr(self, "_flat_cache", None)
-        if cached is None or cached[0][0] is not key[0] or cached[0][1] is not key[1]:
-            flat = Disturbance(
-                np.zeros((self.n, 2, 2, 0)),
-                np.zeros(0),
-                np.ascontiguousarray(self.speed, dtype=float),
-                np.ascontiguousarray(self.magnet_x, dtype=float),
-                self.magnet_side,
-            )
-            self._flat_cache = (key, flat)
-        return self._flat_cache[1]
-
     def draw_irregularity(self, rng: np.random.Generator) -> Array:
         """Random phases ``(2, 2, K)`` of one row's guideway profile (none drawn when it is off)."""
         if self.config.irregularity == 0.0:
@@ -239,12 +222,16 @@ class TaskBatch:
             time = np.full(self.n, time[0])
         disturbed = config.irregularity > 0.0 and phases is not None
         if self.vehicle.compiled:
-            if disturbed:
-                k = IRREGULARITY_WAVELENGTHS.size
-                profile = np.ascontiguousarray(np.broadcast_to(phases, (self.n, 2, 2, k)), dtype=float)
-                disturbance = self._flat_guideway._replace(phases=profile, amplitudes=self.irregularity_amplitudes)
-            else:
-                disturbance = self._flat_guideway
+            k = IRREGULARITY_WAVELENGTHS.size
+            disturbance = Disturbance(  # a flat guideway: a profile of no components
+                np.ascontiguousarray(np.broadcast_to(phases, (self.n, 2, 2, k)), dtype=float)
+                if disturbed
+                else np.empty((self.n, 2, 2, 0)),
+                self.irregularity_amplitudes if disturbed else np.empty(0),
+                self.speed,
+                self.magnet_x,
+                self.magnet_side,
+            )
             x, force, failure, done_steps = agent_step(
                 self.vehicle,
                 x,

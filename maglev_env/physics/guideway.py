@@ -24,6 +24,16 @@ def irregularity_amplitudes(rms: float) -> Array:
     return rms * shape
 
 
+def check_profile(amplitudes: Array, magnet_side: Array, n_magnets: int, *, flat_allowed: bool = False) -> None:
+    """``ValueError`` unless ``amplitudes`` holds the profile's components (or none, where ``flat_allowed``)
+    and ``magnet_side`` is ``n_magnets`` int64 values 0 (left) or 1 (right): the kernel indexes by both."""
+    k = WAVENUMBERS.size
+    if amplitudes.shape != (k,) and not (flat_allowed and amplitudes.shape == (0,)):
+        raise ValueError(f"amplitudes must have shape ({k},) (the profile's components), got {amplitudes.shape}")
+    if magnet_side.dtype != np.int64 or magnet_side.shape != (n_magnets,) or not set(magnet_side.tolist()) <= {0, 1}:
+        raise ValueError(f"magnet_side must be {n_magnets} int64 values 0 (left) or 1 (right), got {magnet_side!r}")
+
+
 @row_kernel
 def irregularity_row(
     phases: Array, amplitudes: Array, speed: float, time: float, magnet_x: Array, magnet_side: Array, out: Array
@@ -61,10 +71,7 @@ def irregularity_offsets(
     n, n_magnets, k = magnet_x.shape[0], magnet_x.shape[1], WAVENUMBERS.size
     amplitudes = np.ascontiguousarray(amplitudes, dtype=float)
     magnet_side = np.ascontiguousarray(magnet_side, dtype=np.int64)
-    if amplitudes.shape != (k,):
-        raise ValueError(f"amplitudes must have shape ({k},) (the profile's components), got {amplitudes.shape}")
-    if magnet_side.shape != (n_magnets,) or not np.isin(magnet_side, (0, 1)).all():
-        raise ValueError(f"magnet_side must be {n_magnets} values 0 (left) or 1 (right), got {magnet_side!r}")
+    check_profile(amplitudes, magnet_side, n_magnets)
     out = np.empty((n, 4, n_magnets))
     _irregularity_kernel(
         np.ascontiguousarray(np.broadcast_to(phases, (n, 2, 2, k)), dtype=float),

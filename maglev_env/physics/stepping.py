@@ -11,21 +11,16 @@ fork-safe fallback was slower than one core on small batches), with the same num
 
 from __future__ import annotations
 
-import itertools
-import os
-import threading
-from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
 from typing import NamedTuple
 
 import numpy as np
 
-from maglev_env._jit import kernel, row_kernel
+from maglev_env._jit import kernel, on_all_cores, row_kernel
 from maglev_env.forces.base import Array
 from maglev_env.physics import vehicle_3dof, vehicle_5dof
 from maglev_env.physics.actuators import lag_coefficients, lag_step
 from maglev_env.physics.common import KernelVehicle, gap_event, vehicle_scratch
-from maglev_env.physics.guideway import WAVENUMBERS, irregularity_row
+from maglev_env.physics.guideway import check_profile, irregularity_row
 
 THREE_DOF, FIVE_DOF = 3, 5
 """Vehicle kinds (``kernel_kind`` of the vehicle classes)."""
@@ -142,10 +137,7 @@ def check_disturbance(disturbance: Disturbance, n: int, n_magnets: int) -> None:
     for name, (got, shape) in expected.items():
         if got != shape:
             raise ValueError(f"disturbance.{name} must have shape {shape}, got {got}")
-    if k not in (0, WAVENUMBERS.size):
-        raise ValueError(f"the guideway profile has {WAVENUMBERS.size} components, got {k} amplitudes")
-    if magnet_side.dtype != np.int64 or not set(magnet_side.tolist()) <= {0, 1}:
-        raise ValueError(f"disturbance.magnet_side must be int64 0 (left) or 1 (right), got {magnet_side!r}")
+    check_profile(amplitudes, magnet_side, n_magnets, flat_allowed=True)
 
 
 @row_kernel
@@ -265,41 +257,23 @@ def _step_serial(
         )
 
 
-@row_kernel
-def batch_row(
-    kind: int,
-    n: int,
-    x: Array,
-    u: Array,
-    active: Array,
-    offsets: Array,
-    vehicle: tuple,
-    model: tuple,
-    cond: Array,
-    scratch: tuple,
-    out: Array,
-) -> None:
-    """Row ``n`` of a batched rhs (inputs and vehicle: one row for all or one per state)."""
-    rhs_row(
-        kind,
-        x[n],
-        u[min(n, u.shape[0] - 1)],
-        active[min(n, active.shape[0] - 1)],
-        offsets[min(n, offsets.shape[0] - 1)],
-        vehicle,
-        min(n, vehicle[0].shape[0] - 1),
-        model,
-        cond,
-        scratch,
-        out[n],
-    )
-
-
 @kernel
 def _rhs_serial(kind, x, u, active, offsets, vehicle, model, cond, out):
     scratch = vehicle_scratch(vehicle[5].shape[1])
     for n in range(x.shape[0]):
-        batch_row(kind, n, x, u, active, offsets, vehicle, model, cond, scratch, out)
+        rhs_row(
+            kind,
+            x[n],
+            u[0 if u.shape[0] == 1 else n],
+            active[0 if active.shape[0] == 1 else n],
+            offsets[0 if offsets.shape[0] == 1 else n],
+            vehicle,
+            0 if vehicle[0].shape[0] == 1 else n,  # one vehicle row serves every state
+            model,
+            cond,
+            scratch,
+            out[n],
+        )
 
 
 def vehicle_rhs(vehicle, x: Array, u: Array, active: Array, offsets: Array) -> Array:
@@ -322,50 +296,6 @@ def vehicle_rhs(vehicle, x: Array, u: Array, active: Array, offsets: Array) -> A
 
     on_all_cores(rows, len(x), PARALLEL_RHS_ROWS)
     return out
-
-
-def threads() -> int:
-    """Cores this process may run on (at most 8)."""
-    try:
-        return min(len(os.sched_getaffinity(0)), 8)
-    except AttributeError:  # pragma: no cover - not Linux
-        return min(os.cpu_count() or 1, 8)
-
-
-_POOL: ThreadPoolExecutor | None = None
-_POOL_LOCK = threading.Lock()
-
-
-def _pool() -> ThreadPoolExecutor:
-    global _POOL
-    with _POOL_LOCK:
-        if _POOL is None:
-            _POOL = ThreadPoolExecutor(max(threads() - 1, 1), thread_name_prefix="maglev-rows")
-        return _POOL
-
-
-def _forget_pool() -> None:
-    """In a forked child: the parent's pool threads do not exist there."""
-    global _POOL
-    _POOL = None
-
-
-os.register_at_fork(after_in_child=_forget_pool)
-
-
-def on_all_cores(run_rows: Callable[[int, int], None], n: int, minimum: int) -> None:
-    """``run_rows(a, b)`` over contiguous blocks of the ``n`` rows, one per core (this thread takes the
-    first), from ``minimum`` rows up; else one call. The compiled kernels release the GIL, so the blocks run
-    at once, and each row's numbers are those of one core (rows are independent)."""
-    workers = min(threads(), n)
-    if workers < 2 or n < minimum:
-        run_rows(0, n)
-        return
-    bounds = [n * i // workers for i in range(workers + 1)]
-    futures = [_pool().submit(run_rows, a, b) for a, b in itertools.pairwise(bounds[1:])]
-    run_rows(bounds[0], bounds[1])
-    for future in futures:
-        future.result()
 
 
 def agent_step(
