@@ -116,7 +116,7 @@ def test_all_cores_give_the_numbers_of_one():
     x, force, action, phases = start(task)
     time = RNG.uniform(0.0, 2.0, n)
     together = task.advance(x, force, action, time, phases)
-    for i in (0, 7, n - 1):
+    for i in range(n):
         row = task.select([i])
         alone = row.advance(x[[i]], force[[i]], action[[i]], time[[i]], phases[[i]])
         for a, b in zip(together, alone, strict=True):
