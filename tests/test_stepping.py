@@ -216,25 +216,34 @@ def test_rhs_inputs_take_their_documented_shapes_on_both_paths(build):
 
 def test_rhs_on_all_cores_gives_the_numbers_of_one():
     n = stepping.PARALLEL_RHS_ROWS + 5
-    vehicle = build_vehicle_5dof([Vehicle5DOFParams(zc=0.001 * (i % 4)) for i in range(n)])
+    params = [Vehicle5DOFParams(zc=0.001 * (i % 4), speed=30.0 + i % 7, z0=0.009 + 0.0005 * (i % 5)) for i in range(n)]
+    vehicle = build_vehicle_5dof(params)
     x = RNG.normal(0.0, 3e-4, (n, 10))
     together = vehicle.rhs(x)
-    rows = [0, 1000, n - 1]
+    rows = [0, 1000, n // 2, n // 2 + 3, n - 1]  # both blocks
     np.testing.assert_array_equal(together[rows], vehicle.select(rows).rhs(x[rows]))
 
 
+def all_cores_task() -> tuple[TaskBatch, tuple]:
+    """A batch just large enough to step in blocks on all cores, and its inputs."""
+    n = stepping.PARALLEL_ROWS
+    task = TaskBatch("5dof", [Vehicle5DOFParams(speed=30.0 + i) for i in range(n)], TaskConfig(), None)
+    x, force, action, _ = start(task)
+    return task, (x, force, action, np.zeros(n))
+
+
 def test_a_forked_child_steps_after_the_parent_ran_all_cores():
-    """A child forked after the parent stepped on all cores steps too (numba's OpenMP loops killed such a
-    child; Gymnasium's AsyncVectorEnv and multiprocessing fork on Linux), with the parent's numbers."""
+    """A child forked after the parent stepped on all cores steps on all cores too, with the parent's
+    numbers (numba's OpenMP loops killed such a child; the row pool's threads do not survive a fork and are
+    made anew there). Gymnasium's AsyncVectorEnv and multiprocessing fork on Linux."""
     import multiprocessing
 
-    task = TaskBatch("5dof", PARAMS["5dof"], TaskConfig(), None)
-    x, force, action, _ = start(task)
-    expected = task.advance(x, force, action, np.zeros(3)).x
+    task, inputs = all_cores_task()
+    expected = task.advance(*inputs).x
     queue = multiprocessing.get_context("fork").Queue()
 
     def child():
-        queue.put(task.advance(x, force, action, np.zeros(3)).x)
+        queue.put(task.advance(*inputs).x)
 
     process = multiprocessing.get_context("fork").Process(target=child)
     process.start()
@@ -245,14 +254,14 @@ def test_a_forked_child_steps_after_the_parent_ran_all_cores():
 
 
 def test_two_threads_stepping_at_once_get_their_own_numbers():
+    """Two threads stepping batches on all cores at once share the row pool, each with its own numbers."""
     from concurrent.futures import ThreadPoolExecutor
 
-    task = TaskBatch("5dof", PARAMS["5dof"], TaskConfig(), None)
-    x, force, action, _ = start(task)
-    expected = task.advance(x, force, action, np.zeros(3)).x
+    task, inputs = all_cores_task()
+    expected = task.advance(*inputs).x
 
     def run(_):
-        return [task.advance(x, force, action, np.zeros(3)).x for _ in range(20)]
+        return [task.advance(*inputs).x for _ in range(10)]
 
     with ThreadPoolExecutor(2) as pool:
         for result in pool.map(run, range(2)):
