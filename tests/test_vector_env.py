@@ -110,9 +110,13 @@ def test_sb3_adapter_matches_dummy_vec_env():
         np.testing.assert_array_equal(rew_a, rew_b)
         np.testing.assert_array_equal(done_a, done_b)
         for a, b in zip(info_a, info_b, strict=True):
-            assert a["TimeLimit.truncated"] == b["TimeLimit.truncated"]
+            assert a.keys() == b.keys()
+            for key in a.keys() - {"terminal_observation"}:
+                assert a[key] == b[key], key
+                assert type(a[key]) is type(b[key]), key  # the single env's types, not numpy scalars
             if "terminal_observation" in b:
                 np.testing.assert_array_equal(a["terminal_observation"], b["terminal_observation"])
+        np.testing.assert_equal(native.reset_infos, dummy.reset_infos)
         ends += int(done_a.sum())
     assert ends >= 3
 

@@ -47,14 +47,17 @@ class SB3VecEnv(VecEnv):
         return obs
 
     def _unbatch(self, info: dict[str, Any], rows: np.ndarray) -> list[dict[str, Any]]:
-        """Per-env dicts of a vector info (keys present where their ``_key`` mask is set)."""
+        """Per-env dicts of a vector info (keys present where their ``_key`` mask is set), with the single
+        env's value types (``tolist``: Python floats and strings, as ``DummyVecEnv`` gives them)."""
+        keys = [k for k in info if not k.startswith("_") and k not in ("final_obs", "final_info")]
+        columns = [np.asarray(info[k]).tolist() for k in keys]
+        masks = [np.asarray(info.get(f"_{k}", rows), dtype=bool) for k in keys]
+        if keys and all(mask.all() for mask in masks):  # (the usual step: every key for every env)
+            return [dict(zip(keys, values, strict=True)) for values in zip(*columns, strict=True)]
         out: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
-        for key, value in info.items():
-            if key.startswith("_") or key in ("final_obs", "final_info"):
-                continue
-            mask = info.get(f"_{key}", rows)
+        for key, values, mask in zip(keys, columns, masks, strict=True):
             for i in np.flatnonzero(mask):
-                out[i][key] = value[i]
+                out[i][key] = values[i]
         return out
 
     def step_async(self, actions: np.ndarray) -> None:
@@ -71,8 +74,8 @@ class SB3VecEnv(VecEnv):
                 self.reset_infos[i] = infos[i]
                 infos[i] = final[i]
                 infos[i]["terminal_observation"] = info["final_obs"][i]
-        for i in range(self.num_envs):
-            infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+        for env_info, cut in zip(infos, (truncated & ~terminated).tolist(), strict=True):
+            env_info["TimeLimit.truncated"] = cut
         return obs, reward.astype(np.float32), done, infos
 
     def close(self) -> None:
