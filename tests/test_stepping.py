@@ -108,6 +108,28 @@ def test_rows_that_fail_mid_step_stop_where_the_python_scheme_stops(vehicle):
     np.testing.assert_allclose(got[1], expected[1], rtol=1e-12)
 
 
+@pytest.mark.parametrize("vehicle", ["3dof", "5dof"])
+def test_contact_at_every_substep_is_caught_where_the_python_scheme_catches_it(vehicle):
+    """Rows close their gap at times spread over the whole agent step (heave velocities margin / (s dt), s from
+    0.6 to 11): the compiled step checks each substep's gaps with the next substep's first slope and the
+    last substep's separately, so contact after the first and after the last substep are the edge cases."""
+    n = 28
+    task = TaskBatch(vehicle, [PARAMS[vehicle][0]] * n, TaskConfig(), None)
+    nq, dt = task.vehicle.nq, task.config.physics_dt
+    margin = task.vehicle.design_gaps[0, 0] - task.vehicle.gap_limits[0]
+    x = task.x_eq.copy()
+    heave_toward_floor = 1.0 if vehicle == "5dof" else -1.0
+    x[:, nq] = heave_toward_floor * margin / (dt * np.linspace(0.6, 11.0, n))
+    zero = np.zeros((n, task.nu))
+    got = task.advance(x, zero, zero, np.zeros(n))
+    expected = python_step(task, x, zero, zero, np.zeros(n), None)
+    np.testing.assert_array_equal(got.failure, expected[2])
+    np.testing.assert_array_equal(got.substeps, expected[3])
+    np.testing.assert_allclose(got.x, expected[0], rtol=1e-12)
+    contact = got.substeps[got.failure == 1]
+    assert {1, task.config.substeps} <= set(contact.tolist())
+
+
 def test_all_cores_give_the_numbers_of_one():
     """A batch large enough for the parallel loop steps to the bit as its rows do one at a time."""
     n = max(stepping.PARALLEL_ROWS, 12)

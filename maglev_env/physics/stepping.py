@@ -84,9 +84,29 @@ def rk4_row(
 ) -> None:
     """One classical RK4 step of one row with the inputs held (the paper's integrator, as
     :func:`~maglev_env.physics.integrators.rk4_step`); ``stages (5, nx)``: work space."""
+    rhs_row(kind, x, u, active, offsets, vehicle, k, model, cond, scratch, stages[0])
+    rk4_from_slope(kind, x, u, active, offsets, vehicle, k, model, cond, dt, scratch, stages, out)
+
+
+@row_kernel
+def rk4_from_slope(
+    kind: int,
+    x: Array,
+    u: Array,
+    active: Array,
+    offsets: Array,
+    vehicle: tuple,
+    k: int,
+    model: tuple,
+    cond: Array,
+    dt: float,
+    scratch: tuple,
+    stages: Array,
+    out: Array,
+) -> None:
+    """:func:`rk4_row` with its first slope ``f(x)`` already in ``stages[0]``."""
     k1, k2, k3, k4, point = stages[0], stages[1], stages[2], stages[3], stages[4]
     nx = x.size
-    rhs_row(kind, x, u, active, offsets, vehicle, k, model, cond, scratch, k1)
     for i in range(nx):
         point[i] = x[i] + 0.5 * dt * k1[i]
     rhs_row(kind, point, u, active, offsets, vehicle, k, model, cond, scratch, k2)
@@ -173,13 +193,22 @@ def step_row(
     for amplitude in amplitudes:
         disturbed = disturbed or amplitude > 0.0
     row_x, row_force = x[n], force[n]
+    gaps = scratch[3]
     for step in range(substeps):
-        lag_step(row_force, command[n], decay, ratio, mean, end)
+        lag_step(row_force, command[n], decay, ratio, mean, end)  # (row_force itself changes below)
         if disturbed:
             midpoint = time[n] + (step + 0.5) * dt  # the profile held at the substep's midpoint
             irregularity_row(phases[n], amplitudes, speed[n, 0], midpoint, magnet_x[n], magnet_side, offsets)
         u, active = (zero_u, mean) if per_magnet else (mean, zero_active)
-        rk4_row(kind, row_x, u, active, offsets, vehicle, n, model, cond, dt, scratch, stages, x_next)
+        # The first slope's kinematics leave this state's gaps in the scratch: they are the gap events of
+        # the previous substep (the same numbers event_row computes, without computing them twice).
+        rhs_row(kind, row_x, u, active, offsets, vehicle, n, model, cond, scratch, stages[0])
+        if step > 0:
+            code = gap_event(gaps[0], gaps[1], limits)
+            if code > 0:
+                failure[n] = code
+                return
+        rk4_from_slope(kind, row_x, u, active, offsets, vehicle, n, model, cond, dt, scratch, stages, x_next)
         for i in range(row_force.size):
             row_force[i] = end[i]
         if not all_finite(x_next):
@@ -188,10 +217,8 @@ def step_row(
         for i in range(row_x.size):
             row_x[i] = x_next[i]
         done[n] += 1
-        code = event_row(kind, row_x, vehicle, n, limits, scratch)
-        if code > 0:
-            failure[n] = code
-            return
+    if substeps > 0:
+        failure[n] = event_row(kind, row_x, vehicle, n, limits, scratch)
 
 
 @kernel
