@@ -221,3 +221,54 @@ def test_each_coordinate_is_scaled_by_the_gap_it_closes():
     # The terminating step pays the failure penalty on top of the quadratic cost.
     assert info["reward/failure"] == -env3.config.failure_penalty == -100.0
     assert reward == pytest.approx(sum(info[f"reward/{k}"] for k in ("displacement", "velocity", "control", "failure")))
+
+
+def test_compiled_observation_envelope_and_reward_equal_their_numpy_formulas():
+    """The compiled task functions (issue 6) against the numpy expressions they replaced: the observation to
+    the bit (the same float64 arithmetic, then float32), clipping, NaN left NaN, the envelope judged on the
+    float32 observation, and the reward terms (summation order aside)."""
+    from maglev_env.envs.task import (
+        OBSERVATION_BOUND,
+        REWARD_TERMS,
+        Scales,
+        TaskConfig,
+        observe,
+        observe_and_judge,
+        reward_terms,
+    )
+
+    rng = np.random.default_rng(5)
+    n, nq = 64, 5
+    x_eq = rng.normal(0.0, 1.0, (n, 2 * nq))
+    scales = Scales(rng.uniform(1e-3, 2e-2, (n, nq)), rng.uniform(0.1, 2.0, (n, nq)))
+    x = x_eq + rng.normal(0.0, 1.0, (n, 1)) * np.hstack([scales.displacement, scales.velocity])
+    x[3, 2] = x_eq[3, 2] + 50.0 * scales.displacement[3, 2]  # beyond the bound: clipped
+    x[4, 7] = np.nan
+    x[5, 1] = np.nan
+    envelope = 0.5
+    x[6, :nq] = x_eq[6, :nq] + np.nextafter(np.float32(envelope), np.float32(1.0)) * scales.displacement[6]
+
+    expected = np.hstack([(x - x_eq)[:, :nq] / scales.displacement, (x - x_eq)[:, nq:] / scales.velocity])
+    expected = np.clip(expected, -OBSERVATION_BOUND, OBSERVATION_BOUND).astype(np.float32)
+    got, outside = observe_and_judge(x, x_eq, scales, envelope)
+    np.testing.assert_array_equal(got, expected)  # NaN where numpy has NaN
+    np.testing.assert_array_equal(observe(x, x_eq, scales), expected)
+    assert got.dtype == np.float32 and got[3, 2] == OBSERVATION_BOUND
+    with np.errstate(invalid="ignore"):
+        np.testing.assert_array_equal(outside, np.abs(expected[:, :nq]).max(axis=1) > envelope)
+    assert outside[6] and not outside[5]  # just past the envelope in float32; a NaN displacement: not judged
+
+    config = TaskConfig(weight_displacement=1.5, weight_velocity=0.25, weight_control=0.125, failure_penalty=7.0)
+    action = rng.uniform(-1.0, 1.0, (n, 8))
+    failure = rng.integers(0, 5, n)
+    squares = np.square(expected, dtype=np.float64)
+    reference = {
+        "displacement": -1.5 * squares[:, :nq].sum(axis=1),
+        "velocity": -0.25 * squares[:, nq:].sum(axis=1),
+        "control": -0.125 * np.square(action).sum(axis=1),
+        "failure": np.where(failure > 0, -7.0, 0.0),
+    }
+    terms = reward_terms(expected, action, failure, config)
+    assert tuple(terms) == REWARD_TERMS
+    for name in REWARD_TERMS:
+        np.testing.assert_allclose(terms[name], reference[name], rtol=1e-15, atol=0.0)

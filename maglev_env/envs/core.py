@@ -16,14 +16,14 @@ import numpy as np
 from maglev_env.diagnostics.equilibrium import find_equilibrium
 from maglev_env.diagnostics.linearize import stiffness_matrix
 from maglev_env.diagnostics.stability import analyse
-from maglev_env.envs.task import TaskConfig, observe, outside_envelope, task_scales
+from maglev_env.envs.task import TaskConfig, observe, observe_and_judge, task_scales
 from maglev_env.forces.base import Array
 from maglev_env.params import CommonParams, Vehicle3DOFParams, Vehicle5DOFParams
-from maglev_env.physics.actuators import first_order_lag
+from maglev_env.physics.actuators import first_order_lag, lag_coefficients
 from maglev_env.physics.common import ActuatedVehicle
 from maglev_env.physics.guideway import IRREGULARITY_WAVELENGTHS, irregularity_amplitudes, irregularity_offsets
 from maglev_env.physics.integrators import rk4_step
-from maglev_env.physics.stepping import Disturbance, agent_step
+from maglev_env.physics.stepping import Disturbance, advance_in_place
 from maglev_env.physics.vehicle_3dof import DEFAULT_PRESET_3DOF, build_vehicle_3dof
 from maglev_env.physics.vehicle_5dof import DEFAULT_PRESET_5DOF, build_vehicle_5dof
 
@@ -144,6 +144,7 @@ class TaskBatch:
             self.force_scale = config.max_force_fraction * weight * arms
         self.nu = self.system.nu
         self.n = n
+        self._shapes = ((n, self.vehicle.nx), (n, self.nu), (n, self.nu), (n,))
         self._set_magnet_positions()
         self.irregularity_amplitudes = irregularity_amplitudes(config.irregularity)
 
@@ -194,6 +195,7 @@ class TaskBatch:
             setattr(out, name, getattr(self, name)[index])
         out.scales = type(self.scales)(self.scales.displacement[index], self.scales.velocity[index])
         out.n = index.size
+        out._shapes = ((out.n, out.vehicle.nx), (out.n, out.nu), (out.n, out.nu), (out.n,))
         return out
 
     def _arms(self, p: CommonParams) -> list[float]:
@@ -212,42 +214,53 @@ class TaskBatch:
 
         Returns the new states, actuator forces, failure codes, the physics steps each row completed and the
         new observations (:class:`AgentStep`); a row that fails stops where it failed. Compiled in one
-        call (:func:`~maglev_env.physics.stepping.agent_step`) for the registered force models; a custom
+        call (:func:`~maglev_env.physics.stepping.advance_in_place`) for the registered force models; a custom
         :class:`~maglev_env.forces.base.ForceModel` runs the same scheme substep by substep from Python.
         """
         config = self.config
-        command = action * self.force_scale
+        command = np.multiply(action, self.force_scale)
         time = np.zeros(self.n) if time is None else np.asarray(time, dtype=float).reshape(-1)
         if time.size == 1 and self.n > 1:
             time = np.full(self.n, time[0])
         disturbed = config.irregularity > 0.0 and phases is not None
         if self.vehicle.compiled:
-            k = IRREGULARITY_WAVELENGTHS.size
-            disturbance = Disturbance(  # a flat guideway: a profile of no components
-                np.ascontiguousarray(np.broadcast_to(phases, (self.n, 2, 2, k)), dtype=float)
+            flat = getattr(self, "_flat_guideway", None)
+            if flat is None or flat.speed is not self.speed or flat.magnet_x is not self.magnet_x:
+                flat = self._flat_guideway = Disturbance(  # a flat guideway: a profile of no components
+                    np.empty((self.n, 2, 2, 0)), np.empty(0), self.speed, self.magnet_x, self.magnet_side
+                )
+            disturbance = (
+                flat._replace(
+                    phases=np.ascontiguousarray(
+                        np.broadcast_to(phases, (self.n, 2, 2, IRREGULARITY_WAVELENGTHS.size)), dtype=float
+                    ),
+                    amplitudes=self.irregularity_amplitudes,
+                )
                 if disturbed
-                else np.empty((self.n, 2, 2, 0)),
-                self.irregularity_amplitudes if disturbed else np.empty(0),
-                self.speed,
-                self.magnet_x,
-                self.magnet_side,
+                else flat
             )
-            x, force, failure, done_steps = agent_step(
+            x, force = np.array(x, dtype=float), np.array(force, dtype=float)  # (new arrays, stepped in place)
+            got = (x.shape, force.shape, command.shape, time.shape)
+            if got != self._shapes:  # (the kernel reads row n of each; one comparison, it runs every step)
+                for name, have, want in zip(("x", "force", "action", "time"), got, self._shapes, strict=True):
+                    if have != want:
+                        raise ValueError(f"{name} must have shape {want} for this batch of {self.n}, got {have}")
+            failure, done_steps = advance_in_place(
                 self.vehicle,
                 x,
                 force,
                 command,
                 config.physics_dt,
                 config.substeps,
-                config.actuator_lag,
+                lag_coefficients(config.physics_dt, config.actuator_lag),
                 config.action_mode == "per_magnet",
-                time,
+                np.ascontiguousarray(time),
                 disturbance,
             )
         else:
             x, force, failure, done_steps = self._advance_python(x, force, command, time, phases if disturbed else None)
-        observation = self.observe(x)
-        failure[(failure == 0) & outside_envelope(observation, config)] = 4
+        observation, outside = observe_and_judge(x, self.x_eq, self.scales, config.envelope)
+        failure[(failure == 0) & outside] = 4
         return AgentStep(x, force, failure, done_steps, observation)
 
     def _advance_python(

@@ -16,7 +16,9 @@ from maglev_env.envs.core import (
     split_kwargs,
     validate_randomization,
 )
-from maglev_env.envs.task import OBSERVATION_BOUND, DelayLine, reward_terms
+from maglev_env.envs.task import OBSERVATION_BOUND, REWARD_TERMS, DelayLine, reward_array
+
+REWARD_KEYS = tuple(f"reward/{name}" for name in REWARD_TERMS)
 
 
 def validated_action(action: Any, shape: tuple[int, ...]) -> np.ndarray:
@@ -167,11 +169,12 @@ class MaglevEnv(gym.Env):
             observed = np.clip(observed + noise, -OBSERVATION_BOUND, OBSERVATION_BOUND).astype(np.float32)
         return self._delay.push(observed)[0]
 
-    def _info(self, failure: str | None = None, terms: dict[str, np.ndarray] | None = None) -> dict[str, Any]:
+    def _info(self, failure: str | None = None, terms: list[float] | None = None) -> dict[str, Any]:
+        """``terms``: the reward's terms in :data:`~maglev_env.envs.task.REWARD_TERMS` order."""
         time = self._substeps_done * self.config.physics_dt
         info: dict[str, Any] = {"time": time, "failure": failure, **self.open_loop}
-        for name, value in (terms or {}).items():
-            info[f"reward/{name}"] = float(value[0])
+        if terms is not None:
+            info.update(zip(REWARD_KEYS, terms, strict=True))
         return info
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -228,8 +231,8 @@ class MaglevEnv(gym.Env):
         self._x, self._force = result.x, result.force
         self._substeps_done += int(result.substeps[0])
         self._record()
-        terms = reward_terms(result.observation, a[np.newaxis], result.failure, self.config)
-        reward = float(sum(v[0] for v in terms.values()))
+        terms = reward_array(result.observation, a[np.newaxis], result.failure, self.config)[:, 0].tolist()
+        reward = terms[0] + terms[1] + terms[2] + terms[3]
         code = int(result.failure[0])
         info = self._info(FAILURES[code] if code else None, terms)
         return self._observation(result.observation), reward, code > 0, False, info

@@ -1,8 +1,9 @@
 """The control task, written once as batched pure functions: scaling, observation, reward, termination.
 
 The single environment (:class:`maglev_env.envs.maglev.MaglevEnv`) is the ``N = 1`` case; the vector
-environment (next) runs the same functions on ``N`` rows. Nothing here integrates physics: the step calls
-the vehicle's ``rhs`` through :func:`maglev_env.physics.integrators.rk4_step`.
+environment runs the same functions on ``N`` rows. Nothing here integrates physics (that is
+:mod:`maglev_env.physics.stepping`). The observation and the reward are compiled loops over the rows: a
+handful of numpy calls on one row cost several times the arithmetic (issue 6).
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from maglev_env._jit import kernel
 from maglev_env.forces.base import Array
 from maglev_env.params import ParameterError, _check
 from maglev_env.physics.guideway import (  # noqa: F401 (moved to physics/guideway.py; importable from here too)
@@ -121,35 +123,88 @@ def task_scales(static_gap: Array, arms: Array, omega_ref: Array) -> Scales:
     return Scales(displacement, displacement * omega_ref)
 
 
+@kernel
+def _observe_kernel(
+    x: Array,
+    x_eq: Array,
+    displacement: Array,
+    velocity: Array,
+    bound: float,
+    envelope: float,
+    out: Array,
+    outside: Array,
+) -> None:
+    """:func:`observe` into ``out (N, 2 nq)`` float32, and :func:`outside_envelope` into ``outside (N,)``."""
+    nq = displacement.shape[1]
+    for n in range(x.shape[0]):
+        peak = 0.0
+        for i in range(2 * nq):
+            scale = displacement[n, i] if i < nq else velocity[n, i - nq]
+            value = (x[n, i] - x_eq[n, i]) / scale
+            if value == value:  # NaN stays NaN, as numpy's clip leaves it
+                value = min(max(value, -bound), bound)
+            out[n, i] = value
+            if i < nq:
+                size = abs(np.float64(out[n, i]))  # the envelope judges the float32 observation
+                if peak == peak:  # a NaN stays the peak, as numpy's max keeps it
+                    peak = size if size != size else max(peak, size)
+        outside[n] = peak > envelope  # (NaN: False)
+
+
+def observe_and_judge(x: Array, x_eq: Array, scales: Scales, envelope: float) -> tuple[Array, Array]:
+    """:func:`observe` and :func:`outside_envelope` of it, in one pass over the rows."""
+    x = np.ascontiguousarray(x, dtype=float)
+    out = np.empty((len(x), x.shape[1]), dtype=np.float32)
+    outside = np.empty(len(x), dtype=np.bool_)
+    _observe_kernel(x, x_eq, scales.displacement, scales.velocity, OBSERVATION_BOUND, envelope, out, outside)
+    return out, outside
+
+
 def observe(x: Array, x_eq: Array, scales: Scales) -> Array:
-    """``(N, 2 nq)`` float32: scaled displacements then scaled velocities about the equilibrium."""
-    nq = scales.displacement.shape[1]
-    out = np.subtract(x, x_eq)
-    out[:, :nq] /= scales.displacement
-    out[:, nq:] /= scales.velocity
-    np.maximum(out, -OBSERVATION_BOUND, out=out)  # np.clip's wrapper costs more than the clipping
-    np.minimum(out, OBSERVATION_BOUND, out=out)
-    return out.astype(np.float32)
+    """``(N, 2 nq)`` float32: scaled displacements then scaled velocities about the equilibrium, clipped to
+    :data:`OBSERVATION_BOUND`."""
+    return observe_and_judge(x, x_eq, scales, np.inf)[0]
+
+
+REWARD_TERMS = ("displacement", "velocity", "control", "failure")
+"""The reward's terms, in the order of :func:`reward_array`'s rows (``info["reward/<term>"]``)."""
+
+
+@kernel
+def _reward_kernel(observation: Array, action: Array, failure: Array, weights: Array, out: Array) -> None:
+    """:func:`reward_array` into ``out (4, N)``; ``weights`` = w_d, w_v, w_u, failure penalty."""
+    nq = observation.shape[1] // 2
+    for n in range(observation.shape[0]):
+        displacement = velocity = effort = 0.0
+        for i in range(nq):
+            displacement += np.float64(observation[n, i]) ** 2
+            velocity += np.float64(observation[n, nq + i]) ** 2
+        for i in range(action.shape[1]):
+            effort += action[n, i] ** 2
+        out[0, n] = -weights[0] * displacement
+        out[1, n] = -weights[1] * velocity
+        out[2, n] = -weights[2] * effort
+        out[3, n] = -weights[3] if failure[n] > 0 else 0.0
+
+
+def reward_array(observation: Array, action: Array, failure: Array, config: TaskConfig) -> Array:
+    """``(4, N)``: the terms of :data:`REWARD_TERMS` per row (negative: higher is better); their sum over the
+    first axis is the reward. The quadratic regulation cost on the (float32) observation and the action,
+    and the failure penalty where ``failure`` (``(N,)`` codes, 0 = none) is set."""
+    observation = np.ascontiguousarray(observation, dtype=np.float32)
+    action = np.ascontiguousarray(action, dtype=float)
+    failure = np.ascontiguousarray(failure, dtype=np.int64)
+    weights = np.array(
+        [config.weight_displacement, config.weight_velocity, config.weight_control, config.failure_penalty]
+    )
+    out = np.empty((4, len(observation)))
+    _reward_kernel(observation, action, failure, weights, out)
+    return out
 
 
 def reward_terms(observation: Array, action: Array, failure: Array, config: TaskConfig) -> dict[str, Array]:
-    """The quadratic regulation cost, term by term ``(N,)`` (negative: higher is better), and the failure
-    penalty where ``failure`` (``(N,)`` codes, 0 = none) is set."""
-    nq = observation.shape[1] // 2
-    squares = np.square(observation, dtype=np.float64)
-    effort = np.square(action, dtype=np.float64)  # reductions as array methods: np.sum's wrapper costs more
-    return {
-        "displacement": -config.weight_displacement * squares[:, :nq].sum(axis=1),
-        "velocity": -config.weight_velocity * squares[:, nq:].sum(axis=1),
-        "control": -config.weight_control * effort.sum(axis=1),
-        "failure": np.where(np.asarray(failure) > 0, -config.failure_penalty, 0.0),
-    }
-
-
-def outside_envelope(observation: Array, config: TaskConfig) -> Array:
-    """``(N,)`` True where a scaled displacement left the envelope."""
-    nq = observation.shape[1] // 2
-    return np.abs(observation[:, :nq]).max(axis=1) > config.envelope
+    """:func:`reward_array` as ``{term: (N,)}``."""
+    return dict(zip(REWARD_TERMS, reward_array(observation, action, failure, config), strict=True))
 
 
 class DelayLine:

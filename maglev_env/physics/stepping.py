@@ -356,38 +356,83 @@ def agent_step(
             raise ValueError(f"{name} must have shape {shape} for this batch, got {array.shape}")
     if time.shape != (n,):
         raise ValueError(f"time must have shape ({n},), got {time.shape}")
+    failure, done = advance_in_place(
+        vehicle, x, force, command, dt, int(substeps), lag_coefficients(dt, lag), per_magnet, time, disturbance
+    )
+    return x, force, failure, done
+
+
+def advance_in_place(
+    vehicle,
+    x: Array,
+    force: Array,
+    command: Array,
+    dt: float,
+    substeps: int,
+    lag: tuple[float, float],
+    per_magnet: bool,
+    time: Array,
+    disturbance: Disturbance,
+) -> tuple[Array, Array]:
+    """:func:`agent_step` on arrays already as the kernel reads them (C-contiguous float, one row per vehicle
+    row, ``substeps`` an int, ``lag`` from :func:`~maglev_env.physics.actuators.lag_coefficients`): ``x`` and
+    ``force`` are updated in place; returns the failure codes and completed substeps. Unchecked: for callers
+    that built the arrays themselves (:meth:`maglev_env.envs.core.TaskBatch.advance`)."""
+    n = len(x)
     failure, done = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
-    decay, ratio = lag_coefficients(dt, lag)
+    decay, ratio = lag
     kind, data, model, cond = (
         vehicle.kernel_kind,
         vehicle.kernel_vehicle,
         vehicle.kernel_model(),
         vehicle.kernel_conditions,
     )
+    limits, nq = vehicle.gap_limits, vehicle.nq
+    if n < PARALLEL_ROWS:  # (one block: the arrays as they are)
+        _step_serial(
+            kind,
+            nq,
+            per_magnet,
+            x,
+            force,
+            command,
+            dt,
+            substeps,
+            decay,
+            ratio,
+            time,
+            disturbance,
+            data,
+            model,
+            cond,
+            limits,
+            failure,
+            done,
+        )
+        return failure, done
     phases, amplitudes, speed, magnet_x, magnet_side = disturbance
 
     def rows(a: int, b: int) -> None:
-        whole = a == 0 and b == n  # (one block: the arrays as they are)
         _step_serial(
             kind,
-            vehicle.nq,
+            nq,
             per_magnet,
             x[a:b],
             force[a:b],
             command[a:b],
             dt,
-            int(substeps),
+            substeps,
             decay,
             ratio,
             time[a:b],
-            disturbance if whole else Disturbance(phases[a:b], amplitudes, speed[a:b], magnet_x[a:b], magnet_side),
-            data if whole else KernelVehicle(*(array[a:b] for array in data)),
+            Disturbance(phases[a:b], amplitudes, speed[a:b], magnet_x[a:b], magnet_side),
+            KernelVehicle(*(array[a:b] for array in data)),
             model,
             cond[a:b],
-            vehicle.gap_limits,
+            limits,
             failure[a:b],
             done[a:b],
         )
 
     on_all_cores(rows, n, PARALLEL_ROWS)
-    return x, force, failure, done
+    return failure, done
