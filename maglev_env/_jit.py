@@ -68,8 +68,11 @@ _key_cache_by_package()
 
 def _compile(function: Callable[..., Any], **options: Any) -> Callable[..., Any]:
     # error_model="numpy": a division by zero gives inf or NaN, which the step reports as a non-finite state,
-    # not an exception; nogil: the compiled loops release the GIL, so blocks of rows run on threads at once.
-    options = {"error_model": "numpy", "nogil": True, **options}
+    # not an exception; nogil: the compiled loops release the GIL, so blocks of rows run on threads at once;
+    # fastmath "contract" only: a * b + c may become one fused multiply-add (one rounding instead of two, the
+    # spline's Horner steps; the agent step ~10 % faster), no reassociation and no finite-math assumptions
+    # (NaN checks stay valid).
+    options = {"error_model": "numpy", "nogil": True, "fastmath": {"contract"}, **options}
     try:
         return numba.njit(cache=True, **options)(function)
     except RuntimeError as error:  # numba: "cannot cache function ...: no locator available"

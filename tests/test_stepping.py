@@ -125,7 +125,7 @@ def test_contact_at_every_substep_is_caught_where_the_python_scheme_catches_it(v
     expected = python_step(task, x, zero, zero, np.zeros(n), None)
     np.testing.assert_array_equal(got.failure, expected[2])
     np.testing.assert_array_equal(got.substeps, expected[3])
-    np.testing.assert_allclose(got.x, expected[0], rtol=1e-12)
+    np.testing.assert_allclose(got.x, expected[0], rtol=1e-12, atol=1e-14 * np.abs(expected[0]).max())
     contact = got.substeps[got.failure == 1]
     assert {1, task.config.substeps} <= set(contact.tolist())
 
