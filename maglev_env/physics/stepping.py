@@ -24,10 +24,12 @@ from maglev_env.physics.guideway import check_profile, irregularity_row
 
 THREE_DOF, FIVE_DOF = 3, 5
 """Vehicle kinds (``kernel_kind`` of the vehicle classes)."""
-PARALLEL_ROWS = 16
+PARALLEL_ROWS = 64
 """Batches of at least this many rows step on all cores: contiguous blocks of rows, one per core, each run
-by the compiled loop with the GIL released (measured on 2 cores: 1.2-1.4x from 16 rows; below, the thread
-hand-off costs what it saves)."""
+by the compiled loop with the GIL released. Measured on 2 cores (interleaved, 5-DOF): steps called back to
+back gain 1.2x at 16 rows, 1.6x at 64, 1.8x at 256; with 2 ms of other work between steps, as in PPO's
+rollouts, the idle worker's wake-up eats the gain: 0.86x at 16 rows, 1.06x at 64, 1.24x at 256, and PPO on
+16 envs spent ~1 point more of its time in the env with threads."""
 PARALLEL_RHS_ROWS = 2048
 """The same for one ``rhs`` evaluation (~40x cheaper a row than an agent step)."""
 NON_FINITE = 3
