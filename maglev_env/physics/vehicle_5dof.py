@@ -113,14 +113,16 @@ class Vehicle5DOF(RigidVehicle):
 
 
 @row_kernel
-def _fill_direction_cosines(phi: float, theta: float, psi: float, out: Array) -> None:
-    """``[l]`` of Eq. (3) for one set of ZYX Euler angles, into ``out (3, 3)``."""
+def _fill_direction_cosines(phi: float, theta: float, psi: float, out: Array) -> tuple[float, float, float, float]:
+    """``[l]`` of Eq. (3) for one set of ZYX Euler angles, into ``out (3, 3)``; returns sin and cos of phi and
+    theta for :func:`euler_rates_row`, so the equations of motion compute each once (~6 ns a sine here)."""
     sf, cf = np.sin(phi), np.cos(phi)
     st, ct = np.sin(theta), np.cos(theta)
     sp, cp = np.sin(psi), np.cos(psi)
     out[0, 0], out[0, 1], out[0, 2] = ct * cp, -sp * cf + cp * st * sf, sp * sf + cp * st * cf
     out[1, 0], out[1, 1], out[1, 2] = ct * sp, cp * cf + sp * st * sf, -cp * sf + sp * st * cf
     out[2, 0], out[2, 1], out[2, 2] = -st, ct * sf, ct * cf
+    return sf, cf, st, ct
 
 
 @kernel
@@ -138,11 +140,29 @@ def direction_cosines(phi: Array, theta: Array, psi: Array) -> Array:
     return _direction_cosines_batch(*flat).reshape(*angles[0].shape, 3, 3)
 
 
+@row_kernel
+def euler_rates_row(
+    sin_phi: float, cos_phi: float, sin_theta: float, cos_theta: float, p: float, q: float, r: float
+) -> tuple[float, float, float]:
+    """(phi_dot, theta_dot, psi_dot) from the body rates (Eq. 9, corrected), given sin and cos of the angles."""
+    turn = q * sin_phi + r * cos_phi
+    return p + sin_theta / cos_theta * turn, q * cos_phi - r * sin_phi, turn / cos_theta
+
+
 @kernel
-def euler_rates(phi, theta, p, q, r):  # scalars or arrays: numba compiles each
-    """(phi_dot, theta_dot, psi_dot) from the body rates (Eq. 9, corrected)."""
-    turn = q * np.sin(phi) + r * np.cos(phi)
-    return p + np.tan(theta) * turn, q * np.cos(phi) - r * np.sin(phi), turn / np.cos(theta)
+def _euler_rates_batch(phi: Array, theta: Array, p: Array, q: Array, r: Array, out: Array) -> None:
+    for n in range(phi.size):
+        out[:, n] = euler_rates_row(
+            np.sin(phi[n]), np.cos(phi[n]), np.sin(theta[n]), np.cos(theta[n]), p[n], q[n], r[n]
+        )
+
+
+def euler_rates(phi: Array, theta: Array, p: Array, q: Array, r: Array) -> tuple[Array, Array, Array]:
+    """(phi_dot, theta_dot, psi_dot) from the body rates (Eq. 9, corrected), for arrays broadcast together."""
+    arrays = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (phi, theta, p, q, r)))
+    out = np.empty((3, arrays[0].size))
+    _euler_rates_batch(*(np.ascontiguousarray(a.ravel()) for a in arrays), out)
+    return out[0].reshape(arrays[0].shape), out[1].reshape(arrays[0].shape), out[2].reshape(arrays[0].shape)
 
 
 class Kinematics(NamedTuple):
@@ -157,10 +177,13 @@ class Kinematics(NamedTuple):
 
 
 @row_kernel
-def kinematics_row(x: Array, r_body: Array, k: int, l_mat: Array, displacement: Array, velocity: Array) -> None:
+def kinematics_row(
+    x: Array, r_body: Array, k: int, l_mat: Array, displacement: Array, velocity: Array
+) -> tuple[float, float, float, float]:
     """Rigid-body kinematics of one state ``x (10,)``: ``[l]``, the magnets' displacements ``R_g = [l] r +
-    (0, y, z) - r`` and velocities ``[l](V + Omega x r)`` in guideway axes (``r_body[k]``: body positions)."""
-    _fill_direction_cosines(x[2], x[3], x[4], l_mat)
+    (0, y, z) - r`` and velocities ``[l](V + Omega x r)`` in guideway axes (``r_body[k]``: body positions).
+    Returns sin and cos of roll and pitch (see :func:`_fill_direction_cosines`)."""
+    trig = _fill_direction_cosines(x[2], x[3], x[4], l_mat)
     p, q, r = x[7], x[8], x[9]
     for m in range(r_body.shape[1]):
         rx, ry, rz = r_body[k, m, 0], r_body[k, m, 1], r_body[k, m, 2]
@@ -174,6 +197,7 @@ def kinematics_row(x: Array, r_body: Array, k: int, l_mat: Array, displacement: 
             displacement[m, i] = rotated - r_body[k, m, i]
         displacement[m, 1] += x[1]
         displacement[m, 2] += x[0]
+    return trig
 
 
 @row_kernel
@@ -211,9 +235,10 @@ def loads_row(l_mat: Array, magnet: Array, r_body: Array, k: int, force: Array, 
 
 @row_kernel
 def newton_euler_row(
-    x: Array, u: Array, l_mat: Array, force: Array, moment: Array, vehicle: tuple, k: int, out: Array
+    x: Array, u: Array, l_mat: Array, trig: tuple, force: Array, moment: Array, vehicle: tuple, k: int, out: Array
 ) -> None:
-    """Newton's and Euler's laws in vehicle axes (module docstring) for one row, ``out (10,)``."""
+    """Newton's and Euler's laws in vehicle axes (module docstring) for one row, ``out (10,)``; ``trig``: sin
+    and cos of roll and pitch (:func:`kinematics_row`)."""
     mass, inertia, damping, gravity = vehicle[0], vehicle[1], vehicle[2], vehicle[3]
     w, v = x[5], x[6]
     p, q, r = x[7], x[8], x[9]
@@ -227,15 +252,17 @@ def newton_euler_row(
     out[9] = (moment[2] - (p * hy - q * hx) - c[4] * r + u[4]) / i_mat[2]
     out[0] = l_mat[2, 1] * v + l_mat[2, 2] * w
     out[1] = l_mat[1, 1] * v + l_mat[1, 2] * w
-    out[2], out[3], out[4] = euler_rates(x[2], x[3], p, q, r)
+    out[2], out[3], out[4] = euler_rates_row(trig[0], trig[1], trig[2], trig[3], p, q, r)
 
 
 @row_kernel
-def state_gaps_row(x: Array, vehicle: tuple, k: int, scratch: tuple) -> None:
-    """Kinematics and gaps of one state, into ``scratch`` (the gaps ``(4, 4)`` in ``scratch[3]``)."""
+def state_gaps_row(x: Array, vehicle: tuple, k: int, scratch: tuple) -> tuple[float, float, float, float]:
+    """Kinematics and gaps of one state, into ``scratch`` (the gaps ``(4, 4)`` in ``scratch[3]``); returns
+    :func:`kinematics_row`'s sines and cosines."""
     l_mat, displacement, velocity, gaps = scratch[0], scratch[1], scratch[2], scratch[3]
-    kinematics_row(x, vehicle[5], k, l_mat, displacement, velocity)
+    trig = kinematics_row(x, vehicle[5], k, l_mat, displacement, velocity)
     gaps_row(displacement, velocity, vehicle[4][k, 0], vehicle[4][k, 1], gaps)
+    return trig
 
 
 @row_kernel
@@ -254,10 +281,10 @@ def rhs_row(
     """The whole equations of motion of one row, ``out (10,)``: kinematics, gaps, the force model at every
     magnet, loads and Newton-Euler (vehicle row ``k``: :class:`~maglev_env.physics.common.KernelVehicle`)."""
     l_mat, magnet, loads = scratch[0], scratch[4], scratch[5]
-    state_gaps_row(x, vehicle, k, scratch)
+    trig = state_gaps_row(x, vehicle, k, scratch)
     magnet_loads_row(scratch[3], offsets, active, model, cond, k, magnet)
     loads_row(l_mat, magnet, vehicle[5], k, loads[0], loads[1])
-    newton_euler_row(x, u, l_mat, loads[0], loads[1], vehicle, k, out)
+    newton_euler_row(x, u, l_mat, trig, loads[0], loads[1], vehicle, k, out)
 
 
 @kernel
@@ -285,7 +312,9 @@ def _newton_euler_kernel(
 ) -> None:
     for n in range(x.shape[0]):
         k = n if vehicle[0].shape[0] > 1 else 0
-        newton_euler_row(x[n], u[0 if u.shape[0] == 1 else n], l_mat[n], force[n], moment[n], vehicle, k, out[n])
+        phi, theta = x[n, 2], x[n, 3]
+        trig = (np.sin(phi), np.cos(phi), np.sin(theta), np.cos(theta))
+        newton_euler_row(x[n], u[0 if u.shape[0] == 1 else n], l_mat[n], trig, force[n], moment[n], vehicle, k, out[n])
 
 
 def kinematics_5dof(x: Array, vehicle: Vehicle5DOF) -> Kinematics:
