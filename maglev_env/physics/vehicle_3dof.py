@@ -112,9 +112,10 @@ class Vehicle3DOF(RigidVehicle):
 
 
 @row_kernel
-def gaps_row(x: Array, h0: float, g0: float, a: float, b: float, out: Array) -> None:
+def gaps_row(x: Array, h0: float, g0: float, a: float, b: float, out: Array) -> tuple[float, float]:
     """``out (4, 2)``: h, g, h_rate, g_rate of both magnets of one state (the module docstring's exact
-    kinematics); ``a``, ``b``: the magnets' depth below and half-span beside the c.g."""
+    kinematics); ``a``, ``b``: the magnets' depth below and half-span beside the c.g. Returns sin and cos of
+    the roll angle (for :func:`generalized_row`: each computed once per state)."""
     z, y, phi, dz, dy, dphi = x[0], x[1], x[2], x[3], x[4], x[5]
     s, c = np.sin(phi), np.cos(phi)
     h_common = h0 + z + a * (1.0 - c)
@@ -125,13 +126,13 @@ def gaps_row(x: Array, h0: float, g0: float, a: float, b: float, out: Array) -> 
     gr_common = b * s * dphi
     out[2, 0], out[2, 1] = hr_common - b * c * dphi, hr_common + b * c * dphi
     out[3, 0], out[3, 1] = gr_common + dy + a * c * dphi, gr_common - dy - a * c * dphi
+    return s, c
 
 
 @row_kernel
-def generalized_row(phi: float, magnet: Array, a: float, b: float, out: Array) -> None:
+def generalized_row(s: float, c: float, magnet: Array, a: float, b: float, out: Array) -> None:
     """Heave force, slip force and roll moment ``out (3,)`` of the magnet forces ``magnet`` (lift, guidance,
-    ...) x (magnet 1, 2), by virtual work."""
-    s, c = np.sin(phi), np.cos(phi)
+    ...) x (magnet 1, 2), by virtual work; ``s``, ``c``: sin and cos of the roll angle."""
     # Rotated arms of magnets 1 (-b, -a) and 2 (+b, -a); guidance pushes 1 to +y, 2 to -y.
     arm_y1, arm_y2 = -b * c + a * s, b * c + a * s
     arm_z1, arm_z2 = -b * s - a * c, b * s - a * c
@@ -162,10 +163,10 @@ def arms(vehicle: tuple, k: int) -> tuple[float, float]:
 
 
 @row_kernel
-def state_gaps_row(x: Array, vehicle: tuple, k: int, scratch: tuple) -> None:
-    """Gaps of one state, into ``scratch[3]`` ``(4, 2)``."""
+def state_gaps_row(x: Array, vehicle: tuple, k: int, scratch: tuple) -> tuple[float, float]:
+    """Gaps of one state, into ``scratch[3]`` ``(4, 2)``; returns :func:`gaps_row`'s sin and cos."""
     a, b = arms(vehicle, k)
-    gaps_row(x, vehicle[4][k, 0], vehicle[4][k, 1], a, b, scratch[3])
+    return gaps_row(x, vehicle[4][k, 0], vehicle[4][k, 1], a, b, scratch[3])
 
 
 @row_kernel
@@ -184,10 +185,10 @@ def rhs_row(
     """The whole equations of motion of one row, ``out (6,)``: gaps, the force model at both magnets,
     virtual work and Newton-Euler (vehicle row ``k``: :class:`~maglev_env.physics.common.KernelVehicle`)."""
     magnet, generalized = scratch[4], scratch[5][0]
-    state_gaps_row(x, vehicle, k, scratch)
+    s, c = state_gaps_row(x, vehicle, k, scratch)
     magnet_loads_row(scratch[3], offsets, active, model, cond, k, magnet)
     a, b = arms(vehicle, k)
-    generalized_row(x[2], magnet, a, b, generalized)
+    generalized_row(s, c, magnet, a, b, generalized)
     newton_row(x, generalized, u, vehicle, k, out)
 
 
@@ -203,7 +204,7 @@ def _gaps_kernel(x: Array, vehicle: tuple, out: Array) -> None:
 def _generalized_kernel(x: Array, magnet: Array, vehicle: tuple, out: Array) -> None:
     for n in range(x.shape[0]):
         a, b = arms(vehicle, n if vehicle[0].shape[0] > 1 else 0)
-        generalized_row(x[n, 2], magnet[:, n], a, b, out[n])
+        generalized_row(np.sin(x[n, 2]), np.cos(x[n, 2]), magnet[:, n], a, b, out[n])
 
 
 @kernel
