@@ -51,8 +51,8 @@ class SB3VecEnv(VecEnv):
         env's value types (``tolist``: Python floats and strings, as ``DummyVecEnv`` gives them)."""
         keys = [k for k in info if not k.startswith("_") and k not in ("final_obs", "final_info")]
         columns = [np.asarray(info[k]).tolist() for k in keys]
-        masks = [np.asarray(info.get(f"_{k}", rows), dtype=bool) for k in keys]
-        if keys and all(mask.all() for mask in masks):  # (the usual step: every key for every env)
+        masks = np.array([info.get(f"_{k}", rows) for k in keys], dtype=bool).reshape(len(keys), self.num_envs)
+        if keys and masks.all():  # (the usual step: every key for every env)
             return [dict(zip(keys, values, strict=True)) for values in zip(*columns, strict=True)]
         out: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
         for key, values, mask in zip(keys, columns, masks, strict=True):

@@ -220,6 +220,7 @@ class DelayLine:
 
     def push(self, observation: Array, rows: Array | slice = slice(None)) -> Array:
         """Push the rows' newest observations; return their delayed ones."""
-        self.buffer[:-1, rows] = self.buffer[1:, rows].copy()
+        if self.delay:  # (no latency: nothing to shift)
+            self.buffer[:-1, rows] = self.buffer[1:, rows].copy()
         self.buffer[-1, rows] = observation
         return self.buffer[0, rows].copy()

@@ -24,7 +24,7 @@ from maglev_env.envs.core import (
     validate_randomization,
 )
 from maglev_env.envs.maglev import initial_offset, validated_action
-from maglev_env.envs.task import OBSERVATION_BOUND, DelayLine, reward_terms
+from maglev_env.envs.task import OBSERVATION_BOUND, REWARD_TERMS, DelayLine, reward_array
 
 FAILURE_NAMES = np.array([None, *FAILURES[1:]], dtype=object)
 """``info["failure"]`` by failure code (None: the episode goes on)."""
@@ -89,29 +89,33 @@ class MaglevVectorEnv(VectorEnv):
         if self.randomize and len(rows):
             drawn = [draw_params(self._rngs[i], self.base_params, self.randomize) for i in rows]
             self.task.replace_rows(rows, drawn)
+        x = self._x.copy()
         for i in rows:
-            offset = initial_offset(self._rngs[i], self.task, i, options)
-            x = self.task.x_eq[i] + offset
-            if self.task.vehicle.select([i]).gap_events(x[np.newaxis])[0] > 0:
-                raise ValueError("the initial state closes a gap or leaves the force map; use a smaller offset")
-            self._x[i] = x
+            x[i] = self.task.x_eq[i] + initial_offset(self._rngs[i], self.task, i, options)
             self._phases[i] = self.task.draw_irregularity(self._rngs[i])
+        if np.any(self.task.vehicle.gap_events(x)[rows] > 0):  # (the whole batch: cheaper than a sub-batch)
+            raise ValueError("the initial state closes a gap or leaves the force map; use a smaller offset")
+        self._x[rows] = x[rows]
         self._force[rows] = 0.0
         self._substeps_done[rows] = 0
         self._elapsed[rows] = 0
         self._needs_reset[rows] = False
         self._delay.fill(self.task.observe(self._x)[rows], rows)
 
-    def _observation(self, rows: np.ndarray, observed: np.ndarray | None = None) -> np.ndarray:
+    def _observation(self, rows: np.ndarray | slice, observed: np.ndarray | None = None) -> np.ndarray:
         """What the agents of ``rows`` see of their true ``observed`` (default: observe their states), noise
         drawn from each row's own generator as the single env draws it."""
         observed = self.task.observe(self._x)[rows] if observed is None else observed
         if self.config.observation_noise > 0.0:
+            indices = np.arange(self.num_envs)[rows]
             noise = (
                 np.stack(
-                    [self._rngs[i].normal(0.0, self.config.observation_noise, (1, observed.shape[1]))[0] for i in rows]
+                    [
+                        self._rngs[i].normal(0.0, self.config.observation_noise, (1, observed.shape[1]))[0]
+                        for i in indices
+                    ]
                 )
-                if len(rows)
+                if len(indices)
                 else np.zeros_like(observed)
             )
             observed = np.clip(observed + noise, -OBSERVATION_BOUND, OBSERVATION_BOUND).astype(np.float32)
@@ -180,30 +184,35 @@ class MaglevVectorEnv(VectorEnv):
         a = validated_action(actions, self.action_space.shape)
         n = self.num_envs
         resetting = self._needs_reset.copy() if self.autoreset_mode == AutoresetMode.NEXT_STEP else np.zeros(n, bool)
-        stepping = np.flatnonzero(~resetting)
+        waiting = bool(resetting.any())  # (usually no row waits for its reset: the arrays are used whole)
         time = self._substeps_done * self.config.physics_dt
         result = self.task.advance(self._x, self._force, a, time, self._phases)
-        if len(stepping) == n:  # (the usual step: no row waits for its reset)
-            self._x, self._force = result.x, result.force
-            self._substeps_done += result.substeps
-            self._elapsed += 1
-        else:
+        failure = result.failure
+        if waiting:
+            stepping = np.flatnonzero(~resetting)
             self._x[stepping], self._force[stepping] = result.x[stepping], result.force[stepping]
             self._substeps_done[stepping] += result.substeps[stepping]
             self._elapsed[stepping] += 1
-        failure = result.failure
-        failure[resetting] = 0
-        terms = reward_terms(result.observation, a, failure, self.config)
-        for value in terms.values():
-            value[resetting] = 0.0
-        reward = sum(terms.values())
+            failure[resetting] = 0
+        else:
+            self._x, self._force = result.x, result.force
+            self._substeps_done += result.substeps
+            self._elapsed += 1
+        terms = reward_array(result.observation, a, failure, self.config)
+        if waiting:
+            terms[:, resetting] = 0.0
+        reward = terms[0] + terms[1] + terms[2] + terms[3]
+        terms = dict(zip(REWARD_TERMS, terms, strict=True))
         terminated = failure > 0
         truncated = ~resetting & (self._elapsed >= self.max_episode_steps if self.max_episode_steps else False)
         done = terminated | truncated
         infos = self._infos(failure, terms, ~resetting)
-        observation = np.zeros((n, self.single_observation_space.shape[0]), np.float32)
-        observation[stepping] = self._observation(stepping, result.observation[stepping])
-        if resetting.any():
+        if waiting:
+            observation = np.zeros((n, self.single_observation_space.shape[0]), np.float32)
+            observation[stepping] = self._observation(stepping, result.observation[stepping])
+        else:
+            observation = self._observation(slice(None), result.observation)
+        if waiting:
             rows = np.flatnonzero(resetting)
             self._reset_rows(rows, None)
             observation[rows] = self._observation(rows)
