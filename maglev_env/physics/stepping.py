@@ -69,28 +69,6 @@ def event_row(kind: int, x: Array, vehicle: tuple, k: int, limits: Array, scratc
 
 
 @row_kernel
-def rk4_row(
-    kind: int,
-    x: Array,
-    u: Array,
-    active: Array,
-    offsets: Array,
-    vehicle: tuple,
-    k: int,
-    model: tuple,
-    cond: Array,
-    dt: float,
-    scratch: tuple,
-    stages: Array,
-    out: Array,
-) -> None:
-    """One classical RK4 step of one row with the inputs held (the paper's integrator, as
-    :func:`~maglev_env.physics.integrators.rk4_step`); ``stages (5, nx)``: work space."""
-    rhs_row(kind, x, u, active, offsets, vehicle, k, model, cond, scratch, stages[0])
-    rk4_from_slope(kind, x, u, active, offsets, vehicle, k, model, cond, dt, scratch, stages, out)
-
-
-@row_kernel
 def rk4_from_slope(
     kind: int,
     x: Array,
@@ -106,7 +84,9 @@ def rk4_from_slope(
     stages: Array,
     out: Array,
 ) -> None:
-    """:func:`rk4_row` with its first slope ``f(x)`` already in ``stages[0]``."""
+    """One classical RK4 step of one row with the inputs held (the paper's integrator, as
+    :func:`~maglev_env.physics.integrators.rk4_step`), its first slope ``f(x)`` already in ``stages[0]``
+    (the agent step reads the gap events off that slope's kinematics); ``stages (5, nx)``: work space."""
     k1, k2, k3, k4, point = stages[0], stages[1], stages[2], stages[3], stages[4]
     nx = x.size
     for i in range(nx):
