@@ -134,7 +134,8 @@ def _observe_kernel(
     out: Array,
     outside: Array,
 ) -> None:
-    """:func:`observe` into ``out (N, 2 nq)`` float32, and :func:`outside_envelope` into ``outside (N,)``."""
+    """:func:`observe` into ``out (N, 2 nq)`` float32, and into ``outside (N,)`` whether a scaled displacement
+    of the (float32) observation exceeds ``envelope``."""
     nq = displacement.shape[1]
     for n in range(x.shape[0]):
         peak = 0.0
@@ -152,7 +153,8 @@ def _observe_kernel(
 
 
 def observe_and_judge(x: Array, x_eq: Array, scales: Scales, envelope: float) -> tuple[Array, Array]:
-    """:func:`observe` and :func:`outside_envelope` of it, in one pass over the rows."""
+    """:func:`observe`, and ``(N,)`` True where a scaled displacement left the ``envelope`` (the episode's
+    termination rule), in one pass over the rows."""
     x = np.ascontiguousarray(x, dtype=float)
     out = np.empty((len(x), x.shape[1]), dtype=np.float32)
     outside = np.empty(len(x), dtype=np.bool_)
