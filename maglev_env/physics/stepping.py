@@ -370,31 +370,10 @@ def advance_in_place(
         vehicle.kernel_conditions,
     )
     limits, nq = vehicle.gap_limits, vehicle.nq
-    if n < PARALLEL_ROWS:  # (one block: the arrays as they are)
-        _step_serial(
-            kind,
-            nq,
-            per_magnet,
-            x,
-            force,
-            command,
-            dt,
-            substeps,
-            decay,
-            ratio,
-            time,
-            disturbance,
-            data,
-            model,
-            cond,
-            limits,
-            failure,
-            done,
-        )
-        return failure, done
     phases, amplitudes, speed, magnet_x, magnet_side = disturbance
 
     def rows(a: int, b: int) -> None:
+        whole = a == 0 and b == n  # (one block: the tuples as they are)
         _step_serial(
             kind,
             nq,
@@ -407,8 +386,8 @@ def advance_in_place(
             decay,
             ratio,
             time[a:b],
-            Disturbance(phases[a:b], amplitudes, speed[a:b], magnet_x[a:b], magnet_side),
-            KernelVehicle(*(array[a:b] for array in data)),
+            disturbance if whole else Disturbance(phases[a:b], amplitudes, speed[a:b], magnet_x[a:b], magnet_side),
+            data if whole else KernelVehicle(*(array[a:b] for array in data)),
             model,
             cond[a:b],
             limits,
