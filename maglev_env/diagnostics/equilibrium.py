@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import root
 
 from maglev_env.diagnostics.linearize import acceleration_jacobian
 from maglev_env.forces.base import Array
@@ -87,6 +86,8 @@ def find_equilibrium(system: BatchedSystem, x_guess: Array | None = None) -> Arr
     if moving.size:
         x[moving, :nq], residual[moving] = batched_newton(system.select(moving), x[moving, :nq])
     for i in np.flatnonzero(residual > ACCEPT_TOL):
+        from scipy.optimize import root  # (the fallback only: importing scipy.optimize costs ~0.2 s at every start)
+
         row = system.select([i])
 
         def accelerations(q: Array, row: BatchedSystem = row) -> Array:

@@ -6,7 +6,6 @@ from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from maglev_env.forces.base import Array
 from maglev_env.physics.base import BatchedSystem
@@ -124,6 +123,8 @@ def simulate_adaptive(
 
     def flat_rhs(_t: float, y: Array) -> Array:
         return system.rhs(y.reshape(n, nx)).ravel()
+
+    from scipy.integrate import solve_ivp  # (only here: importing scipy.integrate costs ~0.1 s at every start)
 
     solution = solve_ivp(
         flat_rhs,
