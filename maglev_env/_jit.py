@@ -43,7 +43,7 @@ def _key_cache_by_package() -> None:
         locators = caching.CacheImpl._locator_classes
     except (ImportError, AttributeError):  # pragma: no cover - a numba without these internals
         return
-    stamp = _package_stamp()
+    stamp = PACKAGE_STAMP
 
     def keyed(base: type) -> type:
         class PackageLocator(base):  # type: ignore[misc, valid-type]
@@ -63,7 +63,25 @@ def _key_cache_by_package() -> None:
         locators[:0] = [keyed(base) for base in standard]
 
 
+PACKAGE_STAMP = _package_stamp()
+"""The digest of this package's sources, computed once per process (compiled and cached data are keyed by it)."""
 _key_cache_by_package()
+
+
+def data_cache_directory() -> Path | None:
+    """Where derived data (the force maps' fitted cell polynomials) is cached: ``MAGLEV_ENV_CACHE_DIR``, else
+    ``NUMBA_CACHE_DIR`` (an empty one means a cold start for both), else the package's ``__pycache__`` (as
+    numba's own cache), else ``$XDG_CACHE_HOME/maglev_env`` (``~/.cache``); None if none is writable."""
+    chosen = os.environ.get("MAGLEV_ENV_CACHE_DIR") or os.environ.get("NUMBA_CACHE_DIR")
+    home = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "maglev_env"
+    for directory in [Path(chosen)] if chosen else [PACKAGE / "__pycache__", home]:
+        try:
+            directory.mkdir(parents=True, exist_ok=True)
+        except OSError:
+            continue
+        if os.access(directory, os.W_OK):
+            return directory
+    return None
 
 
 def _compile(function: Callable[..., Any], **options: Any) -> Callable[..., Any]:

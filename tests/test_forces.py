@@ -349,3 +349,53 @@ def test_uneven_tables_and_quoted_headers_read_and_interpolate(tmp_path):
         from maglev_env.forces.bicubic import TensorSplines
 
         TensorSplines([smap._lift], breaks=(np.sort(np.append(h, h[3])), g))  # an empty cell
+
+
+def test_fitted_cell_polynomials_are_cached_and_reused_exactly(tmp_path, monkeypatch):
+    """A second map of the same table loads the first's cell polynomials (no scipy fit) and gives the same
+    numbers; another table gets its own file; a corrupt file is refitted; no writable cache still works."""
+    import maglev_env.forces.static_map as static_map
+
+    monkeypatch.setenv("MAGLEV_ENV_CACHE_DIR", str(tmp_path))
+    h, g = np.linspace(0.005, 0.03, 14), np.linspace(0.004, 0.03, 12)
+    table = ForceTable.from_function(point_dipole_l_corner, h, g)
+    first = SplineForceMap(table)
+    files = sorted(tmp_path.glob("*.npy"))
+    assert len(files) == 1
+    calls = []
+    monkeypatch.setattr(static_map.TensorSplines, "__init__", lambda *a, **k: calls.append(a))  # a fit would fail
+    second = SplineForceMap(table)
+    assert not calls and "_splines" not in second.__dict__  # loaded, scipy's splines never fitted
+    np.testing.assert_array_equal(second._compiled.coefficients, first._compiled.coefficients)
+    points = (np.linspace(0.006, 0.029, 9), np.linspace(0.005, 0.029, 9))
+    for a, b in zip(first.evaluate(*points), second.evaluate(*points), strict=True):
+        np.testing.assert_array_equal(a, b)
+    monkeypatch.undo()
+    monkeypatch.setenv("MAGLEV_ENV_CACHE_DIR", str(tmp_path))
+
+    SplineForceMap(ForceTable.from_function(point_dipole_l_corner, h, g * 1.01))
+    assert len(list(tmp_path.glob("*.npy"))) == 2
+    files[0].write_bytes(b"not an array")
+    refit = SplineForceMap(table)
+    np.testing.assert_array_equal(refit._compiled.coefficients, first._compiled.coefficients)
+    monkeypatch.setattr(static_map, "data_cache_directory", lambda: None)
+    np.testing.assert_array_equal(SplineForceMap(table)._compiled.coefficients, first._compiled.coefficients)
+
+
+def test_a_warm_start_needs_no_scipy_fit(tmp_path):
+    """The second process making an env finds the force maps' polynomials on disk: scipy.interpolate (and
+    scipy.optimize, which it imports) never load (~0.5 s of every start)."""
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, gymnasium as gym, maglev_env; env = gym.make('Maglev5DOF-v0'); env.reset(seed=0); "
+        "env.step(env.action_space.sample()); print(sorted(m for m in ('scipy.interpolate', 'scipy.optimize') "
+        "if m in sys.modules))"
+    )
+    environ = {**os.environ, "MAGLEV_ENV_CACHE_DIR": str(tmp_path)}
+    runs = [subprocess.run([sys.executable, "-c", code], env=environ, capture_output=True, text=True, check=True)]
+    runs.append(subprocess.run([sys.executable, "-c", code], env=environ, capture_output=True, text=True, check=True))
+    assert runs[0].stdout.strip() == "['scipy.interpolate', 'scipy.optimize']"  # the first process fits
+    assert runs[1].stdout.strip() == "[]"

@@ -12,11 +12,15 @@ table are clamped to it, as fitpack clamps them. Compiled code is cached on disk
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
-from scipy.interpolate import RectBivariateSpline
 
 from maglev_env._jit import kernel, row_kernel
 from maglev_env.forces.base import Array
+
+if TYPE_CHECKING:  # (scipy.interpolate costs ~0.5 s to import: only the fit needs it)
+    from scipy.interpolate import RectBivariateSpline
 
 DEGREE = 3
 ORDER_TERMS = ((0, 0), (1, 0), (0, 1), (2, 0), (1, 1), (0, 2))
@@ -113,6 +117,21 @@ class TensorSplines:
     :param breaks: the cells' edges along h and g (default: the distinct knots); every cell must lie inside
         one knot span (a force table's own grid does).
     """
+
+    @classmethod
+    def from_coefficients(cls, coefficients: Array, breaks: tuple[Array, Array]) -> TensorSplines:
+        """The splines from their cells' polynomials ``(I, J, K, 4, 4)`` (:attr:`coefficients` of an earlier
+        fit) on the cell edges ``breaks``, without scipy."""
+        out = cls.__new__(cls)
+        out.h_axis, out.g_axis = _axis(breaks[0]), _axis(breaks[1])
+        coefficients = np.ascontiguousarray(coefficients, dtype=float)
+        cells = (out.h_axis[1].size, out.g_axis[1].size)
+        if coefficients.ndim != 5 or coefficients.shape[:2] != cells or coefficients.shape[3:] != (4, 4):
+            raise ValueError(
+                f"coefficients must have shape ({cells[0]}, {cells[1]}, K, 4, 4), got {coefficients.shape}"
+            )
+        out.coefficients = coefficients
+        return out
 
     def __init__(self, splines: list[RectBivariateSpline], breaks: tuple[Array, Array] | None = None) -> None:
         tx, ty = splines[0].get_knots()

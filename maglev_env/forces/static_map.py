@@ -3,23 +3,31 @@
 One code path serves every static map: the magpylib L-corner image table shipped in ``data/``, a user's
 measured table (the paper's "experimentally measured magnetic lift and guidance forces"), and the
 closed-form point dipole (tabulated on the same grid, so tests can check the spline machinery against an
-exact function). Interpolation and derivatives are scipy's ``RectBivariateSpline``.
+exact function). Interpolation and derivatives are scipy's ``RectBivariateSpline``, whose cell polynomials
+are cached on disk (:meth:`SplineForceMap._cache_path`), so a process that finds them needs no scipy fit.
 """
 
 from __future__ import annotations
 
+import functools
+import hashlib
 import math
+import os
+import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
-from scipy.interpolate import CubicSpline, RectBivariateSpline
 
+from maglev_env._jit import PACKAGE_STAMP, data_cache_directory
 from maglev_env.forces.base import Array
 from maglev_env.forces.bicubic import TensorSplines
 from maglev_env.units import MM, MU0
+
+if TYPE_CHECKING:  # (scipy.interpolate costs ~0.5 s to import: only a fit needs it)
+    from scipy.interpolate import RectBivariateSpline
 
 REQUIRED_COLUMNS = ("h_m", "g_m", "lift_N", "guidance_N")
 OPTIONAL_COLUMNS = ("drag_N",)
@@ -174,13 +182,64 @@ class SplineForceMap:
 
     def __init__(self, table: ForceTable) -> None:
         self.table = table
-        self._lift = RectBivariateSpline(table.h, table.g, table.lift, kx=3, ky=3)
-        self._guidance = RectBivariateSpline(table.h, table.g, table.guidance, kx=3, ky=3)
-        self._drag = None if table.drag is None else RectBivariateSpline(table.h, table.g, table.drag, kx=3, ky=3)
-        self._potential = RectBivariateSpline(table.h, table.g, _lift_potential_grid(table), kx=3, ky=3)
-        # Compiled evaluation of the same splines, in the order lift, guidance, potential (, drag).
-        fitted = [self._lift, self._guidance, self._potential] + ([] if self._drag is None else [self._drag])
-        self._compiled = TensorSplines(fitted, breaks=(table.h, table.g))
+        breaks = (table.h, table.g)
+        cached = self._cache_path()
+        try:
+            coefficients = np.load(cached, allow_pickle=False) if cached is not None else None
+        except (OSError, ValueError, EOFError):  # none yet (or unreadable): fit
+            coefficients = None
+        if coefficients is not None:
+            try:
+                self._compiled = TensorSplines.from_coefficients(coefficients, breaks)
+                return
+            except ValueError:  # a file of another shape under this key: fit again
+                pass
+        # Compiled evaluation of scipy's splines, in the order lift, guidance, potential (, drag).
+        self._compiled = TensorSplines(self._fitted, breaks=breaks)
+        if cached is not None:
+            _save_atomically(cached, self._compiled.coefficients)
+
+    def _cache_path(self) -> Path | None:
+        """Where this table's fitted cell polynomials are kept between processes (the fit needs scipy's
+        interpolate, ~0.5 s to import, and ~0.2 s of fitting): keyed by the table's numbers, this package's
+        sources and the scipy and numpy versions, so any change refits."""
+        directory = data_cache_directory()
+        if directory is None:
+            return None
+        import scipy
+
+        key = hashlib.sha256(PACKAGE_STAMP)
+        key.update(f"{scipy.__version__} {np.__version__}".encode())
+        for array in (self.table.h, self.table.g, self.table.lift, self.table.guidance, self.table.drag):
+            key.update(b"none" if array is None else np.ascontiguousarray(array, dtype=float).tobytes())
+        return directory / f"{CACHE_PREFIX}{PACKAGE_STAMP.hex()[:12]}-{key.hexdigest()[:24]}.npy"
+
+    @functools.cached_property
+    def _splines(self) -> dict[str, RectBivariateSpline]:
+        """scipy's ``RectBivariateSpline`` fits (the reference the compiled splines reproduce), by name."""
+        from scipy.interpolate import RectBivariateSpline
+
+        table = self.table
+        fit = {"lift": table.lift, "guidance": table.guidance, "potential": _lift_potential_grid(table)}
+        if table.drag is not None:
+            fit["drag"] = table.drag
+        return {name: RectBivariateSpline(table.h, table.g, values, kx=3, ky=3) for name, values in fit.items()}
+
+    @property
+    def _fitted(self) -> list[RectBivariateSpline]:
+        return list(self._splines.values())
+
+    @property
+    def _lift(self) -> RectBivariateSpline:
+        return self._splines["lift"]
+
+    @property
+    def _guidance(self) -> RectBivariateSpline:
+        return self._splines["guidance"]
+
+    @property
+    def _potential(self) -> RectBivariateSpline:
+        return self._splines["potential"]
 
     def valid_gaps(self) -> tuple[tuple[float, float], tuple[float, float]]:
         return (float(self.table.h[0]), float(self.table.h[-1])), (float(self.table.g[0]), float(self.table.g[-1]))
@@ -192,7 +251,7 @@ class SplineForceMap:
 
     @property
     def has_drag(self) -> bool:
-        return self._drag is not None
+        return self.table.drag is not None
 
     def evaluate(self, h: Array, g: Array, *, derivatives: bool = True) -> StaticForces:
         """Lift, guidance and (unless ``derivatives=False``, then ``None``) their first derivatives at gaps
@@ -210,7 +269,7 @@ class SplineForceMap:
 
     def drag(self, h: Array, g: Array) -> Array:
         """Tabulated drag (N); only for tables that carry a ``drag_N`` column."""
-        if self._drag is None:
+        if not self.has_drag:
             raise ValueError(f"force table {self.table.source!r} has no drag_N column")
         return self._compiled(h, g, order=0, which=DRAG)[0, 0]
 
@@ -221,12 +280,35 @@ class SplineForceMap:
         return LiftPotential(*values, *([None] * (6 - len(values))))  # type: ignore[arg-type]
 
 
+CACHE_PREFIX = "maglev_env-force-map-"
+
+
+def _save_atomically(path: Path, array: Array) -> None:
+    """Write ``array`` to ``path`` whole or not at all (processes fitting the same table at once race
+    harmlessly), and remove the maps other versions of the package left there (~7 MB each); a cache that
+    cannot be written is skipped."""
+    try:
+        handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+        with os.fdopen(handle, "wb") as stream:
+            np.save(stream, array, allow_pickle=False)
+        os.chmod(temporary, 0o644)  # (mkstemp's 0600 would hide it from other users of a shared install)
+        os.replace(temporary, path)
+        version = path.name[: len(CACHE_PREFIX) + 12]
+        for stale in path.parent.glob(f"{CACHE_PREFIX}*.npy"):
+            if not stale.name.startswith(version):
+                stale.unlink(missing_ok=True)
+    except OSError:
+        pass
+
+
 def _lift_potential_grid(table: ForceTable) -> Array:
     """int_h^inf F_L dh' on the grid: the spline antiderivative up to the last row, plus a z^-4 tail.
 
     Beyond the table the lift of a magnet over a plane falls as the point dipole's, (h + t/2)^-4, whose
     integral from h_max is F_L(h_max) (h_max + t/2) / 3 (t = 6.35 mm, the magnet thickness).
     """
+    from scipy.interpolate import CubicSpline
+
     spline = CubicSpline(table.h, table.lift, axis=0)
     antiderivative = spline.antiderivative()
     to_end = antiderivative(table.h[-1]) - antiderivative(table.h)
