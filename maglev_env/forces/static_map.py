@@ -287,6 +287,7 @@ def _save_atomically(path: Path, array: Array) -> None:
     """Write ``array`` to ``path`` whole or not at all (processes fitting the same table at once race
     harmlessly), and remove the maps other versions of the package left there (~7 MB each); a cache that
     cannot be written is skipped."""
+    temporary = None
     try:
         handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
         with os.fdopen(handle, "wb") as stream:
@@ -297,8 +298,9 @@ def _save_atomically(path: Path, array: Array) -> None:
         for stale in path.parent.glob(f"{CACHE_PREFIX}*.npy"):
             if not stale.name.startswith(version):
                 stale.unlink(missing_ok=True)
-    except OSError:
-        pass
+    except OSError:  # (a full disk, say: no half-written file stays behind)
+        if temporary is not None:
+            Path(temporary).unlink(missing_ok=True)
 
 
 def _lift_potential_grid(table: ForceTable) -> Array:
