@@ -330,3 +330,18 @@ def test_every_force_model_steps_as_the_python_scheme(vehicle, model_name, reque
             np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-14 * np.abs(b).max())
         np.testing.assert_array_equal(got[2], expected[2])
         x, force, time = got[0], got[1], time + got[3] * task.config.physics_dt
+
+
+def test_the_env_step_rejects_arrays_of_another_batch():
+    """The compiled step reads row n of every array: ``advance`` checks their shapes once per call."""
+    task = TaskBatch("5dof", PARAMS["5dof"], TaskConfig(), None)
+    x, force, action, _ = start(task)
+    for bad, fragment in (
+        ((x[:2], force, action), r"x must have shape \(3, 10\)"),
+        ((x, force[:, :5], action), r"force must have shape \(3, 8\)"),
+        ((x, force, action[:, :5]), r"action must have shape \(3, 8\)"),
+    ):
+        with pytest.raises(ValueError, match=fragment):
+            task.advance(*bad, np.zeros(3))
+    with pytest.raises(ValueError, match=r"time must have shape \(3,\)"):
+        task.advance(x, force, action, np.zeros(2))

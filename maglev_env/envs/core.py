@@ -144,7 +144,6 @@ class TaskBatch:
             self.force_scale = config.max_force_fraction * weight * arms
         self.nu = self.system.nu
         self.n = n
-        self._shapes = ((n, self.vehicle.nx), (n, self.nu), (n, self.nu), (n,))
         self._set_magnet_positions()
         self.irregularity_amplitudes = irregularity_amplitudes(config.irregularity)
 
@@ -195,7 +194,6 @@ class TaskBatch:
             setattr(out, name, getattr(self, name)[index])
         out.scales = type(self.scales)(self.scales.displacement[index], self.scales.velocity[index])
         out.n = index.size
-        out._shapes = ((out.n, out.vehicle.nx), (out.n, out.nu), (out.n, out.nu), (out.n,))
         return out
 
     def _arms(self, p: CommonParams) -> list[float]:
@@ -206,6 +204,10 @@ class TaskBatch:
 
     def observe(self, x: Array) -> Array:
         return observe(x, self.x_eq, self.scales)
+
+    def _expected_shapes(self) -> tuple[tuple[int, ...], ...]:
+        """Shapes of a step's state, actuator forces, actions and times for this batch."""
+        return (self.n, self.vehicle.nx), (self.n, self.nu), (self.n, self.nu), (self.n,)
 
     def advance(
         self, x: Array, force: Array, action: Array, time: Array | None = None, phases: Array | None = None
@@ -218,33 +220,30 @@ class TaskBatch:
         :class:`~maglev_env.forces.base.ForceModel` runs the same scheme substep by substep from Python.
         """
         config = self.config
+        if np.shape(action)[-1:] != (self.nu,):
+            raise ValueError(f"action must have shape ({self.n}, {self.nu}) for this batch, got {np.shape(action)}")
         command = np.multiply(action, self.force_scale)
         time = np.zeros(self.n) if time is None else np.asarray(time, dtype=float).reshape(-1)
         if time.size == 1 and self.n > 1:
             time = np.full(self.n, time[0])
         disturbed = config.irregularity > 0.0 and phases is not None
         if self.vehicle.compiled:
-            flat = getattr(self, "_flat_guideway", None)
-            if flat is None or flat.speed is not self.speed or flat.magnet_x is not self.magnet_x:
-                flat = self._flat_guideway = Disturbance(  # a flat guideway: a profile of no components
-                    np.empty((self.n, 2, 2, 0)), np.empty(0), self.speed, self.magnet_x, self.magnet_side
-                )
-            disturbance = (
-                flat._replace(
-                    phases=np.ascontiguousarray(
-                        np.broadcast_to(phases, (self.n, 2, 2, IRREGULARITY_WAVELENGTHS.size)), dtype=float
-                    ),
-                    amplitudes=self.irregularity_amplitudes,
-                )
+            k = IRREGULARITY_WAVELENGTHS.size if disturbed else 0  # a flat guideway: a profile of no components
+            disturbance = Disturbance(
+                np.ascontiguousarray(np.broadcast_to(phases, (self.n, 2, 2, k)), dtype=float)
                 if disturbed
-                else flat
+                else np.empty((self.n, 2, 2, 0)),
+                self.irregularity_amplitudes if disturbed else np.empty(0),
+                self.speed,
+                self.magnet_x,
+                self.magnet_side,
             )
             x, force = np.array(x, dtype=float), np.array(force, dtype=float)  # (new arrays, stepped in place)
-            got = (x.shape, force.shape, command.shape, time.shape)
-            if got != self._shapes:  # (the kernel reads row n of each; one comparison, it runs every step)
-                for name, have, want in zip(("x", "force", "action", "time"), got, self._shapes, strict=True):
-                    if have != want:
-                        raise ValueError(f"{name} must have shape {want} for this batch of {self.n}, got {have}")
+            got, want = (x.shape, force.shape, command.shape, time.shape), self._expected_shapes()
+            if got != want:  # (the kernel reads row n of each: one comparison, it runs every step)
+                for name, have, expected in zip(("x", "force", "action", "time"), got, want, strict=True):
+                    if have != expected:
+                        raise ValueError(f"{name} must have shape {expected} for this batch of {self.n}, got {have}")
             failure, done_steps = advance_in_place(
                 self.vehicle,
                 x,

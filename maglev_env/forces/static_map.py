@@ -195,7 +195,7 @@ class SplineForceMap:
             except ValueError:  # a file of another shape under this key: fit again
                 pass
         # Compiled evaluation of scipy's splines, in the order lift, guidance, potential (, drag).
-        self._compiled = TensorSplines(self._fitted, breaks=breaks)
+        self._compiled = TensorSplines(list(self._splines.values()), breaks=breaks)
         if cached is not None:
             _save_atomically(cached, self._compiled.coefficients)
 
@@ -224,10 +224,6 @@ class SplineForceMap:
         if table.drag is not None:
             fit["drag"] = table.drag
         return {name: RectBivariateSpline(table.h, table.g, values, kx=3, ky=3) for name, values in fit.items()}
-
-    @property
-    def _fitted(self) -> list[RectBivariateSpline]:
-        return list(self._splines.values())
 
     @property
     def _lift(self) -> RectBivariateSpline:
