@@ -8,9 +8,11 @@ and calibration that produced it; :func:`load_preset` reads one by name or path.
 from __future__ import annotations
 
 import functools
+import hashlib
 import inspect
 import json
 from collections.abc import Callable
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -36,9 +38,26 @@ def data_file(name: str) -> Path:
     return path
 
 
-@functools.lru_cache(maxsize=8)
+@dataclass(frozen=True)
+class _TableFile:
+    """A force-table CSV as read: two are the same table (one cached map) only if path and content agree."""
+
+    path: str
+    digest: str
+    text: str = field(compare=False, repr=False)
+
+
 def _spline_map_from_csv(path: str) -> SplineForceMap:
-    return SplineForceMap(ForceTable.from_csv(path))
+    """The map of the CSV at ``path`` as the file is now: a rewritten file is read again (cached by content)."""
+    if not Path(path).is_file():
+        raise ValueError(f"force table {path!r} does not exist")
+    content = Path(path).read_bytes()  # (~2 ms for the 1.2 MB image table)
+    return _spline_map_of(_TableFile(path, hashlib.sha256(content).hexdigest(), content.decode()))
+
+
+@functools.lru_cache(maxsize=8)
+def _spline_map_of(table: _TableFile) -> SplineForceMap:
+    return SplineForceMap(ForceTable.from_csv(table.path, text=table.text))
 
 
 @functools.lru_cache(maxsize=1)

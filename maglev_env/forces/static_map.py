@@ -14,6 +14,7 @@ import hashlib
 import math
 import os
 import tempfile
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -93,16 +94,19 @@ class ForceTable:
                 raise ValueError(f"ForceTable.{name} holds NaN or infinite values")
 
     @classmethod
-    def from_csv(cls, path: str | Path, *, speed: float | None = None) -> ForceTable:
+    def from_csv(cls, path: str | Path, *, speed: float | None = None, text: str | None = None) -> ForceTable:
         """Read a long-format CSV with columns ``h_m, g_m, lift_N, guidance_N[, drag_N]``.
 
         Lines starting with ``#`` are provenance comments (kept in ``metadata``). Rows may come in any order
-        but must fill a full rectilinear grid: every (h, g) pair exactly once.
+        but must fill a full rectilinear grid: every (h, g) pair exactly once. ``text``: the file's contents,
+        if already read (then parsed as they are; ``path`` only names the table).
         """
         path = Path(path)
-        if not path.is_file():
-            raise ValueError(f"force table {str(path)!r} does not exist")
-        lines = path.read_text().splitlines()
+        if text is None:
+            if not path.is_file():
+                raise ValueError(f"force table {str(path)!r} does not exist")
+            text = path.read_text()
+        lines = text.splitlines()
         comments = [line[1:].strip() for line in lines if line.startswith("#")]
         body = [line for line in lines if line.strip() and not line.startswith("#")]
         if len(body) < 2:
@@ -184,25 +188,24 @@ class SplineForceMap:
         self.table = table
         breaks = (table.h, table.g)
         cached = self._cache_path()
-        try:
-            coefficients = np.load(cached, allow_pickle=False) if cached is not None else None
-        except (OSError, ValueError, EOFError):  # none yet (or unreadable): fit
-            coefficients = None
+        coefficients = _load_verified(cached, self._coefficient_shape()) if cached is not None else None
         if coefficients is not None:
-            try:
-                self._compiled = TensorSplines.from_coefficients(coefficients, breaks)
-                return
-            except ValueError:  # a file of another shape under this key: fit again
-                pass
+            self._compiled = TensorSplines.from_coefficients(coefficients, breaks)
+            return
         # Compiled evaluation of scipy's splines, in the order lift, guidance, potential (, drag).
         self._compiled = TensorSplines(list(self._splines.values()), breaks=breaks)
         if cached is not None:
             _save_atomically(cached, self._compiled.coefficients)
 
+    def _coefficient_shape(self) -> tuple[int, ...]:
+        """``(I, J, K, 4, 4)``: cells along h and g, splines (lift, guidance, potential[, drag]), 4 x 4 terms."""
+        return (np.size(self.table.h) - 1, np.size(self.table.g) - 1, 4 if self.table.drag is not None else 3, 4, 4)
+
     def _cache_path(self) -> Path | None:
         """Where this table's fitted cell polynomials are kept between processes (the fit needs scipy's
         interpolate, ~0.5 s to import, and ~0.2 s of fitting): keyed by the table's numbers, this package's
-        sources and the scipy and numpy versions, so any change refits."""
+        sources and the scipy and numpy versions, so any change refits. The file holds the coefficients behind
+        their SHA-256 (:func:`_load_verified`): a damaged file is refitted and rewritten, with a warning."""
         directory = data_cache_directory()
         if directory is None:
             return None
@@ -211,7 +214,11 @@ class SplineForceMap:
         key = hashlib.sha256(PACKAGE_STAMP)
         key.update(f"{scipy.__version__} {np.__version__}".encode())
         for array in (self.table.h, self.table.g, self.table.lift, self.table.guidance, self.table.drag):
-            key.update(b"none" if array is None else np.ascontiguousarray(array, dtype=float).tobytes())
+            if array is None:
+                key.update(b"none")
+            else:  # (the shape too: two grids' axes could otherwise run together into the same bytes)
+                array = np.ascontiguousarray(array, dtype=float)
+                key.update(f"{array.shape}".encode() + array.tobytes())
         return directory / f"{CACHE_PREFIX}{PACKAGE_STAMP.hex()[:12]}-{key.hexdigest()[:24]}.npy"
 
     @functools.cached_property
@@ -279,15 +286,62 @@ class SplineForceMap:
 CACHE_PREFIX = "maglev_env-force-map-"
 
 
+class ForceMapCacheWarning(RuntimeWarning):
+    """A cached force map failed its checks (damaged, truncated, of another shape): it is refitted and rewritten."""
+
+
+def _digest(coefficients: Array) -> Array:
+    """SHA-256 of the coefficients' shape and bytes, as the 32 bytes stored in front of them (~5 ms for 7 MB)."""
+    digest = hashlib.sha256(repr(coefficients.shape).encode())
+    digest.update(np.ascontiguousarray(coefficients, dtype="<f8").data)
+    return np.frombuffer(digest.digest(), dtype=np.uint8)
+
+
+def _load_verified(path: Path, shape: tuple[int, ...]) -> Array | None:
+    """The cell polynomials cached at ``path`` if the file holds them whole: the stored SHA-256 matches, the
+    shape and dtype are this table's and every value is finite. ``None`` (fit again) if there is no file yet,
+    or, with a :class:`ForceMapCacheWarning` naming the file, if it fails any check."""
+    try:
+        coefficients, problem = _read_cache(path, shape)
+    except FileNotFoundError:
+        return None
+    except (OSError, ValueError, EOFError) as error:
+        coefficients, problem = None, f"unreadable ({type(error).__name__}: {error})"
+    if coefficients is None:
+        warnings.warn(
+            f"force-map cache {path}: {problem}; refitting the table and rewriting it", ForceMapCacheWarning, 3
+        )
+    return coefficients
+
+
+def _read_cache(path: Path, shape: tuple[int, ...]) -> tuple[Array | None, str]:
+    """The coefficients of a cache file, or ``None`` and what is wrong with them (numpy's errors propagate)."""
+    with open(path, "rb") as stream:
+        stored = np.load(stream, allow_pickle=False)
+        if stored.dtype != np.uint8 or stored.shape != (32,):
+            return None, "no checksum in front of the coefficients"
+        coefficients = np.load(stream, allow_pickle=False)
+        if stream.read(1):
+            return None, "bytes after the coefficients"
+    if coefficients.dtype != np.dtype("<f8") or coefficients.shape != shape:
+        return None, f"coefficients of {coefficients.dtype}, shape {coefficients.shape}; expected float64, {shape}"
+    if not np.array_equal(_digest(coefficients), stored):
+        return None, "checksum mismatch"
+    if not np.all(np.isfinite(coefficients)):
+        return None, "non-finite coefficients"
+    return coefficients, ""
+
+
 def _save_atomically(path: Path, array: Array) -> None:
-    """Write ``array`` to ``path`` whole or not at all (processes fitting the same table at once race
-    harmlessly), and remove the maps other versions of the package left there (~7 MB each); a cache that
-    cannot be written is skipped."""
+    """Write ``array`` to ``path`` behind its SHA-256 (:func:`_load_verified`), whole or not at all (processes
+    fitting the same table at once race harmlessly), and remove the maps other versions of the package left
+    there (~7 MB each); a cache that cannot be written is skipped."""
     temporary = None
     try:
         handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
         with os.fdopen(handle, "wb") as stream:
-            np.save(stream, array, allow_pickle=False)
+            np.save(stream, _digest(array), allow_pickle=False)
+            np.save(stream, np.ascontiguousarray(array, dtype="<f8"), allow_pickle=False)
         os.chmod(temporary, 0o644)  # (mkstemp's 0600 would hide it from other users of a shared install)
         os.replace(temporary, path)
         version = path.name[: len(CACHE_PREFIX) + 12]

@@ -1,0 +1,174 @@
+"""Cached data that could be silently wrong: the force maps' fitted polynomials on disk, tabulated CSVs."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import maglev_env.forces.registry as registry
+import maglev_env.forces.static_map as static_map
+from maglev_env.forces import ForceTable, SplineForceMap, make_force_model, point_dipole_l_corner
+from maglev_env.forces.static_map import ForceMapCacheWarning
+
+H, G = np.linspace(0.005, 0.03, 14), np.linspace(0.004, 0.03, 12)
+POINTS = (np.linspace(0.0051, 0.0299, 23), np.linspace(0.0041, 0.0299, 23))
+
+
+@pytest.fixture
+def cache_dir(tmp_path, monkeypatch):
+    folder = tmp_path / "cache"
+    monkeypatch.setenv("MAGLEV_ENV_CACHE_DIR", str(folder))
+    return folder
+
+
+@pytest.fixture
+def table() -> ForceTable:
+    return ForceTable.from_function(point_dipole_l_corner, H, G)
+
+
+def fresh_fit(table: ForceTable, monkeypatch) -> np.ndarray:
+    """scipy's fit of ``table`` with no cache anywhere (the reference every cached load must equal)."""
+    with monkeypatch.context() as patch:
+        patch.setattr(static_map, "data_cache_directory", lambda: None)
+        return SplineForceMap(table)._compiled.coefficients
+
+
+def only_cache_file(folder):
+    (path,) = folder.glob("*.npy")
+    return path
+
+
+def assert_loaded_without_fit(table: ForceTable, monkeypatch) -> SplineForceMap:
+    """A map of ``table`` that must come from the cache: a scipy fit (TensorSplines.__init__) would fail."""
+    with monkeypatch.context() as patch:
+        patch.setattr(static_map.TensorSplines, "__init__", lambda *a, **k: pytest.fail("fitted, not loaded"))
+        loaded = SplineForceMap(table)
+    assert "_splines" not in loaded.__dict__
+    return loaded
+
+
+def test_a_valid_cache_is_used_and_equals_the_fit(cache_dir, table, monkeypatch):
+    fitted = SplineForceMap(table)
+    loaded = assert_loaded_without_fit(table, monkeypatch)  # and no warning (warnings are errors here)
+    np.testing.assert_array_equal(loaded._compiled.coefficients, fitted._compiled.coefficients)
+    np.testing.assert_array_equal(loaded._compiled.coefficients, fresh_fit(table, monkeypatch))
+
+
+def test_one_flipped_bit_is_refitted_to_the_fresh_fit_bit_for_bit(cache_dir, table, monkeypatch):
+    SplineForceMap(table)
+    path = only_cache_file(cache_dir)
+    damaged = bytearray(path.read_bytes())
+    damaged[len(damaged) // 2] ^= 0x01  # one bit of one coefficient (the array fills most of the file)
+    path.write_bytes(bytes(damaged))
+    with pytest.warns(ForceMapCacheWarning, match=rf"{path.name}: checksum mismatch; refitting"):
+        refitted = SplineForceMap(table)
+    reference = fresh_fit(table, monkeypatch)
+    assert np.array_equal(refitted._compiled.coefficients.view(np.uint64), reference.view(np.uint64))
+    # The file was rewritten: the next map loads it, unwarned, and it is the fit again.
+    np.testing.assert_array_equal(assert_loaded_without_fit(table, monkeypatch)._compiled.coefficients, reference)
+
+
+def test_a_truncated_cache_is_refitted(cache_dir, table, monkeypatch):
+    SplineForceMap(table)
+    path = only_cache_file(cache_dir)
+    path.write_bytes(path.read_bytes()[:-8])  # the last coefficient lost (a write cut short)
+    with pytest.warns(ForceMapCacheWarning, match=rf"{path.name}: unreadable .*could only read"):
+        refitted = SplineForceMap(table)
+    np.testing.assert_array_equal(refitted._compiled.coefficients, fresh_fit(table, monkeypatch))
+    assert_loaded_without_fit(table, monkeypatch)
+
+
+@pytest.mark.parametrize("checksum", ["none", "its own"])
+def test_a_cache_of_nans_is_refitted(cache_dir, table, monkeypatch, checksum):
+    """All-NaN coefficients, bare (as numpy saves them) or behind a checksum that matches them."""
+    SplineForceMap(table)
+    path = only_cache_file(cache_dir)
+    nans = np.full(SplineForceMap(table)._compiled.coefficients.shape, np.nan)
+    if checksum == "none":
+        np.save(path, nans)
+        problem = "no checksum in front of the coefficients"
+    else:
+        static_map._save_atomically(path, nans)
+        problem = "non-finite coefficients"
+    with pytest.warns(ForceMapCacheWarning, match=problem):
+        refitted = SplineForceMap(table)
+    np.testing.assert_array_equal(refitted._compiled.coefficients, fresh_fit(table, monkeypatch))
+
+
+def test_a_cache_of_another_shape_is_refitted(cache_dir, table, monkeypatch):
+    """Coefficients with the right checksum for themselves but one spline short (no potential)."""
+    SplineForceMap(table)
+    path = only_cache_file(cache_dir)
+    full = SplineForceMap(table)._compiled.coefficients
+    static_map._save_atomically(path, full[:, :, :2].copy())
+    with pytest.warns(ForceMapCacheWarning, match=r"shape \(13, 11, 2, 4, 4\); expected float64, \(13, 11, 3, 4, 4\)"):
+        refitted = SplineForceMap(table)
+    np.testing.assert_array_equal(refitted._compiled.coefficients, full)
+
+
+def test_an_env_over_an_all_nan_cache_is_the_env_over_a_fresh_fit(cache_dir, monkeypatch):
+    """The shipped image table's cache overwritten with NaN: gym.make warns, refits, and the
+    environment is the one a fresh fit gives (was a LinAlgError in the equilibrium's eigenvalues)."""
+
+    def first_step() -> tuple[np.ndarray, np.ndarray]:
+        registry._spline_map_of.cache_clear()  # (in-process maps would hide the file)
+        env = gym.make("Maglev5DOF-v0")
+        observation, _ = env.reset(seed=0)
+        return observation, env.step(np.full(env.action_space.shape, 0.1, np.float32))[0]
+
+    monkeypatch.setattr(static_map, "data_cache_directory", lambda: None)
+    reference = first_step()
+    monkeypatch.undo()
+    monkeypatch.setenv("MAGLEV_ENV_CACHE_DIR", str(cache_dir))
+    shape = registry.image_model().static_map._compiled.coefficients.shape
+    first_step()  # writes the cache
+    path = only_cache_file(cache_dir)
+    np.save(path, np.full(shape, np.nan))
+    with pytest.warns(ForceMapCacheWarning, match=path.name):
+        got = first_step()
+    registry._spline_map_of.cache_clear()
+    for a, b in zip(got, reference, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def write_table(path, scale: float = 1.0) -> None:
+    hh, gg = np.meshgrid(H, G, indexing="ij")
+    lift, guidance = point_dipole_l_corner(hh, gg)
+    rows = np.column_stack([hh.ravel(), gg.ravel(), scale * lift.ravel(), scale * guidance.ravel()])
+    np.savetxt(path, rows, delimiter=",", header="h_m,g_m,lift_N,guidance_N", comments="", fmt="%.17g")
+
+
+def static_forces(model) -> tuple[np.ndarray, np.ndarray]:
+    forces = model.static_map.evaluate(*POINTS, derivatives=False)
+    return forces.lift, forces.guidance
+
+
+def test_a_rewritten_csv_gives_the_new_forces(cache_dir, tmp_path, monkeypatch):
+    """The same path, rewritten in the same process with forces 1.5 times as large: the model follows the
+    file (the in-process map was keyed by path alone) and equals a map built afresh from the new file."""
+    path = tmp_path / "measured.csv"
+    write_table(path)
+    before = static_forces(make_force_model("tabulated", table=path))
+    write_table(path, scale=1.5)
+    after = static_forces(make_force_model("tabulated", table=path))
+    monkeypatch.setattr(static_map, "data_cache_directory", lambda: None)
+    afresh = SplineForceMap(ForceTable.from_csv(path)).evaluate(*POINTS, derivatives=False)
+    np.testing.assert_array_equal(after[0], afresh.lift)
+    np.testing.assert_array_equal(after[1], afresh.guidance)
+    np.testing.assert_allclose(after[0], 1.5 * before[0], rtol=1e-12)  # (splines are linear in the data)
+
+
+def test_the_disk_cache_is_keyed_by_the_table_not_its_path(cache_dir, tmp_path, monkeypatch):
+    """The same numbers under another name load the first file's polynomials; other numbers under the first
+    name get their own file."""
+    write_table(tmp_path / "a.csv")
+    make_force_model("tabulated", table=tmp_path / "a.csv")
+    (tmp_path / "b.csv").write_bytes((tmp_path / "a.csv").read_bytes())
+    with monkeypatch.context() as patch:
+        patch.setattr(static_map.TensorSplines, "__init__", lambda *a, **k: pytest.fail("fitted, not loaded"))
+        make_force_model("tabulated", table=tmp_path / "b.csv")
+    assert len(list(cache_dir.glob("*.npy"))) == 1
+    write_table(tmp_path / "a.csv", scale=2.0)
+    make_force_model("tabulated", table=tmp_path / "a.csv")
+    assert len(list(cache_dir.glob("*.npy"))) == 2
