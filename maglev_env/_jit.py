@@ -5,6 +5,9 @@ Numba's disk cache keys a compiled function by its own source file only, yet the
 kernel it calls, compiled in: after an edit (or an upgrade) of a callee's module the caller's stale code
 would be loaded, with the old physics or, where a signature changed, a crash. :func:`_key_cache_by_package`
 keys every maglev_env kernel by all of the package's sources instead.
+
+A fork (``os.fork``, multiprocessing's ``"fork"``) waits for a compile running on another thread to finish:
+numba's compiler lock, held at the fork, would stay held in the child, whose first compile would then hang.
 """
 
 from __future__ import annotations
@@ -136,13 +139,53 @@ def _pool() -> ThreadPoolExecutor:
         return _POOL
 
 
-def _forget_pool() -> None:
-    """In a forked child: the parent's pool threads do not exist there."""
+def _numba_compiler_lock() -> Any | None:
+    """numba's global compiler lock (private: ``numba.core.compiler_lock.global_compiler_lock``, an RLock
+    every compile and cache load holds), or None with a warning where this numba has no such lock."""
+    try:
+        from numba.core.compiler_lock import global_compiler_lock as lock
+    except ImportError:
+        lock = None
+    if not (callable(getattr(lock, "acquire", None)) and callable(getattr(lock, "release", None))):
+        warnings.warn(
+            f"numba {numba.__version__} has no numba.core.compiler_lock.global_compiler_lock: a process forked "
+            "while another thread compiles a maglev_env kernel may hang; fork before stepping environments "
+            "from threads, or use the 'spawn' start method",
+            RuntimeWarning,
+            stacklevel=2,
+        )
+        return None
+    return lock
+
+
+_COMPILER_LOCK = _numba_compiler_lock()
+
+
+def _before_fork() -> None:
+    """Wait for a compile on another thread to finish and hold the locks over the fork: a lock held at the
+    fork stays held for ever in the child (whose copy of the holding thread does not exist)."""
+    if _COMPILER_LOCK is not None:
+        _COMPILER_LOCK.acquire()
+    _POOL_LOCK.acquire()
+
+
+def _after_fork_in_parent() -> None:
+    _POOL_LOCK.release()
+    if _COMPILER_LOCK is not None:
+        _COMPILER_LOCK.release()
+
+
+def _after_fork_in_child() -> None:
+    """The child is this one thread: it owns the locks taken before the fork; the parent's pool threads do
+    not exist here, so the pool is made anew at its next use."""
     global _POOL
     _POOL = None
+    _POOL_LOCK.release()
+    if _COMPILER_LOCK is not None:
+        _COMPILER_LOCK.release()
 
 
-os.register_at_fork(after_in_child=_forget_pool)
+os.register_at_fork(before=_before_fork, after_in_parent=_after_fork_in_parent, after_in_child=_after_fork_in_child)
 
 
 def on_all_cores(run_rows: Callable[[int, int], None], n: int, minimum: int) -> None:

@@ -1,0 +1,134 @@
+"""Environments under forks and threads, copies and pickles after rendering, the vector env's order of calls,
+and the SB3 adapter's action contract."""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import subprocess
+import sys
+import textwrap
+import threading
+
+import numpy as np
+import pytest
+from numba.core import compiler_lock
+
+import maglev_env  # noqa: F401  (registers the ids)
+from maglev_env import _jit
+
+FORK_WHILE_COMPILING = textwrap.dedent(
+    """
+    import os, sys, threading, time
+
+    import gymnasium as gym
+    import numpy as np
+    from numba.core.compiler_lock import global_compiler_lock
+
+    import maglev_env  # noqa: F401
+
+    def first_step():
+        env = gym.make("Maglev3DOF-v0")
+        env.reset(seed=0)
+        env.step(np.zeros(env.action_space.shape, np.float32))
+
+    worker = threading.Thread(target=first_step, daemon=True)
+    worker.start()
+    held_since = None  # fork once the worker has held numba's compiler lock for 0.5 s (it is compiling)
+    while True:
+        if global_compiler_lock._lock.acquire(blocking=False):
+            global_compiler_lock._lock.release()
+            held_since = None
+        elif held_since is None:
+            held_since = time.monotonic()
+        elif time.monotonic() - held_since > 0.5:
+            break
+        time.sleep(0.01)
+    pid = os.fork()
+    if pid == 0:
+        if not global_compiler_lock._lock.acquire(timeout=30.0):
+            os._exit(3)  # held by the parent's compiling thread, which does not exist here
+        global_compiler_lock._lock.release()
+        first_step()
+        os._exit(0)
+    deadline = time.monotonic() + 300.0
+    while time.monotonic() < deadline:
+        done, status = os.waitpid(pid, os.WNOHANG)
+        if done:
+            break
+        time.sleep(0.1)
+    else:
+        os.kill(pid, 9)
+        os.waitpid(pid, 0)
+        sys.exit("the child hung in its first step")
+    worker.join()
+    sys.exit(f"the child exited with {os.waitstatus_to_exitcode(status)}" if os.waitstatus_to_exitcode(status) else 0)
+    """
+)
+
+
+@pytest.mark.slow
+def test_a_fork_while_another_thread_compiles_gives_a_child_that_steps(tmp_path):
+    """Cold caches: a thread makes and steps an env (numba compiles), the main thread forks meanwhile; the
+    child makes and steps an env of its own."""
+    environ = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "numba"), "MAGLEV_ENV_CACHE_DIR": str(tmp_path / "data")}
+    proc = subprocess.run(
+        [sys.executable, "-c", FORK_WHILE_COMPILING], env=environ, capture_output=True, text=True, timeout=600
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+
+
+def test_the_fork_hooks_hold_numbas_compiler_lock_over_the_fork():
+    lock = compiler_lock.global_compiler_lock
+    assert _jit._COMPILER_LOCK is lock
+
+    def free_elsewhere() -> bool:
+        got: list[bool] = []
+
+        def probe() -> None:
+            got.append(lock._lock.acquire(blocking=False))
+            if got[0]:
+                lock._lock.release()
+
+        thread = threading.Thread(target=probe)
+        thread.start()
+        thread.join()
+        return got[0]
+
+    assert free_elsewhere()
+    _jit._before_fork()
+    try:
+        assert not free_elsewhere()
+        assert not _jit._POOL_LOCK.acquire(blocking=False)
+    finally:
+        _jit._after_fork_in_parent()
+    assert free_elsewhere()
+    assert _jit._POOL_LOCK.acquire(blocking=False)
+    _jit._POOL_LOCK.release()
+
+
+def _rows_in_child(queue) -> None:
+    out = np.zeros(64)
+
+    def rows(a: int, b: int) -> None:
+        out[a:b] = np.arange(a, b) ** 2
+
+    _jit.on_all_cores(rows, 64, 2)
+    queue.put(out.tolist())
+
+
+def test_without_numbas_compiler_lock_a_warning_and_forks_still_work(monkeypatch):
+    monkeypatch.delattr(compiler_lock, "global_compiler_lock")
+    with pytest.warns(RuntimeWarning, match="no numba.core.compiler_lock.global_compiler_lock: a process forked"):
+        assert _jit._numba_compiler_lock() is None
+    monkeypatch.setattr(_jit, "_COMPILER_LOCK", None)
+    context = multiprocessing.get_context("fork")
+    queue = context.Queue()
+    process = context.Process(target=_rows_in_child, args=(queue,))
+    process.start()
+    rows = queue.get(timeout=60)
+    process.join(timeout=60)
+    assert process.exitcode == 0
+    assert rows == [float(i * i) for i in range(64)]
+    assert _jit._POOL_LOCK.acquire(blocking=False)  # the parent's hook released it
+    _jit._POOL_LOCK.release()
