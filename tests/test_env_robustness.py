@@ -3,13 +3,16 @@ and the SB3 adapter's action contract."""
 
 from __future__ import annotations
 
+import copy
 import multiprocessing
 import os
+import pickle
 import subprocess
 import sys
 import textwrap
 import threading
 
+import gymnasium as gym
 import numpy as np
 import pytest
 from numba.core import compiler_lock
@@ -132,3 +135,36 @@ def test_without_numbas_compiler_lock_a_warning_and_forks_still_work(monkeypatch
     assert rows == [float(i * i) for i in range(64)]
     assert _jit._POOL_LOCK.acquire(blocking=False)  # the parent's hook released it
     _jit._POOL_LOCK.release()
+
+
+def _pickled(env):
+    return pickle.loads(pickle.dumps(env))
+
+
+@pytest.mark.parametrize("mode", ["rgb_array", "human"])
+@pytest.mark.parametrize("clone", [copy.deepcopy, _pickled], ids=["deepcopy", "pickle"])
+def test_a_rendered_env_copies_and_pickles_and_continues_identically(mode, clone):
+    matplotlib = pytest.importorskip("matplotlib")
+    matplotlib.use("Agg")  # ("human" draws in a window of the current backend: none here)
+    env = gym.make("Maglev5DOF-v0", render_mode=mode, observation_noise=0.01)
+    env.reset(seed=4)
+    action = np.linspace(-0.5, 0.5, env.action_space.shape[0], dtype=np.float32)
+    for _ in range(3):
+        env.step(action)
+    first = env.render()
+    renderer = env.unwrapped._renderer
+    twin = clone(env)
+    assert env.unwrapped._renderer is renderer and twin.unwrapped._renderer is None
+    for _ in range(3):  # (the noise draws continue from the copied generator)
+        mine, theirs = env.step(action), twin.step(action)
+        np.testing.assert_array_equal(mine[0], theirs[0])
+        assert mine[1:] == theirs[1:]
+    frame, twin_frame = env.render(), twin.render()
+    assert twin.unwrapped._renderer is not None and twin.unwrapped._renderer is not renderer
+    if mode == "rgb_array":
+        assert frame.shape == (320, 960, 3) and not np.array_equal(frame, first)
+        np.testing.assert_array_equal(twin_frame, frame)
+    else:
+        assert frame is None and twin_frame is None
+    twin.close()
+    env.close()

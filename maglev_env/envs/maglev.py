@@ -224,6 +224,13 @@ class MaglevEnv(gym.Env):
             self._renderer.close()
             self._renderer = None
 
+    def __getstate__(self) -> dict[str, Any]:
+        """The env without its renderer (a matplotlib figure, which neither pickles nor copies): a copy or an
+        unpickled env continues identically and draws with a renderer of its own, made at its first render."""
+        state = self.__dict__.copy()
+        state["_renderer"] = None
+        return state
+
     def step(self, action: Any):
         a = validated_action(action, self.action_space.shape)
         time = np.array([self._substeps_done * self.config.physics_dt])

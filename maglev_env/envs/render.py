@@ -14,6 +14,10 @@ from maglev_env.forces.base import Array
 EXAGGERATION = 4.0
 """Displacements (and the equilibrium gaps) are drawn this many times larger than life."""
 HISTORY_SECONDS = 2.0
+LAYOUT = {"left": 0.016, "right": 0.984, "bottom": 0.16, "top": 0.9, "wspace": 0.17}
+"""Margins and spacing of the three panels (figure fractions; where matplotlib's tight layout settles for these
+panels). Fixed, so that a frame depends on the state alone: a tight layout per frame starts from the last
+one, and a renderer's first frame came out laid out otherwise than the same state drawn later."""
 
 
 def _figure(interactive: bool):
@@ -23,7 +27,7 @@ def _figure(interactive: bool):
         matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, 3, figsize=(9.6, 3.2), dpi=100, gridspec_kw={"width_ratios": [1.2, 1.0, 1.4]})
+    fig, axes = plt.subplots(1, 3, figsize=(9.6, 3.2), dpi=100, gridspec_kw={"width_ratios": [1.2, 1.0, 1.4], **LAYOUT})
     return plt, fig, axes
 
 
@@ -131,7 +135,6 @@ class Renderer:
         trace.set_title(f"scaled displacement, t = {time:.2f} s", fontsize=8)
         trace.legend(fontsize=6, loc="upper left", ncol=len(self.dof_names))
         trace.tick_params(labelsize=7)
-        self.fig.tight_layout()
         self.fig.canvas.draw()
         if self.mode == "human":
             self.plt.pause(0.001)
