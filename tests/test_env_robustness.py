@@ -15,6 +15,7 @@ import threading
 import gymnasium as gym
 import numpy as np
 import pytest
+from gymnasium.error import ResetNeeded
 from numba.core import compiler_lock
 
 import maglev_env  # noqa: F401  (registers the ids)
@@ -168,3 +169,19 @@ def test_a_rendered_env_copies_and_pickles_and_continues_identically(mode, clone
         assert frame is None and twin_frame is None
     twin.close()
     env.close()
+
+
+@pytest.mark.parametrize("mode", list(gym.vector.AutoresetMode))
+def test_the_vector_env_refuses_a_step_before_reset_as_sync_vector_env(mode):
+    action = np.zeros((2, 4), np.float32)
+    sync = gym.vector.SyncVectorEnv([lambda: gym.make("Maglev3DOF-v0")] * 2, autoreset_mode=mode)
+    with pytest.raises(ResetNeeded):
+        sync.step(action)
+    native = gym.make_vec("Maglev3DOF-v0", num_envs=2, autoreset_mode=mode)
+    with pytest.raises(ResetNeeded, match=r"Cannot call step\(\) before reset\(\): sub-environments \[0, 1\] have"):
+        native.step(action)
+    native.reset(seed=0, options={"reset_mask": np.array([True, False])})
+    with pytest.raises(ResetNeeded, match=r"sub-environments \[1\] have never been reset"):
+        native.step(action)
+    native.reset(seed=0, options={"reset_mask": np.array([False, True])})
+    assert native.step(action)[0].shape == (2, 6)

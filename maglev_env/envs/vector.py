@@ -11,6 +11,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 from gymnasium import spaces
+from gymnasium.error import ResetNeeded
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
@@ -76,6 +77,8 @@ class MaglevVectorEnv(VectorEnv):
         self._substeps_done = np.zeros(self.num_envs, dtype=int)
         self._elapsed = np.zeros(self.num_envs, dtype=int)
         self._needs_reset = np.zeros(self.num_envs, dtype=bool)
+        self._never_reset = np.ones(self.num_envs, dtype=bool)
+        self._all_reset = False
         self._last_observation = np.zeros((self.num_envs, 2 * nq), np.float32)
         self._phases = np.zeros((self.num_envs, 2, 2, 12))
 
@@ -165,6 +168,8 @@ class MaglevVectorEnv(VectorEnv):
                     self._rngs[i] = seeding.np_random(s)[0]
         rows = np.arange(self.num_envs) if mask is None else np.flatnonzero(mask)
         self._reset_rows(rows, options)
+        self._never_reset[rows] = False
+        self._all_reset = not self._never_reset.any()
         observation = self._last_observation.copy()
         observation[rows] = self._observation(rows)
         self._last_observation = observation
@@ -173,6 +178,11 @@ class MaglevVectorEnv(VectorEnv):
         return observation.copy(), self._infos(np.zeros(self.num_envs, dtype=int), None, mask_rows)
 
     def step(self, actions: Any):
+        if not self._all_reset:  # (as the sub-envs of Gymnasium's SyncVectorEnv raise)
+            raise ResetNeeded(
+                f"Cannot call step() before reset(): sub-environments {np.flatnonzero(self._never_reset).tolist()} "
+                "have never been reset; call reset() (or reset(options={'reset_mask': mask}) for those rows) first"
+            )
         actions = np.asarray(actions)
         if actions.shape != self.action_space.shape:
             raise ValueError(f"actions have shape {actions.shape}; expected {self.action_space.shape}")
