@@ -7,6 +7,7 @@ import copy
 import multiprocessing
 import os
 import pickle
+import re
 import subprocess
 import sys
 import textwrap
@@ -185,3 +186,27 @@ def test_the_vector_env_refuses_a_step_before_reset_as_sync_vector_env(mode):
         native.step(action)
     native.reset(seed=0, options={"reset_mask": np.array([False, True])})
     assert native.step(action)[0].shape == (2, 6)
+
+
+def test_sb3_adapter_refuses_actions_of_another_shape():
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from maglev_env.envs.sb3 import SB3VecEnv
+
+    same_step = gym.vector.AutoresetMode.SAME_STEP
+    venv = SB3VecEnv(gym.make_vec("Maglev3DOF-v0", num_envs=2, autoreset_mode=same_step))
+    dummy = DummyVecEnv([lambda: gym.make("Maglev3DOF-v0")] * 2)
+    venv.seed(5)
+    dummy.seed(5)
+    np.testing.assert_array_equal(venv.reset(), dummy.reset())
+    for bad in (np.zeros(8, np.float32), np.zeros((4, 2), np.float32), np.zeros((2, 4, 1), np.float32)):
+        with pytest.raises(ValueError, match=re.escape(f"actions have shape {bad.shape}; expected (2, 4) (one action")):
+            venv.step(bad)
+    with pytest.raises(ValueError, match=r"list of 2 such actions; got a ragged sequence"):
+        venv.step([np.zeros(4), np.zeros(3)])
+    # What DummyVecEnv takes: an (N, nu) array or a list of N actions (float64 ones unrounded), same numbers.
+    for actions in (np.full((2, 4), 0.3, np.float32), [np.full(4, 0.1), np.full(4, -0.2)]):
+        mine, theirs = venv.step(actions), dummy.step(actions)
+        np.testing.assert_array_equal(mine[0], theirs[0])
+        np.testing.assert_array_equal(mine[1], theirs[1])

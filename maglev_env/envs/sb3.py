@@ -61,7 +61,22 @@ class SB3VecEnv(VecEnv):
         return out
 
     def step_async(self, actions: np.ndarray) -> None:
-        self._actions = np.asarray(actions, dtype=np.float32).reshape(self.venv.action_space.shape)
+        """``actions``: one action per env, as ``DummyVecEnv`` takes them (it hands ``actions[i]`` to env i):
+        a ``(num_envs, nu)`` array or a list of ``num_envs`` actions; any other shape is a ``ValueError``."""
+        expected = self.venv.action_space.shape
+        try:
+            array = np.asarray(actions)
+        except ValueError as error:  # (a ragged list)
+            raise ValueError(
+                f"actions must be an array of shape {expected} (one action of {expected[1]} per env) or a list of "
+                f"{expected[0]} such actions; got a ragged sequence ({error})"
+            ) from error
+        if array.shape != expected:
+            raise ValueError(
+                f"actions have shape {array.shape}; expected {expected} (one action of {expected[1]} per env, "
+                f"for {expected[0]} envs): SB3VecEnv does not reshape them"
+            )
+        self._actions = array
 
     def step_wait(self) -> VecEnvStepReturn:
         obs, reward, terminated, truncated, info = self.venv.step(self._actions)
