@@ -99,7 +99,7 @@ def test_resume_continues_from_the_last_checkpoint(smoke_run, tmp_path):
     run = tmp_path / "smoke"
     shutil.copytree(smoke_run, run)  # the module fixture stays as trained
     trained = PPO.load(run / "model.zip", device="cpu")
-    # Resuming to where the run already is loads the checkpoint and trains nothing: the same weights.
+    # Resuming to where the run already is trains nothing and writes nothing: the same weights.
     train(TrainConfig.model_validate(SMOKE), tmp_path, resume=run, progress=False)
     same = PPO.load(run / "model.zip", device="cpu")
     for a, b in zip(trained.policy.parameters(), same.policy.parameters(), strict=True):
@@ -111,7 +111,7 @@ def test_resume_continues_from_the_last_checkpoint(smoke_run, tmp_path):
     assert after.num_timesteps == 512 and after._n_updates == trained._n_updates + 2 * SMOKE["ppo"]["n_epochs"]
     assert latest_checkpoint(run)[1] == 512
     meta = json.loads((run / "meta.json").read_text())
-    assert [s["from_timesteps"] for s in meta["sessions"]] == [0, 256, 256]
+    assert [s["from_timesteps"] for s in meta["sessions"]] == [0, 256]
     env = gym.make("Maglev3DOF-v0")
     action, _ = after.predict(env.reset(seed=0)[0], deterministic=True)
     assert env.action_space.contains(action.astype(np.float32))

@@ -1,4 +1,4 @@
-"""Typed YAML configurations for training and comparison (issue 5).
+"""Typed YAML configurations for training and comparison.
 
 ``yaml.safe_load`` (nothing is eval'ed) then pydantic models with ``extra="forbid"``: an unknown or
 misspelt key, a wrong type or an out-of-range value is a :class:`ConfigError` naming the key and the file.
@@ -158,8 +158,21 @@ def _format_errors(error: ValidationError) -> str:
     return "\n".join(lines)
 
 
-def load_config(path: str | Path, model: type[_Strict]) -> Any:
-    """Read ``path`` (YAML) into ``model``; :class:`ConfigError` naming every bad key."""
+def missing_keys(data: dict[str, Any], model: type[_Strict], prefix: str = "") -> list[str]:
+    """The keys of ``model`` (dotted, through its nested sections) that ``data`` does not give."""
+    missing = []
+    for name, info in model.model_fields.items():
+        section = info.annotation
+        if name not in data:
+            missing.append(prefix + name)
+        elif isinstance(section, type) and issubclass(section, _Strict) and isinstance(data[name], dict):
+            missing += missing_keys(data[name], section, f"{prefix}{name}.")
+    return missing
+
+
+def load_config(path: str | Path, model: type[_Strict], *, complete: bool = False) -> Any:
+    """Read ``path`` (YAML) into ``model``; :class:`ConfigError` naming every bad key. ``complete``: every key
+    must be written out (a resolved configuration, as :func:`dump_config` writes it); no defaults fill in."""
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"config file {str(path)!r} does not exist")
@@ -168,16 +181,22 @@ def load_config(path: str | Path, model: type[_Strict]) -> Any:
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: not valid YAML: {exc}") from None
     if data is None:
+        if complete:
+            raise ConfigError(f"{path}: empty; it must hold the resolved {model.__name__} (every key written out)")
         data = {}
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: the top level must be a mapping of keys, got {type(data).__name__}")
     try:
-        return model.model_validate(data)
+        config = model.model_validate(data)
     except ValidationError as exc:
         allowed = ", ".join(model.model_fields)
         raise ConfigError(
             f"{path}: invalid {model.__name__}:\n{_format_errors(exc)}\n(top-level keys: {allowed})"
         ) from None
+    missing = missing_keys(data, model) if complete else []
+    if missing:
+        raise ConfigError(f"{path}: lacks the keys {missing}; it must hold every key of the resolved {model.__name__}")
+    return config
 
 
 def dump_config(config: _Strict) -> str:

@@ -14,6 +14,11 @@ trains on to ``total_timesteps``; the environments start fresh episodes, seeded 
 timestep count, so a resumed run is reproducible but not bit-identical to an uninterrupted one. Checkpoints
 are taken at rollout boundaries (right after a policy update). ``--overwrite`` clears the old run's model,
 checkpoints and logs, but only once the new configuration has been checked.
+
+A resume honours ``config.yaml`` or refuses it: ``meta.json`` records the settings the run was started with
+(:data:`TRAINING_KEYS`), and a config that differs in any of them is a ``ValueError`` naming the keys (the
+checkpoint was trained with the recorded ones); the other keys (:data:`RESUMABLE_KEYS`) may change. The
+timestep count is the checkpoint's own. Everything is checked before anything in the folder is written.
 """
 
 from __future__ import annotations
@@ -27,6 +32,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from pydantic import ValidationError
 
 import maglev_env
 from maglev_env.io import git_revision, to_json, write_text_atomic
@@ -34,6 +40,12 @@ from maglev_env.training.config import ConfigError, TrainConfig, dump_config, lo
 
 CHECKPOINTS = "checkpoints"
 LATEST = "latest.json"
+META = "meta.json"
+TRAINING_KEYS = ("env", "num_envs", "seed", "ppo")
+"""What a checkpoint is trained with; recorded in ``meta.json`` (:data:`TRAINING_RECORD`) at a run's start."""
+RESUMABLE_KEYS = ("total_timesteps", "checkpoint_every", "torch_threads", "tensorboard", "device", "name")
+"""What a resumed run may change (``name`` only labels the folder)."""
+TRAINING_RECORD = "training_config"
 
 
 def versions() -> dict[str, str]:
@@ -77,7 +89,6 @@ def make_training_env(config: TrainConfig, seed: int) -> Any:
 
 
 def build_model(config: TrainConfig, env: Any, run_dir: Path) -> Any:
-    import torch
     from stable_baselines3 import PPO
 
     ppo = config.ppo
@@ -86,7 +97,7 @@ def build_model(config: TrainConfig, env: Any, run_dir: Path) -> Any:
             f"ppo.batch_size ({ppo.batch_size}) must divide the rollout size ppo.n_steps * num_envs "
             f"({ppo.n_steps} * {config.num_envs} = {ppo.n_steps * config.num_envs})"
         )
-    activation = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}[ppo.policy.activation]
+    activation = _activations()[ppo.policy.activation]
     return PPO(
         "MlpPolicy",
         env,
@@ -102,6 +113,13 @@ def build_model(config: TrainConfig, env: Any, run_dir: Path) -> Any:
         device=config.device,
         verbose=0,
     )
+
+
+def _activations() -> dict[str, type]:
+    """``policy.activation`` names and the torch modules they stand for."""
+    import torch
+
+    return {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}
 
 
 def _checkpoint_callback(run_dir: Path, every: int) -> Any:
@@ -140,15 +158,139 @@ def save_checkpoint(model: Any, run_dir: Path) -> Path:
     return path
 
 
+def _read_json_object(path: Path, expected: str) -> dict[str, Any]:
+    """The JSON object in ``path``; a ``ValueError`` naming the file (and what it should hold) otherwise."""
+    try:
+        document = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{path}: not readable as JSON ({exc}); it should hold {expected}") from None
+    if not isinstance(document, dict):
+        raise ValueError(f"{path}: a JSON {type(document).__name__}, not an object; it should hold {expected}")
+    return document
+
+
 def latest_checkpoint(run_dir: Path) -> tuple[Path, int]:
-    pointer = run_dir / CHECKPOINTS / LATEST
+    """The newest checkpoint ``latest.json`` points at, and the timestep count it gives for it."""
+    pointer = Path(run_dir) / CHECKPOINTS / LATEST
     if not pointer.is_file():
         raise ValueError(f"{run_dir} has no checkpoint to resume from ({pointer} is missing)")
-    latest = json.loads(pointer.read_text())
-    path = run_dir / CHECKPOINTS / latest["path"]
+    expected = '{"timesteps": N, "path": "model_N.zip"} (the newest checkpoint in its folder)'
+    latest = _read_json_object(pointer, expected)
+    name, steps = latest.get("path"), latest.get("timesteps")
+    if not isinstance(name, str) or not name or Path(name).name != name:
+        raise ValueError(f"{pointer}: 'path' is {name!r}, not a file name in {pointer.parent}; expected {expected}")
+    if not isinstance(steps, int) or isinstance(steps, bool) or steps < 0:
+        raise ValueError(f"{pointer}: 'timesteps' is {steps!r}, not a timestep count; expected {expected}")
+    path = pointer.parent / name
     if not path.is_file():
         raise ValueError(f"{pointer} points at {path.name}, which is missing")
-    return path, int(latest["timesteps"])
+    return path, steps
+
+
+def read_meta(run_dir: Path) -> dict[str, Any]:
+    """``meta.json`` of a run (empty if it has none), checked where a resume relies on it."""
+    path = Path(run_dir) / META
+    if not path.exists():
+        return {}
+    meta = _read_json_object(path, "the run's seed, versions, sessions and training_config")
+    sessions = meta.get("sessions", [])
+    if not isinstance(sessions, list) or not all(isinstance(item, dict) for item in sessions):
+        raise ValueError(f"{path}: 'sessions' must be a list of objects (one per training session)")
+    record = meta.get(TRAINING_RECORD)
+    if record is not None:
+        if not isinstance(record, dict) or set(record) != set(TRAINING_KEYS):
+            keys = sorted(record) if isinstance(record, dict) else type(record).__name__
+            raise ValueError(f"{path}: '{TRAINING_RECORD}' must hold exactly {list(TRAINING_KEYS)}, got {keys}")
+        try:
+            TrainConfig.model_validate(record)
+        except ValidationError as exc:
+            raise ValueError(f"{path}: '{TRAINING_RECORD}' is not a valid record: {exc}") from None
+    return meta
+
+
+def training_settings(config: TrainConfig) -> dict[str, Any]:
+    """The keys of ``config`` a checkpoint is trained with (:data:`TRAINING_KEYS`), as JSON values."""
+    return config.model_dump(mode="json", include=set(TRAINING_KEYS))
+
+
+def _checkpoint_settings(model: Any, meta: dict[str, Any], config: TrainConfig) -> dict[str, Any]:
+    """The training settings of a run that recorded none: the checkpoint's own PPO hyperparameters and
+    number of environments, the seed and env id ``meta.json`` gives, the env arguments as ``config`` has them."""
+    settings = training_settings(config)
+    hyper = {name: getattr(model, name) for name in settings["ppo"] if name not in ("policy", "clip_range")}
+    policy = model.policy_kwargs
+    activation = {module: name for name, module in _activations().items()}.get(policy.get("activation_fn"))
+    settings["ppo"] = {
+        **hyper,
+        "clip_range": float(model.clip_range(1.0)),
+        "policy": {
+            "net_arch": policy.get("net_arch"),
+            "activation": activation,
+            "log_std_init": policy.get("log_std_init"),
+            "ortho_init": policy.get("ortho_init"),
+        },
+    }
+    settings["num_envs"] = model.n_envs
+    settings["seed"] = meta.get("seed", settings["seed"])
+    settings["env"]["id"] = meta.get("env", settings["env"]["id"])
+    return json.loads(to_json(settings))
+
+
+def _flat(document: Any, prefix: str = "") -> dict[str, Any]:
+    """``{"ppo": {"n_steps": 8}}`` as ``{"ppo.n_steps": 8}`` (an empty mapping gives no keys)."""
+    if not isinstance(document, dict):
+        return {prefix[:-1]: document}
+    return {key: value for name, item in document.items() for key, value in _flat(item, f"{prefix}{name}.").items()}
+
+
+def _shown(values: dict[str, Any], key: str) -> str:
+    return repr(values[key]) if key in values else "unset"
+
+
+def _check_resumable(config: TrainConfig, source: str, trained: dict[str, Any]) -> None:
+    """A ``ValueError`` naming every training key in which ``config`` differs from what the run was trained with."""
+    now, then = _flat(training_settings(config)), _flat(trained)
+    changed = sorted(
+        key for key in now.keys() | then.keys() if key not in now or key not in then or now[key] != then[key]
+    )
+    if changed:
+        details = "; ".join(f"{key} is {_shown(now, key)}, trained with {_shown(then, key)}" for key in changed)
+        raise ValueError(
+            f"{source}: {details}. A resumed run keeps what its checkpoint was trained with "
+            f"({', '.join(TRAINING_KEYS)}); only {', '.join(RESUMABLE_KEYS)} may change: restore these, or start "
+            "a new run (another name, or --overwrite)"
+        )
+
+
+def _load_checkpoint(path: Path, device: str) -> Any:
+    """The PPO model saved at ``path`` (with no environment yet: its own number of envs stays readable)."""
+    from stable_baselines3 import PPO
+
+    try:
+        return PPO.load(path, device=device)
+    except Exception as exc:  # (a damaged zip raises anything from BadZipFile to pickle and torch errors)
+        raise ValueError(f"{path}: not a loadable PPO checkpoint ({type(exc).__name__}: {exc})") from None
+
+
+def _resume(config: TrainConfig, run_dir: Path) -> tuple[Any, dict[str, Any], bool]:
+    """Check everything a resume of ``run_dir`` relies on, writing nothing: the loaded checkpoint, the run's
+    meta.json (with the training record it keeps) and whether ``config.yaml`` is to be rewritten."""
+    on_disk = load_run_config(run_dir)
+    checkpoint, pointed = latest_checkpoint(run_dir)
+    meta = read_meta(run_dir)
+    model = _load_checkpoint(checkpoint, config.device)
+    done = int(model.num_timesteps)
+    if done != pointed:
+        raise ValueError(
+            f"{run_dir / CHECKPOINTS / LATEST}: says {pointed} timesteps, but {checkpoint.name} holds {done}; "
+            f"correct its 'timesteps' (or point it at the checkpoint meant)"
+        )
+    trained = meta.get(TRAINING_RECORD) or _checkpoint_settings(model, meta, on_disk)
+    meta[TRAINING_RECORD] = trained
+    _check_resumable(on_disk, str(run_dir / "config.yaml"), trained)
+    if config != on_disk:
+        _check_resumable(config, "the configuration given", trained)
+    return model, meta, config != on_disk
 
 
 def train(
@@ -162,16 +304,28 @@ def train(
 ) -> Path:
     """Train (or resume) a run; returns its folder. See the module docstring for what is written.
 
-    Everything that can be checked (the environment arguments, the batch size) is checked before the run
-    folder is touched, so a bad configuration leaves nothing behind.
+    Everything that can be checked (the environment arguments, the batch size; for a resume the run's files and
+    that ``config`` is what its checkpoint was trained with) is checked before the run folder is touched, so
+    a bad configuration leaves nothing behind. A resume with no timesteps left to train says so and writes
+    nothing (but a missing ``model.zip``).
     """
     import torch
-    from stable_baselines3 import PPO
 
     torch.set_num_threads(config.torch_threads)
     if resume is not None:
         run_dir = Path(resume)
-        checkpoint, done = latest_checkpoint(run_dir)
+        model, meta, rewrite_config = _resume(config, run_dir)
+        done = int(model.num_timesteps)
+        if done >= config.total_timesteps:
+            final = run_dir / "model.zip"
+            written = "" if final.exists() else f"; wrote its missing {final.name}"
+            print(
+                f"{run_dir}: its checkpoint holds {done} timesteps of total_timesteps {config.total_timesteps}: "
+                f"nothing to train (a larger --total-timesteps trains on){written}"
+            )
+            if written:
+                save_model_atomic(model, final)
+            return run_dir
     else:
         run_dir = Path(out) / config.name
         if (run_dir / "config.yaml").exists() and not overwrite:
@@ -179,29 +333,28 @@ def train(
                 f"run folder {run_dir} already holds a run; pass --resume {run_dir} to continue it, --overwrite "
                 "to start it again, or choose another name / --out"
             )
-        checkpoint, done = None, 0
+        model, meta, rewrite_config, done = None, {TRAINING_RECORD: training_settings(config)}, True, 0
     # A fresh run is seeded with the run's seed, a resumed one with seed + timesteps done (envs and torch).
     seed = config.seed + done
     env = make_training_env(config, seed)
     try:
-        if checkpoint is None:
+        if model is None:
             model = build_model(config, env, run_dir)
         else:
-            model = PPO.load(checkpoint, env=env, device=config.device)
+            model.set_env(env)
             model.set_random_seed(seed)
-            if config.tensorboard:
-                model.tensorboard_log = str(run_dir / "tensorboard")
+            model.tensorboard_log = str(run_dir / "tensorboard") if config.tensorboard else None
     except BaseException:
         env.close()
         raise
-    if checkpoint is None:
+    if resume is None:
         for stale in ("checkpoints", "tensorboard"):
             shutil.rmtree(run_dir / stale, ignore_errors=True)
-        for stale in ("model.zip", "meta.json", "config.yaml"):
+        for stale in ("model.zip", META, "config.yaml"):
             (run_dir / stale).unlink(missing_ok=True)
-    write_text_atomic(run_dir / "config.yaml", dump_config(config))
-    meta_path = run_dir / "meta.json"
-    meta = json.loads(meta_path.read_text()) if meta_path.exists() else {}
+    if rewrite_config:
+        write_text_atomic(run_dir / "config.yaml", dump_config(config))
+    meta_path = run_dir / META
     meta.update(
         {
             "seed": config.seed,
@@ -216,19 +369,16 @@ def train(
     )
     write_text_atomic(meta_path, to_json(meta))
 
-    remaining = config.total_timesteps - done
     started = time.perf_counter()
-    if remaining > 0:
-        model.learn(
-            remaining,
-            callback=_checkpoint_callback(run_dir, config.checkpoint_every),
-            progress_bar=progress,
-            reset_num_timesteps=checkpoint is None,
-            tb_log_name="ppo",
-        )
+    model.learn(
+        config.total_timesteps - done,
+        callback=_checkpoint_callback(run_dir, config.checkpoint_every),
+        progress_bar=progress,
+        reset_num_timesteps=resume is None,
+        tb_log_name="ppo",
+    )
     wall = time.perf_counter() - started
-    if model.num_timesteps != done or checkpoint is None:
-        save_checkpoint(model, run_dir)
+    save_checkpoint(model, run_dir)
     save_model_atomic(model, run_dir / "model.zip")
     episodes = list(model.ep_info_buffer or [])
     meta["sessions"][-1].update(
@@ -246,5 +396,6 @@ def train(
 
 
 def load_run_config(run_dir: str | Path) -> TrainConfig:
-    """The resolved configuration of an existing run."""
-    return load_config(Path(run_dir) / "config.yaml", TrainConfig)
+    """The resolved configuration of an existing run: every key written out (an empty or partial file is a
+    :class:`ConfigError`, never filled in with defaults)."""
+    return load_config(Path(run_dir) / "config.yaml", TrainConfig, complete=True)
