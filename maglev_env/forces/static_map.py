@@ -317,10 +317,10 @@ def _load_verified(path: Path, shape: tuple[int, ...]) -> Array | None:
 def _read_cache(path: Path, shape: tuple[int, ...]) -> tuple[Array | None, str]:
     """The coefficients of a cache file, or ``None`` and what is wrong with them (numpy's errors propagate)."""
     with open(path, "rb") as stream:
-        stored = np.load(stream, allow_pickle=False)
+        stored = np.lib.format.read_array(stream, allow_pickle=False)
         if stored.dtype != np.uint8 or stored.shape != (32,):
             return None, "no checksum in front of the coefficients"
-        coefficients = np.load(stream, allow_pickle=False)
+        coefficients = np.lib.format.read_array(stream, allow_pickle=False)
         if stream.read(1):
             return None, "bytes after the coefficients"
     if coefficients.dtype != np.dtype("<f8") or coefficients.shape != shape:
