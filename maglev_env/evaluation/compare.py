@@ -1,7 +1,7 @@
 """Passive vs passive-damping vs LQR vs PPO on the same seeded episodes: ``maglev compare``.
 
 Writes ``results.json`` (every metric, the closed-loop eigenvalues, config, seed, versions), ``report.md``
-(the tables and the issue's targets, judged) and PNGs: ``histories_<scenario>.png`` (the motions of one
+(the tables and the PPO targets, judged) and PNGs: ``histories_<scenario>.png`` (the motions of one
 episode under each controller), ``metrics_<scenario>.png`` (bar charts) and ``eigenvalues.png`` (open- vs
 closed-loop eigenvalues at the first scenario's nominal operating point). The closed loop of every
 scenario is linearised at its operating point without randomisation and noise.
@@ -62,7 +62,7 @@ def _closed_loop(handle: PolicyHandle, env_id: str) -> ClosedLoop | str:
 
 
 def targets(results: dict[str, dict[str, Any]], evaluations: dict[str, Evaluation]) -> dict[str, Any]:
-    """The issue's PPO targets on one scenario (only where PPO, LQR and the passive vehicle were run)."""
+    """The PPO targets on one scenario (only where PPO, LQR and the passive vehicle were run)."""
     if not {"ppo", "lqr", "zero"} <= set(evaluations):
         return {}
     passive = np.array([f is not None for f in evaluations["zero"].failures])
@@ -124,16 +124,29 @@ def compare(config: CompareConfig, out: str | Path, *, progress: bool = True) ->
     return document
 
 
-def _fmt(value: Any, digits: int = 3) -> str:
+def format_number(value: Any, digits: int = 3) -> str:
+    """A number for people: ``digits`` significant digits (``3.07``, not ``3.0650000000000004``); ``-`` for
+    none, ``unbounded`` for an infinite one."""
     if value is None:
         return "-"
+    if isinstance(value, bool):
+        return "yes" if value else "no"
     if isinstance(value, float) and not math.isfinite(value):
-        return str(value)
+        return "not a number" if math.isnan(value) else ("unbounded" if value > 0 else "-unbounded")
     return f"{value:.{digits}g}"
 
 
-def _percent(value: float | None) -> str:
-    return "-" if value is None else f"{100.0 * value:.0f} %"
+def format_percent(value: float | None) -> str:
+    """A fraction as a percentage (``1`` -> ``100 %``, ``1/3`` -> ``33.3 %``); ``-`` for none."""
+    return "-" if value is None else f"{100.0 * value:.3g} %"
+
+
+def format_settling(mean_s: float | None, fraction: float, episodes: int) -> str:
+    """The settling time for people: ``never settled`` when no episode does, else the mean and how many did."""
+    settled = round(fraction * episodes)
+    if mean_s is None or settled == 0:
+        return f"never settled (0 of {episodes} episodes)"
+    return f"{format_number(mean_s)} s on average ({settled} of {episodes} episodes settle)"
 
 
 def report_markdown(document: dict[str, Any]) -> str:
@@ -166,10 +179,16 @@ def report_markdown(document: dict[str, Any]) -> str:
         for name, r in policies.items():
             label = LABELS.get(name, name)
             if name == "passive-damping":
-                label += f" (zeta = {_fmt(r['design'].get('zeta'))})"
-            row = [label, _fmt(r["failure_rate"]), _fmt(r["mean_return"]), _fmt(r["rms_scaled"])]
-            row += [_fmt(r["rms"][d]) for d in dofs]
-            row += [_fmt(r["settling_time_s"]), _fmt(r["settled_fraction"]), _fmt(r["control_energy"])]
+                label += f" (zeta = {format_number(r['design'].get('zeta'))})"
+            row = [
+                label,
+                format_percent(r["failure_rate"]),
+                format_number(r["mean_return"]),
+                format_number(r["rms_scaled"]),
+            ]
+            row += [format_number(r["rms"][d]) for d in dofs]
+            settling = "never" if r["settling_time_s"] is None else format_number(r["settling_time_s"])
+            row += [settling, format_percent(r["settled_fraction"]), format_number(r["control_energy"])]
             lines.append("| " + " | ".join(row) + " |")
         lines.append("")
         loops = {n: r["closed_loop"] for n, r in policies.items() if isinstance(r.get("closed_loop"), dict)}
@@ -185,21 +204,25 @@ def report_markdown(document: dict[str, Any]) -> str:
             for name, loop in loops.items():
                 worst = min(loop["closed_loop"], key=lambda mode: mode["damping_ratio"])
                 margin = loop["gain_margin"]
-                lines.append(
-                    f"| {LABELS.get(name, name)} | {loop['stable']} | {_fmt(loop['open_loop_spectral_abscissa'])} | "
-                    f"{_fmt(loop['closed_loop_spectral_abscissa'])} | {_fmt(worst['frequency_hz'])} Hz, "
-                    f"zeta {_fmt(worst['damping_ratio'])} | {_fmt(margin['low'])} - {_fmt(margin['high'])} |"
-                )
+                cells = [
+                    LABELS.get(name, name),
+                    format_number(bool(loop["stable"])),
+                    format_number(loop["open_loop_spectral_abscissa"]),
+                    format_number(loop["closed_loop_spectral_abscissa"]),
+                    f"{format_number(worst['frequency_hz'])} Hz, zeta {format_number(worst['damping_ratio'])}",
+                    f"{format_number(margin['low'])} - {format_number(margin['high'])}",
+                ]
+                lines.append("| " + " | ".join(cells) + " |")
             lines.append("")
         t = block["targets"]
         if t:
             lines += [
-                "Targets (issue 5):",
+                "Targets:",
                 "",
-                f"- PPO has no contact or divergence in {_percent(t['ppo_survival_where_passive_fails'])} of the "
+                f"- PPO has no contact or divergence in {format_percent(t['ppo_survival_where_passive_fails'])} of the "
                 f"{t['passive_failed_episodes']} episodes where the passive vehicle fails (target >= "
-                f"{_percent(t['no_contact_target'])}): **{'met' if t['no_contact_met'] else 'not met'}**.",
-                f"- PPO's scaled RMS motion is {_fmt(t['ppo_over_lqr_rms'])} x LQR's (target <= "
+                f"{format_percent(t['no_contact_target'])}): **{'met' if t['no_contact_met'] else 'not met'}**.",
+                f"- PPO's scaled RMS motion is {format_number(t['ppo_over_lqr_rms'])} x LQR's (target <= "
                 f"{t['rms_ratio_target']}): **{'met' if t['rms_within_target'] else 'not met'}**"
                 f"{'; PPO beats LQR' if t['ppo_beats_lqr_rms'] else ''}.",
                 "",
@@ -258,14 +281,17 @@ def _plot_metrics(results: dict[str, dict[str, Any]], path: Path, scenario: str)
     axes[0].set_xticks(np.arange(len(dofs)) + 0.4 - width / 2, [f"{d}\n({display_unit(d)[1]})" for d in dofs])
     axes[0].set_yscale("log")
     axes[0].set_title("RMS motion")
+    axes[0].set_ylabel("RMS (mm or deg, as labelled)")
     axes[0].legend(fontsize=8)
     colours = [COLOURS.get(n) for n in names]
     labels = [LABELS.get(n, n) for n in names]
-    axes[1].bar(labels, [results[n]["failure_rate"] for n in names], color=colours)
-    axes[1].set_ylim(0, 1.05)
+    axes[1].bar(labels, [100.0 * results[n]["failure_rate"] for n in names], color=colours)
+    axes[1].set_ylim(0, 105)
     axes[1].set_title("failure rate")
+    axes[1].set_ylabel("episodes failed (%)")
     axes[2].bar(labels, [results[n]["control_energy"] for n in names], color=colours)
-    axes[2].set_title("control energy (s)")
+    axes[2].set_title("control energy")
+    axes[2].set_ylabel("integral of squared commands (s)")
     for ax in axes[1:]:
         ax.tick_params(axis="x", labelrotation=20)
     fig.suptitle(f"scenario {scenario}")
