@@ -8,6 +8,8 @@ the argument. Contracts (names of flags and JSON fields) are relied on by other 
 from __future__ import annotations
 
 import argparse
+import math
+import re
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -80,13 +82,73 @@ def _params(args: argparse.Namespace) -> Any:
     try:
         return kind(**values)
     except ParameterError as exc:
-        raise CliError(_flag_for(exc.field, args), str(exc)) from exc
+        raise _parameter_error(exc, args) from exc
 
 
 def _flag_for(field: str, args: argparse.Namespace) -> str:
     """The command-line flag of a parameter (``--model`` for geometry fixed by the model)."""
     flags = {"speed": "--speed", "zeta": "--zeta", "mass": "--mass", **{k: f"--{k}" for k in GAP_FLAGS[args.model]}}
     return flags.get(field, "--model")
+
+
+_RANGE = re.compile(
+    r" = (?P<value>\S+?)(?: [^ ]+)? is out of range; allowed: (?P<left>[(\[])(?P<low>[^,]+), (?P<high>[^\]]+)\]"
+)
+_LENGTH = re.compile(r"(?P<low>\[)?(?P<a>-?[0-9][0-9.e+-]*)(?:, (?P<b>-?[0-9][0-9.e+-]*)\])? m\b")
+
+
+def _number(value: float) -> str:
+    """A number as a person reads it: up to 6 significant digits, no float noise (``3.065``, not
+    ``3.0650000000000004``)."""
+    return f"{value:.6g}" if math.isfinite(value) else ("inf" if value > 0 else "-inf")
+
+
+def _lengths_in_mm(text: str) -> str:
+    """Lengths written ``0.1 m`` or ``[0.001, 0.06] m`` in a message, re-stated in mm."""
+
+    def convert(match: re.Match[str]) -> str:
+        a = _number(float(match["a"]) / MM)
+        if match["b"] is None:
+            return f"{a} mm" if match["low"] is None else match[0]
+        return f"[{a}, {_number(float(match['b']) / MM)}] mm"
+
+    return _LENGTH.sub(convert, text)
+
+
+def parameter_message(exc: ParameterError, name: str) -> str:
+    """A bad parameter's message in the command line's units (mm for lengths), led by ``name`` (a flag such as
+    ``--h0``, or ``h0 =`` for a swept value): ``--h0 -5 mm is out of range; allowed (0, 200] mm``."""
+    from maglev_env.analysis.plots import parameter_unit
+
+    scale, unit = parameter_unit(exc.field)
+    value, low, high = (getattr(exc, key, None) for key in ("value", "low", "high"))
+    low_open = getattr(exc, "low_open", True)
+    if value is None or low is None or high is None:
+        match = _RANGE.search(str(exc))
+        if match is None:
+            return _lengths_in_mm(str(exc)) if unit == "mm" else str(exc)
+        try:
+            value, low, high = (float(match[key]) for key in ("value", "low", "high"))
+        except ValueError:
+            return str(exc)
+        low_open = match["left"] == "("
+    suffix = f" {unit}" if unit and unit != "SI" else ""
+    left = "(" if low_open else "["
+    shown = _number(float(value) / scale) if isinstance(value, (int, float)) else repr(value)
+    lowest = _number(float(low) / scale)
+    if math.isinf(float(high)):
+        allowed = f"{'>' if low_open else '>='} {lowest}{suffix}"
+    else:
+        allowed = f"{left}{lowest}, {_number(float(high) / scale)}]{suffix}"
+    return f"{name} {shown}{suffix} is out of range; allowed {allowed}"
+
+
+def _parameter_error(exc: ParameterError, args: argparse.Namespace) -> CliError:
+    """A :class:`CliError` for a bad parameter, on its flag, in the command line's units."""
+    flag = _flag_for(exc.field, args)
+    if flag == "--model":
+        return CliError(flag, parameter_message(exc, f"{exc.field} ="))
+    return CliError(flag, parameter_message(exc, flag))
 
 
 def _default_preset(model: str) -> str:
@@ -99,10 +161,21 @@ def _default_preset(model: str) -> str:
 def _vehicle(args: argparse.Namespace, params: Any):
     from maglev_env.diagnostics.sweeps import builder_for
 
+    model = _force_model(args)
     try:
-        return builder_for(params)(params, args.preset or _default_preset(args.model))
+        return builder_for(params)(params, model)
     except ParameterError as exc:
-        raise CliError(_flag_for(exc.field, args), str(exc)) from exc
+        raise _parameter_error(exc, args) from exc
+    except ValueError as exc:
+        raise CliError("--preset", str(exc)) from exc
+
+
+def _force_model(args: argparse.Namespace) -> Any:
+    """The force model of ``--preset`` (default: the model's preset)."""
+    from maglev_env.forces.registry import resolve_force_model
+
+    try:
+        return resolve_force_model(args.preset or _default_preset(args.model))
     except ValueError as exc:
         raise CliError("--preset", str(exc)) from exc
 
@@ -130,11 +203,7 @@ def _context(args: argparse.Namespace, vehicle: Any) -> dict[str, Any]:
     return {
         "model": args.model,
         "preset": vehicle.force_model.name,
-        "operating_point": {
-            **{f"{k}_mm": v for k, v in _gaps_mm(args).items()},
-            "zeta": args.zeta,
-            "speed_m_s": args.speed,
-        },
+        "operating_point": _operating_point(args),
         "mass_kg": float(vehicle.mass[0, 0]),
         "version": __version__,
     }
@@ -149,7 +218,8 @@ def _context_line(args: argparse.Namespace, vehicle: Any) -> str:
 
 
 def parse_perturbation(text: str, dof_names: Sequence[str]) -> dict[str, float]:
-    """``"slip=1,roll=0.5"`` (mm, degrees) -> SI displacements by coordinate name."""
+    """``"slip=1,roll=0.5"`` (mm, degrees) -> SI displacements by coordinate name; a name given twice is an
+    error."""
     out: dict[str, float] = {}
     if not text.strip():
         return out
@@ -158,6 +228,8 @@ def parse_perturbation(text: str, dof_names: Sequence[str]) -> dict[str, float]:
         name = name.strip()
         if not sep or name not in dof_names:
             raise CliError("--perturb", f"expected NAME=VALUE items with NAME in {list(dof_names)}, got {item!r}")
+        if name in out:
+            raise CliError("--perturb", f"{name} is given twice in {text!r}; give each coordinate once")
         try:
             number = float(value)
         except ValueError as exc:
@@ -168,17 +240,52 @@ def parse_perturbation(text: str, dof_names: Sequence[str]) -> dict[str, float]:
     return out
 
 
+MIN_T_END = 2.0
+"""Shortest ``simulate --t-end`` (s): the first and the last second's peaks need two seconds."""
+
+
+def _title(args: argparse.Namespace, preset: str, extra: str = "", swept: str | None = None) -> str:
+    """A figure title with the operating point: model, gaps, speed, zeta, preset (and ``extra``); a ``swept``
+    parameter is named as swept instead of its fixed value."""
+    held = _operating_point(args, swept)
+    gaps = [f"{k[:-3]} = {v:g} mm" for k, v in held.items() if k.endswith("_mm")]
+    others = [
+        f"v = {args.speed:g} m/s" if "speed_m_s" in held else "",
+        f"zeta = {args.zeta:g}" if "zeta" in held else "",
+    ]
+    mass = [] if args.mass is None else [f"m = {args.mass:g} kg"]
+    parts = [*gaps, *(p for p in others if p), *mass, f"preset {preset}"]
+    text = f"{args.model}: " + ", ".join(parts) + (f"; {swept} swept" if swept else "")
+    return f"{text}\n{extra}" if extra else text
+
+
+def _operating_point(args: argparse.Namespace, swept: str | None = None) -> dict[str, float]:
+    """The operating point as the JSON documents give it (gaps in mm), without a ``swept`` parameter."""
+    point = {f"{k}_mm": v for k, v in _gaps_mm(args).items() if k != swept}
+    if swept != "zeta":
+        point["zeta"] = args.zeta
+    if swept != "speed":
+        point["speed_m_s"] = args.speed
+    return point
+
+
 def cmd_simulate(args: argparse.Namespace) -> int:
     from maglev_env.analysis.plots import plot_time_histories
-    from maglev_env.analysis.response import dof_responses, overall_trend
+    from maglev_env.analysis.response import envelope_amplitudes, linear_prediction, run_response
     from maglev_env.diagnostics.equilibrium import find_equilibrium
-    from maglev_env.diagnostics.stability import analyse
+    from maglev_env.diagnostics.linearize import state_matrix
+    from maglev_env.diagnostics.stability import reports_from_matrices
     from maglev_env.physics.integrators import simulate
 
-    if not (args.t_end > 0):
-        raise CliError("--t-end", f"must be a positive time in seconds, got {args.t_end!r}")
+    if not (args.t_end >= MIN_T_END):
+        raise CliError(
+            "--t-end",
+            f"must be at least {MIN_T_END:g} s (the first and the last second's peaks need two seconds), "
+            f"got {args.t_end:g}",
+        )
     if not (0 < args.dt <= args.t_end):
         raise CliError("--dt", f"must be in (0, t_end], got {args.dt!r}")
+    _writable_file(args.plot, "--plot")
     vehicle = _vehicle(args, _params(args))
     perturbation = parse_perturbation(args.perturb, vehicle.dof_names)
     x_eq = find_equilibrium(vehicle)
@@ -194,54 +301,113 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         raise CliError(
             "--dt" if ("dt" in message.split(" ", 1)[0] or "divide" in message) else "--t-end", message
         ) from exc
-    t, q = trajectory.t, trajectory.x[:, 0, : vehicle.nq] - x_eq[0, : vehicle.nq]
+    nq = vehicle.nq
+    t, q = trajectory.t, trajectory.x[:, 0, :nq] - x_eq[0, :nq]
     event_time = float(trajectory.event_time[0])
-    responses = dict(
-        zip(vehicle.dof_names, dof_responses(t, q, vehicle.dof_scales[0], event_time=event_time), strict=True)
+    a = state_matrix(vehicle, x_eq)
+    report = reports_from_matrices(a, vehicle.dof_names, vehicle.dof_scales)[0]
+    q_linear = linear_prediction(a[0], x0[0] - x_eq[0], t)[:, :nq]
+    scales = vehicle.dof_scales[0]
+    response = run_response(
+        t, q, scales, event_time=event_time, q_linear=q_linear, spectral_abscissa=report.spectral_abscissa
     )
-    moving = [r.trend for r in responses.values() if max(r.peak_first_second, r.peak_last_second) > 1e-12]
-    report = analyse(vehicle)[0]
+    responses = dict(zip(vehicle.dof_names, response.dofs, strict=True))
     document = {
         "dofs": {dof: r.to_dict(dof) for dof, r in responses.items()},
-        "trend": overall_trend(moving),
+        **response.to_dict(),
         "classification": report.classification,
         "spectral_abscissa": report.spectral_abscissa,
         "event": trajectory.event_names()[0],
-        "event_time_s": None if np.isnan(trajectory.event_time[0]) else float(trajectory.event_time[0]),
+        "event_time_s": None if np.isnan(event_time) else event_time,
         "perturb": args.perturb,
         "t_end_s": args.t_end,
         "dt_s": args.dt,
     }
     document.update(_context(args, vehicle))
     if args.plot:
-        gaps = ", ".join(f"{k} = {v:g} mm" for k, v in _gaps_mm(args).items())
-        title = f"{args.model}: {gaps}, zeta = {args.zeta:g}"
-        plot_time_histories(t, [(args.perturb or "equilibrium", q)], vehicle.dof_names, args.plot, title)
+        sigma = report.spectral_abscissa
+        oscillating = report.classification != "divergence"
+        roles = [r.role for r in response.dofs]
+        amplitudes = envelope_amplitudes(t, q, sigma, response.fit_window_s, roles, signed=not oscillating)
+        kick = f"kick {args.perturb} (mm, deg)" if args.perturb else "no kick"
+        plot_time_histories(
+            t,
+            [(args.perturb or "equilibrium", q)],
+            vehicle.dof_names,
+            args.plot,
+            _title(
+                args, vehicle.force_model.name, f"{kick}; linear: {report.classification}, max Re(s) = {sigma:+.3g} 1/s"
+            ),
+            event_times=[event_time],
+            event_names=[document["event"]],
+            envelopes=[(sigma, response.linear_range_end_s, amplitudes, oscillating)],
+        )
         document["plot"] = str(args.plot)
     if args.json:
         _emit(document)
-    else:
-        print(_context_line(args, vehicle))
-        print(f"perturbation: {args.perturb or 'none'}   t_end = {args.t_end:g} s   trend: {document['trend']}")
-        print(f"{'dof':<6} {'peak 0-1 s':>12} {'peak last 1 s':>14} {'growth 1/s':>11}  trend")
-        for dof, r in responses.items():
-            d = r.to_dict(dof)
-            _, unit = display_unit(dof)
-            print(
-                f"{dof:<6} {d['peak_first_second']:>9.4g} {unit:<3}{d['peak_last_second']:>11.4g} {unit:<3}"
-                f"{d['growth_rate']:>+10.4f}  {d['trend']}"
-            )
-        if document["event"] != "none":
-            print(f"run stopped at t = {document['event_time_s']:.3f} s: {document['event']}")
-        print(f"linear: {report.classification}, spectral abscissa {report.spectral_abscissa:+.4f} 1/s")
+        return 0
+    print(_context_line(args, vehicle))
+    print(f"perturbation: {args.perturb or 'none'}   t_end = {args.t_end:g} s   trend: {response.trend}")
+    print(f"{'dof':<6} {'peak 0-1 s':>14} {'peak last 1 s':>14} {'growth 1/s':>11}  trend")
+    for dof, r in responses.items():
+        d = r.to_dict(dof)
+        _, unit = display_unit(dof)
+        rate = f"{r.growth_rate:+.3g}" if r.role in ("excited", "coupled") else f"({r.growth_rate:+.3g})"
+        print(
+            f"{dof:<6} {d['peak_first_second']:>10.4g} {unit:<3} {d['peak_last_second']:>10.4g} {unit:<3} "
+            f"{rate:>11}  {_trend_text(r.trend, r.role)}"
+        )
+    if response.saturated:
+        fitted = f"{response.fit_window_s[0]:.3g}-{response.fit_window_s[1]:.3g} s"
+        if response.fit_window_s[1] > response.linear_range_end_s:
+            fitted += " (the linear range is too short to fit: the rates are the nonlinear motion's)"
+        print(
+            f"the run left its linear range at t = {response.linear_range_end_s:.3g} s (saturated); rates fitted "
+            f"over {fitted}"
+        )
+    if document["event"] != "none":
+        print(f"run stopped at t = {event_time:.3g} s: {document['event'].replace('_', ' ')}")
+    print(f"linear: {report.classification}, spectral abscissa {report.spectral_abscissa:+.4g} 1/s")
+    if args.plot:
+        print(f"wrote {args.plot}")
     return 0
 
 
-SWEEP_UNITS = {name: MM for name in ("h0", "g0", "z0", "y0", "zc", "leg_length", "sheet_thickness")}
+def _trend_text(trend: str, role: str) -> str:
+    """A coordinate's trend for people."""
+    from maglev_env.analysis.response import MOTION_FLOOR
+
+    if role == "driven":
+        return "driven (started at rest; grows faster than any eigenvalue: pumped by the other motions)"
+    if role == "negligible":
+        return f"negligible (below {MOTION_FLOOR:.0%} of the largest motion)"
+    return trend if role == "excited" else f"{trend} (set moving by the others)"
+
+
+def sweep_help() -> str:
+    """The ``--sweep`` help: the unit each sweepable parameter takes on the command line."""
+    import dataclasses
+
+    from maglev_env.analysis.plots import parameter_unit
+    from maglev_env.params import Vehicle5DOFParams
+
+    names: dict[str, None] = {}
+    for kind in (Vehicle3DOFParams, Vehicle5DOFParams):
+        names.update({f.name: None for f in dataclasses.fields(kind) if f.name != "inertia_factors"})
+    by_unit: dict[str, list[str]] = {}
+    for name in names:
+        by_unit.setdefault(parameter_unit(name)[1] or "-", []).append(name)
+    order = ["mm", "m/s", "kg", "S/m", "m/s^2", "-"]
+    groups = sorted(by_unit.items(), key=lambda item: order.index(item[0]) if item[0] in order else len(order))
+    units = "; ".join(f"{unit}: {', '.join(group)}" for unit, group in groups)
+    return f"NAME=START:STOP:STEP in the command line's units, e.g. h0=5:40:0.5 (v = speed). Units: {units}"
 
 
 def parse_sweep(text: str) -> tuple[str, np.ndarray]:
-    """``"h0=5:40:0.5"`` -> ("h0", SI values); gaps in mm, speed ("v" or "speed") in m/s."""
+    """``"h0=5:40:0.5"`` -> ("h0", SI values); lengths in mm as every other flag, speed ("v" or "speed") in
+    m/s, the rest in SI (:func:`maglev_env.analysis.plots.parameter_unit`)."""
+    from maglev_env.analysis.plots import parameter_unit
+
     name, sep, spec = text.partition("=")
     name = {"v": "speed"}.get(name.strip(), name.strip())
     parts = spec.split(":")
@@ -256,47 +422,64 @@ def parse_sweep(text: str) -> tuple[str, np.ndarray]:
     count = int(np.floor((stop - start) / step + 1e-9)) + 1
     if count > 100_000:
         raise CliError("--sweep", f"{count} points is too many (at most 100000)")
-    return name, (start + step * np.arange(count)) * SWEEP_UNITS.get(name, 1.0)
+    return name, (start + step * np.arange(count)) * parameter_unit(name)[0]
 
 
 def cmd_map(args: argparse.Namespace) -> int:
-    from maglev_env.analysis.plots import axis_label, plot_stability_map
+    from maglev_env.analysis.plots import parameter_unit, plot_stability_map
     from maglev_env.diagnostics.sweeps import stability_map
 
     name, values = parse_sweep(args.sweep)
+    _writable_file(args.out, "--out")
     base = _params(args)
+    model = _force_model(args)
     try:
-        smap = stability_map(base, name, values, args.preset or _default_preset(args.model))
+        smap = stability_map(base, name, values, model)
+    except ParameterError as exc:
+        if exc.field == name:
+            raise CliError("--sweep", parameter_message(exc, f"{name} =")) from exc
+        raise _parameter_error(exc, args) from exc
     except ValueError as exc:
         raise CliError("--sweep", str(exc)) from exc
-    scale, _ = axis_label(name)
+    scale, unit = parameter_unit(name)
     document = {
         "model": args.model,
         "sweep": name,
         "values": (smap.values / scale).tolist(),
-        "unit": "mm" if scale == MM else ("m/s" if name == "speed" else "-"),
+        "unit": unit or "-",
         "classification": [str(c) for c in smap.classification],
         "spectral_abscissa": smap.spectral_abscissa.tolist(),
         "eigenvalues": smap.to_dict()["eigenvalues"],
+        "preset": model.name,
+        "operating_point": _operating_point(args, name),
         "version": __version__,
     }
+    for key, value in smap.to_dict().items():
+        document.setdefault(key, value)
     if args.out:
-        plot_stability_map(smap, args.out, f"{args.model}: eigenvalues vs {name}")
+        plot_stability_map(smap, args.out, _title(args, model.name, swept=name))
         document["plot"] = str(args.out)
     if args.json:
         _emit(document)
-    else:
-        kinds = smap.classification
+        return 0
+    kinds = np.asarray(smap.classification)
+    shown = f" {unit}" if unit else ""
+    print(_title(args, model.name, swept=name))
+    print(f"{len(values)} operating points; " + ", ".join(f"{k}: {int((kinds == k).sum())}" for k in np.unique(kinds)))
+    for kind in ("flutter", "divergence", "no_equilibrium"):
+        mask = kinds == kind
+        if mask.any():
+            v = smap.values[mask] / scale
+            print(f"{kind.replace('_', ' ')}: {name} from {v.min():.6g} to {v.max():.6g}{shown}")
+    finite = np.isfinite(smap.spectral_abscissa)
+    if finite.any():
+        worst = int(np.nanargmax(smap.spectral_abscissa))
         print(
-            f"{len(values)} operating points; " + ", ".join(f"{k}: {int((kinds == k).sum())}" for k in np.unique(kinds))
+            f"largest Re(s): {smap.spectral_abscissa[worst]:+.4g} 1/s at {name} = {smap.values[worst] / scale:.6g}"
+            f"{shown}"
         )
-        for kind in ("flutter", "divergence"):
-            mask = kinds == kind
-            if mask.any():
-                v = smap.values[mask] / scale
-                print(f"{kind}: {name} from {v.min():g} to {v.max():g}")
-        if args.out:
-            print(f"wrote {args.out}")
+    if args.out:
+        print(f"wrote {args.out}")
     return 0
 
 
@@ -304,11 +487,39 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     from maglev_env.analysis.reproduce import reproduce
 
     vehicles = ("3dof", "5dof") if args.model == "all" else (args.model,)
-    summary = reproduce(Path(args.out), vehicles=vehicles, quick=args.quick, progress=not args.json)
+    out = _writable_folder(Path(args.out), "--out")
+    try:
+        summary = reproduce(out, vehicles=vehicles, quick=args.quick, progress=not args.json)
+    except OSError as exc:
+        raise CliError("--out", f"cannot write into {str(out)!r}: {exc.strerror or exc}") from exc
     if args.json:
         _emit(summary)
     failed = [c["id"] for c in summary["claims"] if c["required"] and not c["pass"]]
     return 1 if failed and args.strict else 0
+
+
+def _writable_folder(path: Path, flag: str) -> Path:
+    """``path`` as a folder that exists (made if needed) and takes a file (a probe is written and removed),
+    else a :class:`CliError`: checked before the work, not found out after it."""
+    import tempfile
+
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=path):
+            pass
+    except OSError as exc:
+        raise CliError(flag, f"cannot write into the folder {str(path)!r}: {exc.strerror or exc}") from exc
+    return path
+
+
+def _writable_file(path: Path | None, flag: str) -> Path | None:
+    """``path`` (if given) as a file whose folder exists (made if needed) and can be written into."""
+    if path is None:
+        return None
+    if path.is_dir():
+        raise CliError(flag, f"{str(path)!r} is a folder; give a file name such as {str(path / 'out.png')!r}")
+    _writable_folder(path.parent if str(path.parent) else Path("."), flag)
+    return path
 
 
 def _int_at_least(minimum: int, what: str):
@@ -371,15 +582,31 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     if args.json:
         _emit(summary)
         return 0
-    last = args.seed + args.episodes - 1
-    print(f"{summary['policy']} on {args.env}: {summary['episodes']} episodes (seeds {args.seed}..{last})")
-    print(
-        f"mean return {summary['mean_return']:.4g}   failure rate {summary['failure_rate']:.3g}   "
-        f"control energy {summary['control_energy']:.4g} s   settling {summary['settling_time_s']} s"
-    )
-    for dof, rms in summary["rms"].items():
-        print(f"  {dof:<6} rms {rms:9.4g} {summary['units'][dof]:<3}  peak {summary['peak'][dof]:9.4g}")
+    print(evaluation_text(summary))
     return 0
+
+
+def evaluation_text(summary: dict[str, Any]) -> str:
+    """``maglev evaluate``'s summary for people: percentages, ``never settled``, sensible digits."""
+    from maglev_env.evaluation.compare import format_number, format_percent, format_settling
+
+    episodes, seed = summary["episodes"], summary["seed"]
+    failed = round(summary["failure_rate"] * episodes)
+    reasons = ", ".join(f"{k.replace('_', ' ')} {v}" for k, v in sorted(summary.get("failures", {}).items()))
+    lines = [
+        f"{summary['policy']} on {summary['env']}: {episodes} episodes (seeds {seed}..{seed + episodes - 1})",
+        f"failures: {format_percent(summary['failure_rate'])} ({failed} of {episodes}"
+        f"{': ' + reasons if reasons else ''})"
+        f"   mean return {format_number(summary['mean_return'], 4)} (std {format_number(summary['std_return'], 3)})"
+        f"   mean length {format_number(summary['mean_length_s'])} s",
+        f"settling: {format_settling(summary['settling_time_s'], summary['settled_fraction'], episodes)}"
+        f"   control energy {format_number(summary['control_energy'])} s per episode",
+    ]
+    for dof, rms in summary["rms"].items():
+        unit = summary["units"][dof]
+        peak = format_number(summary["peak"][dof], 4)
+        lines.append(f"  {dof:<6} rms {format_number(rms, 4):>9} {unit:<3}  peak {peak:>9} {unit}")
+    return "\n".join(lines)
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
@@ -387,6 +614,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     from maglev_env.training.config import CompareConfig, load_config
 
     config = load_config(args.config, CompareConfig)
+    _writable_folder(Path(args.out), "--out")
     if args.ppo_model is not None:
         config = CompareConfig.model_validate({**config.model_dump(), "ppo_model": str(args.ppo_model)})
     document = compare(config, args.out, progress=not args.json)
@@ -400,6 +628,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
 def cmd_bench(args: argparse.Namespace) -> int:
     from maglev_env.bench import run, table
 
+    _writable_file(args.out, "--out")
     document = run(quick=args.quick, progress=True)
     if args.out is not None:
         write_text_atomic(args.out, to_json(document))
@@ -419,14 +648,14 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("simulate", help="nonlinear RK4 time history from a perturbation")
     _add_operating_point(p)
     p.add_argument("--perturb", default="slip=1,roll=0.5", help="initial offsets NAME=VALUE,... (mm, degrees)")
-    p.add_argument("--t-end", type=_finite_float, default=5.0, help="duration, s (default 5)")
+    p.add_argument("--t-end", type=_finite_float, default=5.0, help="duration, s (default 5, at least 2)")
     p.add_argument("--dt", type=_finite_float, default=1e-3, help="RK4 step, s (default 0.001)")
     p.add_argument("--plot", type=Path, default=None, help="write the time histories to this PNG")
     p.set_defaults(func=cmd_simulate)
 
     p = sub.add_parser("map", help="eigenvalues against a swept parameter (paper Figs. 2-3)")
     _add_operating_point(p)
-    p.add_argument("--sweep", required=True, help="NAME=START:STOP:STEP, e.g. h0=5:40:0.5 (gaps in mm)")
+    p.add_argument("--sweep", required=True, help=sweep_help())
     p.add_argument("--out", type=Path, default=None, help="write the plot to this PNG")
     p.set_defaults(func=cmd_map)
 
@@ -478,7 +707,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(args.func(args))
     except CliError as exc:
         flag, message = exc.args
-        parser.error(f"argument {flag}: {message}")
+        # A message that already leads with its flag ("--h0 -5 mm is out of range ...") is not prefixed again.
+        parser.error(message if message.startswith(f"{flag} ") else f"argument {flag}: {message}")
     except ValueError as exc:
         parser.error(str(exc))
     return 2

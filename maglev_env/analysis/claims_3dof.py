@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import bisect
 
-from maglev_env.analysis.response import dof_responses, envelope_growth_rate
+from maglev_env.analysis.response import envelope_growth_rate, run_response
 from maglev_env.diagnostics.equilibrium import find_equilibrium
 from maglev_env.diagnostics.linearize import stiffness_matrix
 from maglev_env.diagnostics.stability import DOMINANT_FRACTION, StabilityReport, analyse
@@ -223,10 +223,16 @@ def check_a3(model: EDSForceModel, base: Vehicle3DOFParams | None = None) -> lis
     return results
 
 
-def lowest_stiffness_eigenvalue(model: EDSForceModel, params: list[Vehicle3DOFParams]) -> np.ndarray:
-    """Smallest real part of the eigenvalues of M^-1 K per row (1/s^2): negative means divergence."""
+def lowest_stiffness_eigenvalue(
+    model: EDSForceModel, params: list[Vehicle3DOFParams], slip_offset: np.ndarray | None = None
+) -> np.ndarray:
+    """Smallest real part of the eigenvalues of M^-1 K per row (1/s^2): negative means divergence. K at the
+    equilibrium, or displaced from it laterally by ``slip_offset (N,)`` (m; the vehicle held there)."""
     vehicle = build_vehicle_3dof([dataclasses.replace(p, zeta=0.0) for p in params], model)
-    k = stiffness_matrix(vehicle, find_equilibrium(vehicle))
+    x = find_equilibrium(vehicle)
+    if slip_offset is not None:
+        x[:, vehicle.dof_names.index("slip")] += slip_offset
+    k = stiffness_matrix(vehicle, x)
     return np.linalg.eigvals(k / vehicle.mass_matrix_diagonal[:, :, np.newaxis]).real.min(axis=1)
 
 
@@ -289,6 +295,8 @@ class TimeHistories:
     """When each run hit contact or left the force map (s; NaN if never)."""
     scales: np.ndarray
     """``(runs, 3)`` coordinate scales (1, 1, roll radius of gyration)."""
+    events: list[str] = field(default_factory=list)
+    """What ended each run early ("none", "contact", "left_force_map")."""
 
 
 def time_histories(
@@ -306,7 +314,12 @@ def time_histories(
         x0[:, vehicle.dof_names.index(name)] += value
     traj = simulate(vehicle, x0, t_end, 1e-3, record_every=5)
     return TimeHistories(
-        traj.t, traj.x[:, :, :3] - x_eq[np.newaxis, :, :3], labels, traj.event_time, vehicle.dof_scales
+        traj.t,
+        traj.x[:, :, :3] - x_eq[np.newaxis, :, :3],
+        labels,
+        traj.event_time,
+        vehicle.dof_scales,
+        traj.event_names(),
     )
 
 
@@ -332,10 +345,10 @@ def figure_runs(model: EDSForceModel, base: Vehicle3DOFParams | None = None) -> 
 def _trend(runs: TimeHistories, run: int, dof: int) -> str:
     """Trend of one coordinate in the linear range (scaled motion below LINEAR_LIMIT), the definition
     ``maglev simulate`` uses."""
-    responses = dof_responses(
+    response = run_response(
         runs.t, runs.q[:, run, :], runs.scales[run], limit=LINEAR_LIMIT, event_time=float(runs.event_time[run])
     )
-    return responses[dof].trend
+    return response.dofs[dof].trend
 
 
 def nonlinear_claims(

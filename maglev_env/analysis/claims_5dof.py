@@ -1,9 +1,12 @@
 """The paper's 5-DOF claims (b1-b3, v = 36 m/s, y0 = 10 mm) with margins, and the runs of Figs. 9-12.
 
-Time-domain checks judge growth in the linear range (as the 3-DOF claims do): a coordinate ``grows`` if its
-envelope grows faster than RUNAWAY_RATE while it is small. Cross-motion (b3) is measured in scaled
-amplitudes: translations in m, rotations times their radius of gyration, so "1 % of the excited motion"
-compares the motion each coordinate causes, not numbers in mixed units.
+Time-domain checks judge growth in the linear range (as the 3-DOF claims do) with the rules of
+:mod:`maglev_env.analysis.response` (``maglev simulate``'s): a coordinate ``grows`` if its envelope grows faster
+than RUNAWAY_RATE while it is small, and it is judged only if it moves at least MOTION_FLOOR (1 %) of the
+largest coordinate and, started at rest, does not outgrow every eigenvalue (``driven``: pumped at second order
+by the others, at about twice the mode's rate). Cross-motion (b3) is measured in scaled amplitudes:
+translations in m, rotations times their radius of gyration, so "1 % of the excited motion" compares the
+motion each coordinate causes, not numbers in mixed units.
 """
 
 from __future__ import annotations
@@ -14,7 +17,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from maglev_env.analysis.claims_3dof import ClaimResult, boolean_claim
-from maglev_env.analysis.response import RUNAWAY_RATE, linear_growth_rate, linear_range_end, trend_of
+from maglev_env.analysis.response import (
+    RUNAWAY_RATE,
+    coordinate_roles,
+    judged_trend,
+    linear_growth_rate,
+    linear_range_end,
+)
 from maglev_env.diagnostics.equilibrium import find_equilibrium
 from maglev_env.diagnostics.stability import StabilityReport, analyse
 from maglev_env.forces.base import ForceModel
@@ -54,6 +63,8 @@ class Runs:
     q_si: np.ndarray
     labels: list[str]
     event_time: np.ndarray
+    events: list[str] = dataclasses.field(default_factory=list)
+    """What ended each run early ("none", "contact", "left_force_map")."""
 
 
 def run(model: ForceModel, cases: list[tuple[Vehicle5DOFParams, str]], t_end: float = T_END) -> Runs:
@@ -66,16 +77,40 @@ def run(model: ForceModel, cases: list[tuple[Vehicle5DOFParams, str]], t_end: fl
             x0[i, DOF_5DOF.index(dof)] += value
     traj = simulate(vehicle, x0, t_end, 1e-3, record_every=5)
     q_si = traj.x[:, :, :5] - x_eq[np.newaxis, :, :5]
-    return Runs(traj.t, q_si * vehicle.dof_scales[np.newaxis], q_si, [n for _, n in cases], traj.event_time)
+    scaled = q_si * vehicle.dof_scales[np.newaxis]
+    return Runs(traj.t, scaled, q_si, [n for _, n in cases], traj.event_time, traj.event_names())
+
+
+def _linear_window(runs: Runs, index: int) -> np.ndarray:
+    """Samples of the linear range: until any scaled amplitude first exceeds LINEAR_LIMIT."""
+    return runs.t <= linear_range_end(runs.t, np.abs(runs.q[:, index, :]).max(axis=1), LINEAR_LIMIT)
 
 
 def growth_rates(runs: Runs, index: int) -> np.ndarray:
     """Linear-range growth rate (1/s) of each coordinate, the range ending when any scaled amplitude first
     exceeds LINEAR_LIMIT."""
-    q = runs.q[:, index, :]
-    end = linear_range_end(runs.t, np.abs(q).max(axis=1), LINEAR_LIMIT)
-    keep = runs.t <= end
+    q, keep = runs.q[:, index, :], _linear_window(runs, index)
     return np.array([linear_growth_rate(runs.t[keep], q[keep, k], limit=np.inf) for k in range(5)])
+
+
+@dataclass(frozen=True)
+class Motions:
+    """Per coordinate of one run: linear-range growth rate (1/s), role, trend and peak share of the largest."""
+
+    rates: np.ndarray
+    roles: list[str]
+    trends: list[str]
+    shares: np.ndarray
+
+
+def motions(runs: Runs, index: int, spectral_abscissa: float) -> Motions:
+    """Rates, roles and trends of run ``index`` by ``maglev simulate``'s rules (linear range: LINEAR_LIMIT)."""
+    q, keep = runs.q[:, index, :], _linear_window(runs, index)
+    rates = growth_rates(runs, index)
+    peak = np.abs(q[keep]).max(axis=0)
+    roles = coordinate_roles(q[0], peak, rates, spectral_abscissa)
+    trends = [judged_trend(role, rate) for role, rate in zip(roles, rates, strict=True)]
+    return Motions(rates, roles, trends, peak / max(peak.max(), 1e-300))
 
 
 def figure_runs(model: ForceModel, base: Vehicle5DOFParams | None = None) -> dict[str, Runs]:
@@ -93,12 +128,17 @@ def reports(model: ForceModel, params: list[Vehicle5DOFParams]) -> list[Stabilit
     return analyse(build_vehicle_5dof(params, model))
 
 
-def _trends(rates: np.ndarray) -> list[str]:
-    return [trend_of(r) for r in rates]
-
-
 def _describe(rates: np.ndarray) -> str:
     return ", ".join(f"{d} {r:+.2f}" for d, r in zip(DOF_5DOF, rates, strict=True)) + " 1/s"
+
+
+def _describe_motions(m: Motions) -> str:
+    """Rates in 1/s, each with its trend; an unjudged coordinate with its share of the largest motion."""
+    parts = []
+    for dof, rate, role, trend, share in zip(DOF_5DOF, m.rates, m.roles, m.trends, m.shares, strict=True):
+        note = f"{trend}, {share:.2%} of the largest" if role in ("driven", "negligible") else trend
+        parts.append(f"{dof} {rate:+.2f} ({note})")
+    return ", ".join(parts) + " 1/s"
 
 
 def check_b1(model: ForceModel, runs: dict[str, Runs], base: Vehicle5DOFParams | None = None) -> list[ClaimResult]:
@@ -128,18 +168,22 @@ def check_b1(model: ForceModel, runs: dict[str, Runs], base: Vehicle5DOFParams |
         ),
     ]
     for fig, perturbation in (("fig9", "heave and roll"), ("fig10", "slip")):
-        for index, zeta in enumerate((0.01, 0.05)):
-            rates = growth_rates(runs[fig], index)
-            trends = _trends(rates)
-            want = "grows" if zeta == 0.01 else "not growing"
-            ok = all(t == "grows" for t in trends) if zeta == 0.01 else all(t != "grows" for t in trends)
+        for index, (zeta, report) in enumerate(((0.01, r01), (0.05, r05))):
+            m = motions(runs[fig], index, report.spectral_abscissa)
+            want = "grow" if zeta == 0.01 else "do not grow"
+            ok = all(t == "grows" for t in m.trends) if zeta == 0.01 else all(t != "grows" for t in m.trends)
+            expected = (
+                "every motion grows, each at least 1 % of the largest and not driven at second order"
+                if zeta == 0.01
+                else "no motion grows"
+            )
             results.append(
                 boolean_claim(
                     f"b1.rk4_{fig}_zeta_{zeta:.2f}",
                     f"RK4, perturbed in {perturbation}, zeta = {zeta:.2f}: all five motions {want} "
                     f"({fig.replace('fig', 'Fig. ')})",
-                    f"every motion {want}",
-                    _describe(rates),
+                    expected,
+                    _describe_motions(m),
                     ok,
                 )
             )
@@ -168,15 +212,15 @@ def check_b2(model: ForceModel, runs: dict[str, Runs], base: Vehicle5DOFParams |
             ok,
         )
     ]
-    rates = growth_rates(runs["fig11"], 1)
-    trends = _trends(rates)
-    ok = trends[1] == "grows" and trends[4] == "grows"
+    m = motions(runs["fig11"], 1, r25.spectral_abscissa)
+    flutter = {d for d, t in zip(DOF_5DOF, m.trends, strict=True) if t == "grows"}
+    ok = flutter == {"slip", "yaw"}
     results.append(
         boolean_claim(
             "b2.rk4",
-            "RK4, z0 = 25 mm, zeta = 0.05, slip perturbed: slip and yaw flutter (Fig. 11)",
-            "slip and yaw grow",
-            _describe(rates),
+            "RK4, z0 = 25 mm, zeta = 0.05, slip perturbed: slip and yaw flutter, heave, roll, pitch do not (Fig. 11)",
+            "slip and yaw grow; heave, roll and pitch do not (driven at second order, or below 1 % of the largest)",
+            _describe_motions(m),
             ok,
         )
     )
