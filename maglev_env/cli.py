@@ -120,7 +120,13 @@ def parameter_message(exc: ParameterError, name: str) -> str:
     ``--h0``, or ``h0 =`` for a swept value): ``--h0 -5 mm is out of range; allowed (0, 200] mm``."""
     from maglev_env.analysis.plots import parameter_unit
 
-    scale, unit = parameter_unit(exc.field)
+    stated = getattr(exc, "unit", None)  # the SI unit the parameter states, if it does
+    if stated == "m":
+        scale, unit = MM, "mm"
+    elif stated:
+        scale, unit = 1.0, stated
+    else:
+        scale, unit = parameter_unit(exc.field)
     value, low, high = (getattr(exc, key, None) for key in ("value", "low", "high"))
     low_open = getattr(exc, "low_open", True)
     if value is None or low is None or high is None:

@@ -367,3 +367,20 @@ def test_compare_report_reads_as_text():
     assert "| LQR | 0 % | -113 | 0.1 | 0.123 | 3.07 | 100 % | 3.07 |" in report
     assert "| LQR | yes | 1.15 | -10.2 | 1 Hz, zeta 0.5 | 0.1 - unbounded |" in report
     assert "None" not in report and "0000000" not in report and "issue" not in report
+
+
+def test_parameter_message_from_the_errors_attributes_or_its_text():
+    """Range errors are restated in the command line's units, whether the error carries value, low, high and
+    unit or only its message."""
+    from maglev_env.cli import parameter_message
+    from maglev_env.params import ParameterError
+
+    stated = ParameterError("h0", "h0 = -0.005 m is out of range; allowed: (0, 0.2] m")
+    stated.value, stated.low, stated.high, stated.low_open, stated.unit = -0.005, 0.0, 0.2, True, "m"
+    assert parameter_message(stated, "--h0") == "--h0 -5 mm is out of range; allowed (0, 200] mm"
+    text_only = ParameterError("zc", "zc = 0.3 is out of range; allowed: [-0.2, 0.2]")
+    assert parameter_message(text_only, "--zc") == "--zc 300 mm is out of range; allowed [-200, 200] mm"
+    mass = ParameterError("mass", "mass = -2.0 kg is out of range; allowed: (0, inf] kg")
+    assert parameter_message(mass, "--mass") == "--mass -2 kg is out of range; allowed > 0 kg"
+    outside = ParameterError("h0", "h0 = 0.1 m is outside the force map of x; allowed: [0.001, 0.08] m")
+    assert parameter_message(outside, "--h0") == "h0 = 100 mm is outside the force map of x; allowed: [1, 80] mm"
