@@ -17,21 +17,41 @@ import numpy as np
 
 from maglev_env.units import MM, STANDARD_GRAVITY
 
+PAPER_MAGNET = (50.8 * MM, 25.4 * MM, 6.35 * MM)
+"""The paper's permanent magnet, length x width x thickness (m): the magnet of the shipped force tables."""
+MAX_MAGNET_SIZE = 0.5
+"""Largest magnet side accepted (m): a bound against a value given in mm where m are meant."""
 GUIDEWAY_SPAN_OFFSET = 152.4 * MM
 """The constant in the paper's ``W = 152.4 + S - 2 g0`` (mm): the inner faces of the two vertical legs are
 ``152.4 mm + S`` apart (3 S for the paper's S = 76.2 mm)."""
 
 
 class ParameterError(ValueError):
-    """A bad parameter value; ``field`` names the parameter (the CLI maps it to its flag)."""
+    """A bad parameter value. ``field`` names the parameter (the CLI maps it to its flag); for a value out of
+    its range, ``value``, ``low``, ``high``, ``low_open`` and ``unit`` (SI, e.g. ``"m"``) let a front-end
+    re-state the message in its own units."""
 
-    def __init__(self, field: str, message: str) -> None:
+    def __init__(
+        self,
+        field: str,
+        message: str,
+        *,
+        value: object = None,
+        low: float | None = None,
+        high: float | None = None,
+        low_open: bool = True,
+        unit: str = "",
+    ) -> None:
         super().__init__(message)
         self.field = field
+        self.value, self.low, self.high, self.low_open, self.unit = value, low, high, low_open, unit
 
 
-def _check(name: str, value: object, low: float, high: float = math.inf, *, low_open: bool = True) -> None:
-    """Raise :class:`ParameterError` unless ``value`` is a finite real number in the interval."""
+def _check(
+    name: str, value: object, low: float, high: float = math.inf, *, low_open: bool = True, unit: str = ""
+) -> None:
+    """Raise :class:`ParameterError` unless ``value`` is a finite real number in the interval (``unit``: its
+    SI unit, for the message)."""
     if type(value) is float and value - value == 0.0 and value <= high and (value > low if low_open else value >= low):
         return  # the common case (a finite float in range), before the general checks: grids validate 10^5
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
@@ -41,7 +61,16 @@ def _check(name: str, value: object, low: float, high: float = math.inf, *, low_
     below = value <= low if low_open else value < low
     if below or value > high:
         left = "(" if low_open else "["
-        raise ParameterError(name, f"{name} = {value!r} is out of range; allowed: {left}{low:g}, {high:g}]")
+        suffix = f" {unit}" if unit else ""
+        raise ParameterError(
+            name,
+            f"{name} = {value!r}{suffix} is out of range; allowed: {left}{low:g}, {high:g}]{suffix}",
+            value=value,
+            low=low,
+            high=high,
+            low_open=low_open,
+            unit=unit,
+        )
 
 
 def grid_points(base: CommonParams, names: list[str], points: np.ndarray) -> list[CommonParams]:
@@ -64,42 +93,59 @@ def grid_points(base: CommonParams, names: list[str], points: np.ndarray) -> lis
 
 @dataclass(frozen=True, kw_only=True)
 class CommonParams:
-    """Quantities shared by the 3-DOF and 5-DOF vehicles (SI units)."""
+    """Quantities shared by the 3-DOF and 5-DOF vehicles (SI units).
+
+    A vehicle has a mass. Unless ``mass`` is given, it is the one that rests at the design gaps (h0, g0 or
+    z0, y0) at the *reference* conditions: ``reference_speed`` over the reference sheet (the paper's
+    36 m/s rig). ``speed``, ``sheet_conductivity`` and ``sheet_thickness`` are the conditions the vehicle
+    runs at: changing them keeps that mass and moves the equilibrium (slower, or over a thinner or less
+    conductive sheet, the lift drops and the vehicle sinks), which is how EDS stability depends on speed.
+    """
 
     speed: float = 36.0
     """Vehicle speed v along the guideway (m/s); the paper's rotating wheel runs at 36 m/s."""
     zeta: float = 0.0
     """Structural damping ratio per degree of freedom (-); the paper's "assumed damping ratios"."""
-    magnet_length: float = 50.8 * MM
-    """Permanent-magnet size along the direction of travel x (m). Enters the geometry (5-DOF arm a) only:
-    the shipped force tables are for the paper's 50.8 x 25.4 x 6.35 mm magnet; other magnets need their
-    own table (``data/scripts/make_image_force_table.py``)."""
-    magnet_width: float = 25.4 * MM
-    """Permanent-magnet size across the guideway, y (m); enters the geometry (arm b), not the forces."""
-    magnet_thickness: float = 6.35 * MM
-    """Permanent-magnet size in the vertical, z (m); not used by the shipped tables (see magnet_length)."""
+    magnet_length: float = PAPER_MAGNET[0]
+    """Permanent-magnet size along the direction of travel x (m). A force table is made for one magnet: the
+    shipped ones (image, dipole) for the paper's 50.8 x 25.4 x 6.35 mm magnet, so any other size is refused
+    with them; a tabulated model takes the magnet its table declares, or (no declaration) the one given
+    here, whose length and width then set the 5-DOF arm a and the arm b."""
+    magnet_width: float = PAPER_MAGNET[1]
+    """Permanent-magnet size across the guideway, y (m); sets the arm b (see ``magnet_length``)."""
+    magnet_thickness: float = PAPER_MAGNET[2]
+    """Permanent-magnet size in the vertical, z (m); must match the force table's magnet (see
+    ``magnet_length``)."""
     sheet_conductivity: float = 3.5e7
-    """Electrical conductivity sigma of the aluminium guideway sheet (S/m); ~1100-grade Al (assumption:
-    the paper does not give the alloy)."""
+    """Electrical conductivity sigma of the aluminium guideway sheet the vehicle runs on (S/m); ~1100-grade
+    Al (assumption: the paper does not give the alloy)."""
     sheet_thickness: float = 6.35 * MM
-    """Thickness d of the guideway sheet (m); 1/4 in (assumption: not in the paper)."""
+    """Thickness d of the guideway sheet the vehicle runs on (m); 1/4 in (assumption: not in the paper)."""
     mass: float | None = None
-    """Vehicle mass (kg). ``None``: set by the equilibrium, lift = weight at the given gaps (the paper:
-    "the vertical equilibrium air gap is dependent on the vehicle total mass")."""
+    """Vehicle mass (kg). ``None``: the mass that rests at the design gaps at the reference conditions, lift =
+    weight there (the paper: "the vertical equilibrium air gap is dependent on the vehicle total mass")."""
+    reference_speed: float = 36.0
+    """Speed (m/s) at which the design gaps are the equilibrium (with ``mass=None``)."""
+    reference_sheet_conductivity: float = 3.5e7
+    """Sheet conductivity (S/m) at which the design gaps are the equilibrium (with ``mass=None``)."""
+    reference_sheet_thickness: float = 6.35 * MM
+    """Sheet thickness (m) at which the design gaps are the equilibrium (with ``mass=None``)."""
     gravity: float = STANDARD_GRAVITY
     """Gravitational acceleration (m/s^2)."""
 
     def __post_init__(self) -> None:
-        _check("speed", self.speed, 0.0)
+        _check("speed", self.speed, 0.0, 1000.0, unit="m/s")
         _check("zeta", self.zeta, 0.0, 2.0, low_open=False)
-        _check("magnet_length", self.magnet_length, 0.0)
-        _check("magnet_width", self.magnet_width, 0.0)
-        _check("magnet_thickness", self.magnet_thickness, 0.0)
-        _check("sheet_conductivity", self.sheet_conductivity, 0.0)
-        _check("sheet_thickness", self.sheet_thickness, 0.0)
+        for name in ("magnet_length", "magnet_width", "magnet_thickness"):
+            _check(name, getattr(self, name), 0.0, MAX_MAGNET_SIZE, unit="m")
+        _check("sheet_conductivity", self.sheet_conductivity, 0.0, 1.0e9, unit="S/m")
+        _check("sheet_thickness", self.sheet_thickness, 0.0, 0.1, unit="m")
         if self.mass is not None:
-            _check("mass", self.mass, 0.0)
-        _check("gravity", self.gravity, 0.0)
+            _check("mass", self.mass, 0.0, 1.0e5, unit="kg")
+        _check("reference_speed", self.reference_speed, 0.0, 1000.0, unit="m/s")
+        _check("reference_sheet_conductivity", self.reference_sheet_conductivity, 0.0, 1.0e9, unit="S/m")
+        _check("reference_sheet_thickness", self.reference_sheet_thickness, 0.0, 0.1, unit="m")
+        _check("gravity", self.gravity, 0.0, 100.0, unit="m/s^2")
 
     def replace(self, **changes: object) -> CommonParams:
         """A copy with some fields changed (validated again)."""
@@ -126,10 +172,10 @@ class Vehicle3DOFParams(CommonParams):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        _check("h0", self.h0, 0.0, 0.2)
-        _check("g0", self.g0, 0.0, 0.2)
-        _check("leg_length", self.leg_length, 0.0)
-        _check("inertia_factor", self.inertia_factor, 0.0)
+        _check("h0", self.h0, 0.0, 0.2, unit="m")
+        _check("g0", self.g0, 0.0, 0.2, unit="m")
+        _check("leg_length", self.leg_length, 0.0, 1.0, unit="m")
+        _check("inertia_factor", self.inertia_factor, 0.0, 10.0)
         if self.magnet_half_span <= 0.0:
             raise ParameterError(
                 "g0",
@@ -189,19 +235,19 @@ class Vehicle5DOFParams(CommonParams):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        _check("z0", self.z0, 0.0, 0.2)
-        _check("y0", self.y0, 0.0, 0.2)
-        _check("zc", self.zc, -0.2, 0.2, low_open=False)
-        _check("vehicle_length", self.vehicle_length, self.magnet_length)
-        _check("vehicle_height", self.vehicle_height, 0.0)
-        _check("guideway_offset", self.guideway_offset, -self.magnet_width / 2)
+        _check("z0", self.z0, 0.0, 0.2, unit="m")
+        _check("y0", self.y0, 0.0, 0.2, unit="m")
+        _check("zc", self.zc, -0.2, 0.2, low_open=False, unit="m")
+        _check("vehicle_length", self.vehicle_length, self.magnet_length, 5.0, unit="m")
+        _check("vehicle_height", self.vehicle_height, 0.0, 5.0, unit="m")
+        _check("guideway_offset", self.guideway_offset, -self.magnet_width / 2, 1.0, unit="m")
         if len(self.inertia_factors) != 3:
             raise ParameterError(
                 "inertia_factors",
                 f"inertia_factors must be three numbers (f_x, f_y, f_z), got {self.inertia_factors!r}",
             )
         for name, value in zip(("f_x", "f_y", "f_z"), self.inertia_factors, strict=True):
-            _check(f"inertia_factors.{name}", value, 0.0)
+            _check(f"inertia_factors.{name}", value, 0.0, 10.0)
 
     @property
     def width(self) -> float:

@@ -108,7 +108,7 @@ def test_batched_helpers_of_the_stability_maps_equal_the_plain_ones():
     points = np.array([[0.01, 0.012], [0.02, 0.011]])
     expected = [dataclasses.replace(base, z0=z0, y0=y0) for z0, y0 in points]
     assert grid_points(base, ["z0", "y0"], points) == expected
-    with pytest.raises(ParameterError, match=r"z0 = -1\.0 is out of range"):
+    with pytest.raises(ParameterError, match=r"z0 = -1\.0 m is out of range"):
         grid_points(base, ["z0"], np.array([[-1.0]]))
     with pytest.raises(ValueError, match="unknown parameters"):
         grid_points(base, ["colour"], np.array([[1.0]]))

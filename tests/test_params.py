@@ -36,7 +36,7 @@ def test_inertia_is_box_of_cross_section():
 @pytest.mark.parametrize(
     ("field", "value", "fragment"),
     [
-        ("h0", 0.0, "h0 = 0.0 is out of range"),
+        ("h0", 0.0, "h0 = 0.0 m is out of range; allowed: (0, 0.2] m"),
         ("h0", -1e-3, "h0"),
         ("g0", math.nan, "g0 must be finite"),
         ("zeta", -0.01, "zeta = -0.01 is out of range; allowed: [0, 2]"),

@@ -46,7 +46,7 @@ def batched_newton(system: BatchedSystem, q: Array) -> tuple[Array, Array]:
     norm = np.abs(f).max(axis=1)
     stalled = np.zeros(len(q), dtype=bool)
     for _ in range(NEWTON_ITERATIONS):
-        live = np.flatnonzero((norm > tol) & ~stalled)
+        live = np.flatnonzero(~(norm <= tol) & ~stalled)  # (a NaN residual is not converged)
         if live.size == 0:
             break
         rows = system.select(live)
@@ -67,25 +67,67 @@ def batched_newton(system: BatchedSystem, q: Array) -> tuple[Array, Array]:
     return q, norm
 
 
-def find_equilibrium(system: BatchedSystem, x_guess: Array | None = None) -> Array:
+def _describe_model(system: BatchedSystem) -> str:
+    """The force model's name, for messages (a vehicle, an actuated vehicle or any batched system)."""
+    vehicle = getattr(system, "vehicle", system)
+    model = getattr(vehicle, "force_model", None)
+    return repr(getattr(model, "name", type(model).__name__)) if model is not None else type(system).__name__
+
+
+def _gap_text(system: BatchedSystem, state: Array) -> str:
+    """``" at gaps h = [...] mm, g = [...] mm"`` of one state, or ``""`` for a system without gaps."""
+    vehicle = getattr(system, "vehicle", system)
+    if not hasattr(vehicle, "gaps"):
+        return ""
+    with np.errstate(all="ignore"):
+        h, g, _, _ = vehicle.gaps(state[np.newaxis])
+    return f" at gaps h = {np.round(h[0] * 1e3, 4).tolist()} mm, g = {np.round(g[0] * 1e3, 4).tolist()} mm"
+
+
+def _non_finite_error(system: BatchedSystem, x: Array, row: int) -> ValueError:
+    return ValueError(
+        f"force model {_describe_model(system)} gives non-finite accelerations for batch row {row}"
+        f"{_gap_text(system.select([row]), x[row])}: the forces there are NaN or infinite, so no equilibrium "
+        "can be found; check the force table (NaN entries) and the model's terms"
+    )
+
+
+def _outside_map(system: BatchedSystem, x: Array) -> Array:
+    """Rows whose state puts a gap outside the force map (no equilibrium of the model: its forces there are
+    extrapolated); all False for a system without gap events."""
+    events = getattr(system, "gap_events", None)
+    if events is None:
+        return np.zeros(len(x), dtype=bool)
+    with np.errstate(all="ignore"):
+        return events(x) > 0
+
+
+def find_equilibrium(system: BatchedSystem, x_guess: Array | None = None, *, missing: str = "raise") -> Array:
     """Equilibrium states ``(N, nx)`` (rates zero).
 
     Rows whose accelerations at ``x_guess`` (default: the design position ``x = 0``) are already below
     1e-12 of g are returned as they are; the rest go through a batched Newton iteration
     (:func:`batched_newton`, all rows together), and any row it leaves above 1e-8 through per-row
     ``scipy.optimize.root`` solves (hybr, then Levenberg-Marquardt). Newton converges to the nearest
-    equilibrium whatever its stability, so a divergent (saddle) equilibrium is found as well. A row without
-    an equilibrium raises ``ValueError`` saying which.
+    equilibrium whatever its stability, so a divergent (saddle) equilibrium is found as well. An equilibrium
+    must keep every gap inside the force map. A row without one raises ``ValueError`` saying which
+    (``missing="nan"``: its row is NaN instead, for maps over ranges where the vehicle cannot levitate
+    everywhere); non-finite accelerations (NaN forces) always raise, naming the force model and the gaps.
     """
+    if missing not in ("raise", "nan"):
+        raise ValueError(f"missing must be 'raise' or 'nan', got {missing!r}")
     n, nx, nq = system.n_batch, system.nx, system.nq
     x = np.zeros((n, nx)) if x_guess is None else np.array(x_guess, dtype=float).reshape(n, nx)
     x[:, nq:] = 0.0
     residual = np.abs(system.rhs(x)[:, nq:]).max(axis=1)
+    if not np.all(np.isfinite(residual)):
+        raise _non_finite_error(system, x, int(np.flatnonzero(~np.isfinite(residual))[0]))
     start = x.copy()  # the guess (default: the design position), kept for the per-row fallbacks
     moving = np.flatnonzero(residual > EQUILIBRIUM_TOL * 9.81)
     if moving.size:
         x[moving, :nq], residual[moving] = batched_newton(system.select(moving), x[moving, :nq])
-    for i in np.flatnonzero(residual > ACCEPT_TOL):
+    failed = np.zeros(n, dtype=bool)
+    for i in np.flatnonzero(~(residual <= ACCEPT_TOL) | _outside_map(system, x)):
         from scipy.optimize import root  # (the fallback only: importing scipy.optimize costs ~0.2 s at every start)
 
         row = system.select([i])
@@ -94,27 +136,43 @@ def find_equilibrium(system: BatchedSystem, x_guess: Array | None = None) -> Arr
             state = np.concatenate([q, np.zeros(nq)])[np.newaxis]
             return row.rhs(state)[0, nq:]
 
+        def badness(q: Array, row: BatchedSystem = row) -> float:
+            """Largest acceleration, infinite outside the force map or where it is not finite."""
+            state = np.concatenate([q, np.zeros(nq)])[np.newaxis]
+            value = float(np.max(np.abs(accelerations(q))))
+            return value if np.isfinite(value) and not _outside_map(row, state)[0] else np.inf
+
         # First the first coordinate alone (heave carries the weight), then all of them from there: a
         # divergent (saddle) equilibrium is still an equilibrium, but a full solve can slide off it.
-        guess = x[i, :nq].copy()
-        first = root(lambda q0, g=guess: accelerations(np.concatenate([q0, g[1:]]))[:1], guess[:1], method="hybr")
-        guess[0] = first.x[0]
-        solution = root(accelerations, guess, method="hybr", options={"xtol": 1e-13})
-        candidates = [solution.x, guess]
-        if np.max(np.abs(accelerations(solution.x))) > ACCEPT_TOL:
-            # hybr can stall near the soft (slip, yaw) directions: try it from the original guess (the design
-            # position by default) too, and Levenberg-Marquardt from both starts; keep the smallest residual.
-            candidates.append(start[i, :nq])
-            for origin in (guess, start[i, :nq]):
-                candidates.append(root(accelerations, origin, method="hybr", options={"xtol": 1e-13}).x)
-                candidates.append(root(accelerations, origin, method="lm", options={"xtol": 1e-14, "ftol": 1e-14}).x)
-        best = min(candidates, key=lambda q: np.max(np.abs(accelerations(q))))
-        if np.max(np.abs(accelerations(best))) > ACCEPT_TOL:
-            reason = " ".join(solution.message.split())
+        guess = start[i, :nq].copy() if not np.isfinite(x[i]).all() else x[i, :nq].copy()
+        with np.errstate(all="ignore"):
+            first = root(lambda q0, g=guess: accelerations(np.concatenate([q0, g[1:]]))[:1], guess[:1], method="hybr")
+            guess[0] = first.x[0]
+            solution = root(accelerations, guess, method="hybr", options={"xtol": 1e-13})
+            candidates = [solution.x, guess]
+            if badness(solution.x) > ACCEPT_TOL:
+                # hybr can stall near the soft (slip, yaw) directions: try it from the original guess (the design
+                # position by default) too, and Levenberg-Marquardt from both starts; keep the smallest residual.
+                candidates.append(start[i, :nq])
+                for origin in (guess, start[i, :nq]):
+                    candidates.append(root(accelerations, origin, method="hybr", options={"xtol": 1e-13}).x)
+                    candidates.append(
+                        root(accelerations, origin, method="lm", options={"xtol": 1e-14, "ftol": 1e-14}).x
+                    )
+            best = min(candidates, key=badness)
+        if badness(best) > ACCEPT_TOL:
+            if missing == "nan":
+                failed[i] = True
+                continue
+            vehicle = getattr(system, "vehicle", system)
+            params = getattr(vehicle, "params", None)
+            mass = getattr(vehicle, "mass", None)
+            what = f"mass {mass[i, 0]:.6g} kg, speed {params[i].speed:g} m/s, " if params and mass is not None else ""
             raise ParameterError(
                 "mass",
-                f"no equilibrium found for batch row {i} ({reason}): the vehicle is too heavy or too light for "
-                "the force map to hold it within its gap range",
+                f"no equilibrium found for batch row {i} ({what}force model {_describe_model(system)}): the force "
+                "map cannot hold this vehicle within its gap range (too heavy or too light)",
             )
         x[i, :nq] = best
+    x[failed] = np.nan
     return x

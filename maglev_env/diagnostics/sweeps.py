@@ -32,9 +32,17 @@ def builder_for(params: CommonParams) -> Builder:
     raise ValueError(f"no vehicle model for parameters of type {type(params).__name__}; valid: {list(BUILDERS)}")
 
 
+NO_EQUILIBRIUM = "no_equilibrium"
+"""The classification of a grid point at which the vehicle has no equilibrium inside the force map (at a
+fixed mass a slow vehicle can sink to contact)."""
+
+
 @dataclass(frozen=True)
 class StabilityMap:
-    """Eigenvalues of the linearised vehicle over a swept parameter (SI values)."""
+    """Eigenvalues of the linearised vehicle over a swept parameter (SI values).
+
+    Points without an equilibrium (:data:`NO_EQUILIBRIUM`) have NaN eigenvalues, abscissa and gaps.
+    """
 
     parameter: str
     values: Array
@@ -44,15 +52,32 @@ class StabilityMap:
     mode_kinds: Array
     participation: Array
     dof_names: tuple[str, ...]
+    mass: Array
+    """``(n_points,)`` vehicle mass (kg): fixed by the design gaps at the reference conditions unless given,
+    so a sweep of speed or of the sheet keeps it and moves the equilibrium."""
+    equilibrium_gaps: Array
+    """``(n_points, 2, n_magnets)``: the vertical and lateral gap of every magnet at the equilibrium (m)."""
 
     def to_dict(self) -> dict[str, Any]:
         return {
             "parameter": self.parameter,
             "values": self.values.tolist(),
-            "spectral_abscissa": self.spectral_abscissa.tolist(),
+            "spectral_abscissa": _json_floats(self.spectral_abscissa),
             "classification": [str(c) for c in self.classification],
-            "eigenvalues": [[[float(s.real), float(s.imag)] for s in row] for row in self.eigenvalues],
+            "eigenvalues": [[[_json_float(s.real), _json_float(s.imag)] for s in row] for row in self.eigenvalues],
+            "mass_kg": self.mass.tolist(),
+            "equilibrium_gap_vertical_m": _json_floats(self.equilibrium_gaps[:, 0]),
+            "equilibrium_gap_lateral_m": _json_floats(self.equilibrium_gaps[:, 1]),
         }
+
+
+def _json_float(value: float) -> float | None:
+    return float(value) if np.isfinite(value) else None
+
+
+def _json_floats(array: Array) -> list:
+    """Nested lists with ``None`` for values that are not finite (strict JSON)."""
+    return np.where(np.isfinite(array), array, None).tolist()  # type: ignore[call-overload]
 
 
 def stability_map(
@@ -77,27 +102,57 @@ def analyse_grid(
 ) -> StabilityMap:
     """Eigen-analysis over the Cartesian grid of ``axes`` (``{parameter: values}``, SI; the first axis varies
     slowest), batched as :func:`stability_map`. ``values`` of the result holds the grid points
-    ``(n_points, n_axes)`` (flattened to ``(n_points,)`` for one axis)."""
+    ``(n_points, n_axes)`` (flattened to ``(n_points,)`` for one axis).
+
+    Each point is a vehicle of its own mass (:class:`~maglev_env.params.CommonParams`: sweeping a design gap
+    changes the vehicle, sweeping speed or the sheet runs the same vehicle under other conditions). A point
+    where it has no equilibrium inside the force map is marked :data:`NO_EQUILIBRIUM`.
+    """
     names = [f.name for f in dataclasses.fields(base)]
     for parameter in axes:
         if parameter not in names:
-            raise ValueError(f"cannot sweep {parameter!r}; sweepable parameters: {names}")
+            raise ValueError(f"cannot sweep {parameter!r}; sweepable parameters: {', '.join(names)}")
     columns = [np.asarray(v, dtype=float).ravel() for v in axes.values()]
     if not columns or any(c.size == 0 for c in columns):
         raise ValueError("a sweep needs at least one value on every axis")
     grid = np.stack([g.ravel() for g in np.meshgrid(*columns, indexing="ij")], axis=1)
     rows = grid_points(base, list(axes), grid)
     build = builder_for(base)
-    vehicle = build(rows) if force_model is None else build(rows, force_model)
-    a = state_matrix(vehicle, find_equilibrium(vehicle))
-    s, vectors = eig(a)
+    options = {"missing_equilibrium": "nan"}
+    vehicle = build(rows, **options) if force_model is None else build(rows, force_model, **options)
+    n, nq, n_magnets = len(rows), vehicle.nq, vehicle.n_magnets
+    # (A damped point without an equilibrium has NaN dampers already: it is not solved again.)
+    damped = np.flatnonzero(np.isfinite(vehicle.damping).all(axis=1))
+    x_eq = np.full((n, vehicle.nx), np.nan)
+    if damped.size:
+        x_eq[damped] = find_equilibrium(vehicle.select(damped) if damped.size < n else vehicle, missing="nan")
+    found = np.flatnonzero(np.isfinite(x_eq).all(axis=1))
+    solved = vehicle.select(found) if found.size < n else vehicle
+    s_found, vectors = eig(state_matrix(solved, x_eq[found])) if found.size else (np.empty((0, 2 * nq)), None)
+
+    def scatter(values: Array, fill: object) -> Array:
+        """Per-point results of the points with an equilibrium, ``fill`` at the others."""
+        out = np.full((n, *values.shape[1:]), fill, dtype=values.dtype if fill != NO_EQUILIBRIUM else object)
+        out[found] = values
+        return out
+
+    gaps = np.full((n, 2, n_magnets), np.nan)
+    if found.size:
+        h, g, _, _ = solved.gaps(x_eq[found])
+        gaps[found, 0], gaps[found, 1] = h, g
+        shares = participation(vectors, nq, solved.dof_scales)
+    else:
+        shares = np.empty((0, 2 * nq, nq))
+    s = scatter(s_found.astype(complex), complex(np.nan, np.nan))
     return StabilityMap(
         parameter=",".join(axes),
         values=grid[:, 0] if grid.shape[1] == 1 else grid,
         eigenvalues=s,
-        spectral_abscissa=spectral_abscissa(s),
-        classification=classify(s),
-        mode_kinds=mode_kinds(s),
-        participation=participation(vectors, vehicle.nq, vehicle.dof_scales),
+        spectral_abscissa=scatter(spectral_abscissa(s_found), np.nan),
+        classification=scatter(classify(s_found).astype(object), NO_EQUILIBRIUM),
+        mode_kinds=scatter(mode_kinds(s_found), -1),
+        participation=scatter(shares, np.nan),
         dof_names=vehicle.dof_names,
+        mass=vehicle.mass[:, 0].copy(),
+        equilibrium_gaps=gaps,
     )

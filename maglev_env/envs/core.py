@@ -18,7 +18,7 @@ from maglev_env.diagnostics.linearize import stiffness_matrix
 from maglev_env.diagnostics.stability import analyse
 from maglev_env.envs.task import TaskConfig, observe, observe_and_judge, task_scales
 from maglev_env.forces.base import Array
-from maglev_env.params import CommonParams, Vehicle3DOFParams, Vehicle5DOFParams
+from maglev_env.params import CommonParams, ParameterError, Vehicle3DOFParams, Vehicle5DOFParams
 from maglev_env.physics.actuators import first_order_lag, lag_coefficients
 from maglev_env.physics.common import ActuatedVehicle
 from maglev_env.physics.guideway import IRREGULARITY_WAVELENGTHS, irregularity_amplitudes, irregularity_offsets
@@ -100,6 +100,29 @@ def draw_params(rng: np.random.Generator, base: CommonParams, spec: dict[str, tu
     return dataclasses.replace(base, **{name: float(rng.uniform(lo, hi)) for name, (lo, hi) in spec.items()})
 
 
+RK4_STEP_LIMIT = 2.5
+"""Largest |s| dt accepted: RK4's stability region reaches |s| dt = 2.78 on the negative real axis and 2.83
+on the imaginary axis, so a mode faster than this makes the stepped motion blow up whatever the vehicle
+does (the default step resolves the vehicles' fastest modes with |s| dt below 0.1)."""
+
+
+def check_step_resolves(reports: Sequence[Any], params: Sequence[CommonParams], config: TaskConfig) -> None:
+    """Refuse a physics step the integrator cannot follow: ``ParameterError`` naming the fastest linear mode
+    of the operating point (a 0.5 s step, or a vehicle of a milligram with modes at 10^6 1/s)."""
+    for row, report in enumerate(reports):
+        fastest = float(np.max(np.abs(report.eigenvalues)))
+        if fastest * config.physics_dt > RK4_STEP_LIMIT:
+            mass = params[row].mass
+            raise ParameterError(
+                "substeps",
+                f"the physics step control_dt / substeps = {config.physics_dt:.4g} s cannot follow this vehicle: "
+                f"its fastest mode at the equilibrium has |s| = {fastest:.4g} 1/s, and RK4 is stable only for "
+                f"|s| dt <= {RK4_STEP_LIMIT} (dt <= {RK4_STEP_LIMIT / fastest:.3g} s here); raise substeps or "
+                f"lower control_dt, or check the vehicle parameters"
+                + (f" (mass = {mass:g} kg)" if mass is not None else ""),
+            )
+
+
 class AgentStep(NamedTuple):
     """What :meth:`TaskBatch.advance` returns, one row per environment."""
 
@@ -126,7 +149,10 @@ class TaskBatch:
         self.params = tuple(params)
         self.vehicle = build(self.params, preset or default_preset)
         self.x_eq = find_equilibrium(self.vehicle)
+        h, g, _, _ = self.vehicle.gaps(self.x_eq)
+        self.equilibrium_gaps = np.stack([h, g], axis=1)  # (N, 2, n_magnets): vertical, lateral (m)
         reports = analyse(self.vehicle, self.x_eq)
+        check_step_resolves(reports, self.params, config)
         self.classification = np.array([r.classification for r in reports], dtype=object)
         self.spectral_abscissa = np.array([r.spectral_abscissa for r in reports])
         n, n_mag = len(self.params), self.vehicle.n_magnets
@@ -146,6 +172,19 @@ class TaskBatch:
         self.n = n
         self._set_magnet_positions()
         self.irregularity_amplitudes = irregularity_amplitudes(config.irregularity)
+
+    def operating_point(self, row: int, randomized: Sequence[str] = ()) -> dict[str, Any]:
+        """What ``info`` carries at a reset of ``row``: the mass (kg), the equilibrium gaps of every magnet
+        (m; they move away from the design gaps when the speed or the sheet differs from the reference), and
+        ``param/<name>`` for the parameters drawn for this episode (SI)."""
+        info: dict[str, Any] = {
+            "mass": float(self.vehicle.mass[row, 0]),
+            "equilibrium_gap_vertical": self.equilibrium_gaps[row, 0].copy(),
+            "equilibrium_gap_lateral": self.equilibrium_gaps[row, 1].copy(),
+        }
+        for name in randomized:
+            info[f"param/{name}"] = float(getattr(self.params[row], name))
+        return info
 
     def _set_magnet_positions(self) -> None:
         """Longitudinal position (m) and side (0 left, 1 right) of each magnet, for the irregularity."""
@@ -172,7 +211,7 @@ class TaskBatch:
         self.vehicle = self.vehicle.with_rows(rows, fresh.vehicle)
         self.params = self.vehicle.params
         self.system = ActuatedVehicle(self.vehicle) if self.config.action_mode == "per_magnet" else self.vehicle
-        for name in ("x_eq", "classification", "spectral_abscissa", "force_scale"):
+        for name in ("x_eq", "equilibrium_gaps", "classification", "spectral_abscissa", "force_scale"):
             array = getattr(self, name).copy()
             array[rows] = getattr(fresh, name)
             setattr(self, name, array)
@@ -181,7 +220,7 @@ class TaskBatch:
         self.scales = type(self.scales)(displacement, velocity)
         self._set_magnet_positions()
 
-    ROW_FIELDS = ("x_eq", "classification", "spectral_abscissa", "force_scale", "magnet_x", "speed")
+    ROW_FIELDS = ("x_eq", "equilibrium_gaps", "classification", "spectral_abscissa", "force_scale", "magnet_x", "speed")
 
     def select(self, rows: Sequence[int]) -> TaskBatch:
         """The task of the given rows (repeats allowed), without solving anything again."""

@@ -80,8 +80,9 @@ class MaglevEnv(gym.Env):
 
     ## Observation Space
     ``Box(-10, 10, (2 n_dof,), float32)``: the displacement of each degree of freedom from the equilibrium,
-    divided by the motion that closes its static gap at a magnet (heave / h0, slip / g0, roll / (h0 / b);
-    5-DOF: pitch / (z0 / a), yaw / (y0 / a)), then the velocities divided by that scale times the heave natural
+    divided by the motion that closes its design gap at a magnet (heave / h0, slip / g0, roll / (h0 / b);
+    5-DOF: pitch / (z0 / a), yaw / (y0 / a); the design gaps also when the running speed moves the
+    equilibrium), then the velocities divided by that scale times the heave natural
     frequency. Index order: heave, slip, roll (, pitch, yaw), then their rates. Optional Gaussian noise
     (``observation_noise``) and latency (``observation_delay`` agent steps), drawn from the env's seed.
 
@@ -112,7 +113,11 @@ class MaglevEnv(gym.Env):
     ``{parameter: (low, high)}`` draws those parameters uniformly per episode from the env's seed (domain
     randomisation; e.g. ``{"zeta": (0.0, 0.02), "speed": (30.0, 40.0)}``). ``irregularity``: RMS guideway
     roughness (m), a seeded disturbance of every gap (:class:`~maglev_env.envs.task.TaskConfig`). ``info`` carries the
-    open-loop diagnostics of the operating point: ``classification`` and ``spectral_abscissa`` (1/s).
+    open-loop diagnostics of the operating point: ``classification`` and ``spectral_abscissa`` (1/s); at a
+    reset also the vehicle's ``mass`` (kg), the equilibrium gaps of its magnets (``equilibrium_gap_vertical``,
+    ``equilibrium_gap_lateral``, m) and each randomised parameter's value (``param/<name>``, SI). The mass is
+    fixed by the design gaps at the reference speed (:class:`~maglev_env.params.CommonParams`): a vehicle
+    drawn at another speed or sheet keeps it, and its equilibrium moves.
 
     ## Version History
     * v0: initial release.
@@ -191,7 +196,7 @@ class MaglevEnv(gym.Env):
         self._delay.fill(self.task.observe(self._x))
         self._trace = []
         self._record()
-        return self._observation(), self._info()
+        return self._observation(), {**self._info(), **self.task.operating_point(0, list(self.randomize))}
 
     def _record(self) -> None:
         """Keep the recent motion for rendering (only when rendering)."""

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import math
+import re
 from collections.abc import Sequence
 from typing import NamedTuple
 
@@ -13,8 +15,9 @@ import numpy as np
 from maglev_env._jit import kernel, row_kernel
 from maglev_env.forces.base import Array, ForceConditions, ForceModel
 from maglev_env.forces.model import EDSForceModel, magnet_forces_point, stack_conditions
-from maglev_env.params import CommonParams, ParameterError
+from maglev_env.params import PAPER_MAGNET, CommonParams, ParameterError
 from maglev_env.physics.base import BatchedSystem
+from maglev_env.units import MM
 
 
 def as_params_tuple(params: object, kind: type) -> tuple:
@@ -65,40 +68,112 @@ def force_conditions(model: ForceModel, rows: Sequence[CommonParams], h_ref: Arr
     )
 
 
+def reference_conditions(
+    model: ForceModel, rows: Sequence[CommonParams], h_ref: Array, g_ref: Array
+) -> ForceConditions:
+    """The force model's per-row conditions at the reference speed and sheet (where, with ``mass=None``,
+    the design gaps are the equilibrium)."""
+    return model.conditions(
+        speed=column(rows, "reference_speed"),
+        conductivity=column(rows, "reference_sheet_conductivity"),
+        thickness=column(rows, "reference_sheet_thickness"),
+        h_ref=h_ref,
+        g_ref=g_ref,
+    )
+
+
 def equilibrium_mass(
     model: ForceModel,
     rows: Sequence[CommonParams],
     h_ref: Array,
     g_ref: Array,
-    cond: ForceConditions,
     n_magnets: int,
 ) -> Array:
-    """``(N, 1)`` masses: given, or n_magnets F_L(h_ref, g_ref) / g (lift = weight at the design gaps)."""
-    zero = np.zeros_like(h_ref)
-    lift = model.forces(h_ref, g_ref, zero, zero, cond).lift[:, 0]
-    mass = np.array([[n_magnets * lift[i] / p.gravity if p.mass is None else p.mass] for i, p in enumerate(rows)])
-    if np.any(mass <= 0.0):
-        bad = next(p for p, m in zip(rows, mass[:, 0], strict=True) if m <= 0.0)
+    """``(N, 1)`` masses: given, or n_magnets F_L(h_ref, g_ref) / g at the reference conditions (lift =
+    weight at the design gaps at the reference speed over the reference sheet; see
+    :class:`~maglev_env.params.CommonParams`). The mass so fixed stays when the running conditions differ."""
+    derive = [i for i, p in enumerate(rows) if p.mass is None]
+    mass = np.array([[np.nan if p.mass is None else p.mass] for p in rows])
+    if derive:
+        sub = [rows[i] for i in derive]
+        zero = np.zeros((len(derive), 1))
+        cond = reference_conditions(model, sub, h_ref[derive], g_ref[derive])
+        lift = model.forces(h_ref[derive], g_ref[derive], zero, zero, cond).lift[:, 0]
+        mass[derive, 0] = n_magnets * lift / column(sub, "gravity")[:, 0]
+    bad = np.flatnonzero(~(mass[:, 0] > 0.0))  # (NaN too)
+    if bad.size:
+        p = rows[bad[0]]
+        name = getattr(model, "name", type(model).__name__)
         raise ParameterError(
-            "mass", f"no positive lift at the design gaps of {bad}: the force model gives no levitation"
+            "mass",
+            f"force model {name!r} gives a lift of {mass[bad[0], 0] * p.gravity / n_magnets:.6g} N per magnet at the "
+            f"design gaps ({h_ref[bad[0], 0]:.6g} m, {g_ref[bad[0], 0]:.6g} m) at the reference speed "
+            f"{p.reference_speed:g} m/s: no positive, finite lift to levitate a vehicle",
         )
     return mass
 
 
-def structural_damping(vehicle: BatchedSystem, zeta: Array) -> Array:
+_MAGNET_DECLARATION = re.compile(r"([0-9.]+)\s*x\s*([0-9.]+)\s*x\s*([0-9.]+)\s*mm")
+
+
+def table_magnet(model: ForceModel) -> tuple[float, float, float] | None:
+    """The magnet (length, width, thickness, m) a force model's table was made for: declared in a table's
+    ``# Magnet: ... L x W x T mm`` provenance line (the shipped image table; the dipole map is of the paper's
+    magnet); ``None`` when the table does not say."""
+    static_map = getattr(model, "static_map", None)
+    table = getattr(static_map, "table", None)
+    if table is None:
+        return None
+    if table.source == "point dipole":
+        return PAPER_MAGNET
+    match = _MAGNET_DECLARATION.search(table.metadata.get("Magnet", ""))
+    return None if match is None else tuple(float(v) * MM for v in match.groups())  # type: ignore[return-value]
+
+
+def check_magnet(model: ForceModel, rows: Sequence[CommonParams]) -> None:
+    """Refuse magnet sizes other than the one the force table was made for: the forces would stay those of
+    the table's magnet while the parameters claim another."""
+    magnet = table_magnet(model)
+    if magnet is None:
+        return
+    for p in rows:
+        for name, expected in zip(("magnet_length", "magnet_width", "magnet_thickness"), magnet, strict=True):
+            value = getattr(p, name)
+            if not math.isclose(value, expected, rel_tol=1e-9, abs_tol=1e-12):
+                size = " x ".join(f"{v / MM:g}" for v in magnet)
+                raise ParameterError(
+                    name,
+                    f"{name} = {value:g} m, but the force model {getattr(model, 'name', '')!r} is tabulated for a "
+                    f"{size} mm magnet (length x width x thickness), so its forces would not follow: keep "
+                    f"{name} = {expected:g} m, or tabulate the new magnet (data/scripts/make_image_force_table.py) "
+                    "and load that table as a 'tabulated' force model",
+                )
+
+
+def structural_damping(vehicle: BatchedSystem, zeta: Array, *, missing: str = "raise") -> Array:
     """``(N, nq)`` dampers ``c_i = 2 zeta sqrt(|K_ii| M_ii)``, K the magnetic stiffness at the equilibrium.
 
     The paper's damping matrices (Eq. 6) "should be determined from experimental data"; it uses assumed
-    damping ratios instead. This is the per-coordinate reading of that assumption.
+    damping ratios instead. This is the per-coordinate reading of that assumption. ``missing="nan"``: a row
+    without an equilibrium gets NaN dampers (see :func:`~maglev_env.diagnostics.equilibrium.find_equilibrium`).
     """
     from maglev_env.diagnostics.equilibrium import find_equilibrium
     from maglev_env.diagnostics.linearize import stiffness_matrix
 
-    if not np.any(zeta > 0.0):
-        return np.zeros((vehicle.n_batch, vehicle.nq))
-    stiffness = stiffness_matrix(vehicle, find_equilibrium(vehicle))
-    k_diag = np.abs(np.diagonal(stiffness, axis1=1, axis2=2))
-    return 2.0 * zeta * np.sqrt(k_diag * vehicle.mass_matrix_diagonal)
+    out = np.zeros((vehicle.n_batch, vehicle.nq))
+    damped = np.flatnonzero(zeta[:, 0] > 0.0)
+    if damped.size == 0:
+        return out
+    rows = vehicle.select(damped)
+    x_eq = find_equilibrium(rows, missing=missing)
+    found = np.isfinite(x_eq).all(axis=1)
+    out[damped[~found]] = np.nan
+    if found.any():
+        rows = rows.select(np.flatnonzero(found))
+        stiffness = stiffness_matrix(rows, x_eq[found])
+        k_diag = np.abs(np.diagonal(stiffness, axis1=1, axis2=2))
+        out[damped[found]] = 2.0 * zeta[damped[found]] * np.sqrt(k_diag * rows.mass_matrix_diagonal)
+    return out
 
 
 class KernelVehicle(NamedTuple):

@@ -45,6 +45,7 @@ from maglev_env.physics.common import (
     RigidVehicle,
     as_params_tuple,
     check_design_gaps,
+    check_magnet,
     column,
     equilibrium_mass,
     force_conditions,
@@ -273,22 +274,29 @@ def rhs_3dof(
 def build_vehicle_3dof(
     params: Vehicle3DOFParams | Sequence[Vehicle3DOFParams] | None = None,
     force_model: str | Path | EDSForceModel = DEFAULT_PRESET_3DOF,
+    *,
+    missing_equilibrium: str = "raise",
 ) -> Vehicle3DOF:
     """Resolve a batch of parameter sets into a :class:`Vehicle3DOF` (mass, inertia, damping).
 
     :param params: one parameter set or a sequence (one row each); default: the paper's h0 = 25 mm,
         g0 = 12.7 mm, v = 36 m/s.
     :param force_model: a force model, a preset name or a preset JSON path.
+    :param missing_equilibrium: ``"raise"`` (default) refuses a damped row that has no equilibrium;
+        ``"nan"`` gives it NaN dampers (maps mark such points instead of failing).
 
-    The mass is 2 F_L(h0, g0) / g unless given (the equilibrium is then x = 0 exactly, by symmetry). With
-    a given mass the equilibrium heave is found by root finding and the damping uses the stiffness there.
+    The mass is 2 F_L(h0, g0) / g at the reference speed and sheet unless given
+    (:class:`~maglev_env.params.CommonParams`); at those conditions the equilibrium is x = 0 exactly, by
+    symmetry. At other running conditions, or with a given mass, the equilibrium heave is found by root
+    finding and the damping uses the stiffness there.
     """
     rows = as_params_tuple(params if params is not None else Vehicle3DOFParams(), Vehicle3DOFParams)
     model = resolve_force_model(force_model)
     h0, g0 = column(rows, "h0"), column(rows, "g0")
     check_design_gaps(model, h0, g0, ("h0", "g0"))
+    check_magnet(model, rows)
     conditions = force_conditions(model, rows, h0, g0)
-    mass = equilibrium_mass(model, rows, h0, g0, conditions, n_magnets=2)
+    mass = equilibrium_mass(model, rows, h0, g0, n_magnets=2)
     vehicle = Vehicle3DOF(
         params=rows,
         force_model=model,
@@ -302,4 +310,5 @@ def build_vehicle_3dof(
         gravity=column(rows, "gravity"),
         damping=np.zeros((len(rows), 3)),
     )
-    return dataclasses.replace(vehicle, damping=structural_damping(vehicle, column(rows, "zeta")))
+    damping = structural_damping(vehicle, column(rows, "zeta"), missing=missing_equilibrium)
+    return dataclasses.replace(vehicle, damping=damping)

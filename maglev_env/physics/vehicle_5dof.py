@@ -54,6 +54,7 @@ from maglev_env.physics.common import (
     RigidVehicle,
     as_params_tuple,
     check_design_gaps,
+    check_magnet,
     column,
     equilibrium_mass,
     force_conditions,
@@ -392,21 +393,26 @@ def rhs_5dof(
 def build_vehicle_5dof(
     params: Vehicle5DOFParams | Sequence[Vehicle5DOFParams] | None = None,
     force_model: str | Path | ForceModel = DEFAULT_PRESET_5DOF,
+    *,
+    missing_equilibrium: str = "raise",
 ) -> Vehicle5DOF:
     """Resolve a batch of parameter sets into a :class:`Vehicle5DOF` (mass, inertias, damping).
 
     :param params: one parameter set or a sequence; default: the paper's z0 = y0 = 10 mm, z_c = 3.175 mm.
     :param force_model: a force model, a preset name or a preset JSON path.
+    :param missing_equilibrium: as for :func:`~maglev_env.physics.vehicle_3dof.build_vehicle_3dof`.
 
-    The mass is 4 F_L(z0, y0) / g unless given. Drag below the c.g. (z_c > 0) pitches the vehicle, so the
+    The mass is 4 F_L(z0, y0) / g at the reference speed and sheet unless given
+    (:class:`~maglev_env.params.CommonParams`). Drag below the c.g. (z_c > 0) pitches the vehicle, so the
     equilibrium is found by root finding (:func:`maglev_env.diagnostics.find_equilibrium`).
     """
     rows = as_params_tuple(params if params is not None else Vehicle5DOFParams(), Vehicle5DOFParams)
     model = resolve_force_model(force_model)
     z0, y0 = column(rows, "z0"), column(rows, "y0")
     check_design_gaps(model, z0, y0, ("z0", "y0"))
+    check_magnet(model, rows)
     conditions = force_conditions(model, rows, z0, y0)
-    mass = equilibrium_mass(model, rows, z0, y0, conditions, n_magnets=4)
+    mass = equilibrium_mass(model, rows, z0, y0, n_magnets=4)
     arms = np.array([[p.fore_aft_arm, p.magnet_half_span, p.zc] for p in rows])  # (N, 3)
     positions = np.stack(
         [arms[:, 0:1] * MAGNET_SIGNS[:, 0], arms[:, 1:2] * MAGNET_SIGNS[:, 1], np.repeat(arms[:, 2:3], 4, axis=1)],
@@ -424,4 +430,5 @@ def build_vehicle_5dof(
         gravity=column(rows, "gravity"),
         damping=np.zeros((len(rows), 5)),
     )
-    return dataclasses.replace(vehicle, damping=structural_damping(vehicle, column(rows, "zeta")))
+    damping = structural_damping(vehicle, column(rows, "zeta"), missing=missing_equilibrium)
+    return dataclasses.replace(vehicle, damping=damping)
