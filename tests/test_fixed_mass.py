@@ -87,7 +87,9 @@ def test_a_map_marks_points_without_an_equilibrium_and_stays_strict_json():
     document = json.loads(json.dumps(smap.to_dict(), allow_nan=False))
     assert document["spectral_abscissa"][0] is None
     assert document["mass_kg"] == [3.0, 3.0]
-    with pytest.raises(ParameterError, match=r"no equilibrium found for batch row 0 \(mass 3 kg, speed 3 m/s, force model"):
+    with pytest.raises(
+        ParameterError, match=r"no equilibrium found for batch row 0 \(mass 3 kg, speed 3 m/s, force model"
+    ):
         find_equilibrium(build_vehicle_3dof(Vehicle3DOFParams(mass=3.0, speed=3.0)))
 
 

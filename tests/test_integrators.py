@@ -62,13 +62,25 @@ def test_simulate_rejects_nan_initial_state():
         simulate(LinearSystem(np.zeros((1, 2, 2))), np.array([[np.nan, 0.0]]), 1.0)
 
 
-def test_first_order_lag_is_the_exact_solution():
-    from maglev_env.physics.actuators import first_order_lag
+def test_the_lag_gives_its_exact_solution_at_the_stage_times():
+    from maglev_env.physics.actuators import lag_stage_forces
 
-    f0, cmd, tau, dt = np.array([[0.3]]), np.array([[1.0]]), 0.005, 0.001
-    mean, end = first_order_lag(f0, cmd, dt, tau)
-    assert end[0, 0] == pytest.approx(1.0 + (0.3 - 1.0) * np.exp(-dt / tau), rel=1e-14)
-    # The mean is the integral of the exact response over the step, divided by dt (midpoint rule, fine).
-    t = (np.arange(100000) + 0.5) * dt / 100000
-    assert mean[0, 0] == pytest.approx(np.mean(1.0 + (0.3 - 1.0) * np.exp(-t / tau)), rel=1e-9)
-    assert first_order_lag(f0, cmd, dt, 0.0)[1][0, 0] == 1.0
+    f0, cmd, tau, dt = np.array([[0.3, -2.0]]), np.array([[1.0, 0.5]]), 0.005, 0.001
+    start, half, end = lag_stage_forces(f0, cmd, dt, tau)
+    for got, s in ((start, 0.0), (half, 0.5 * dt), (end, dt)):
+        np.testing.assert_allclose(got, cmd + (f0 - cmd) * np.exp(-s / tau), rtol=1e-15)
+    # An ideal actuator (no lag) is at its command from the start of the step.
+    for got in lag_stage_forces(f0, cmd, dt, 0.0):
+        np.testing.assert_array_equal(got, cmd)
+
+
+def test_rk4_with_varying_inputs_is_simpson_exact_for_cubics():
+    """For x_dot = g(t), RK4 with the inputs at its stage times is Simpson's rule: exact for a cubic g."""
+    from maglev_env.physics.integrators import rk4_step_varying
+
+    t0, dt = 0.3, 0.2
+    g = lambda t: 1.0 - 2.0 * t + 3.0 * t**2 + 5.0 * t**3  # noqa: E731
+    antiderivative = lambda t: t - t**2 + t**3 + 1.25 * t**4  # noqa: E731
+    times = (t0, t0 + 0.5 * dt, t0 + dt)
+    x = rk4_step_varying(lambda x, i: np.full_like(x, g(times[i])), np.array([[2.0]]), dt)
+    assert x[0, 0] == pytest.approx(2.0 + antiderivative(t0 + dt) - antiderivative(t0), rel=1e-14)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import reference_physics as reference
 
-from maglev_env.envs.core import TaskBatch
+from maglev_env.envs.core import TaskBatch, split_kwargs
 from maglev_env.envs.task import TaskConfig
 from maglev_env.forces.base import ForceConditions, MagnetForces
 from maglev_env.forces.registry import resolve_force_model
@@ -345,3 +345,32 @@ def test_the_env_step_rejects_arrays_of_another_batch():
             task.advance(*bad, np.zeros(3))
     with pytest.raises(ValueError, match=r"time must have shape \(3,\)"):
         task.advance(x, force, action, np.zeros(2))
+
+
+def _agent_steps(vehicle: str, substeps: int, action_mode: str, steps: int = 30) -> np.ndarray:
+    """State after ``steps`` agent steps of seeded random commands (0.3 of full scale, a new one every step)
+    from a kicked equilibrium, over a rough guideway, at ``substeps`` RK4 steps per agent step."""
+    params, config = split_kwargs(vehicle, {"substeps": substeps, "irregularity": 3e-4, "action_mode": action_mode})
+    task = TaskBatch(vehicle, [params], config, None)
+    rng = np.random.default_rng(0)
+    x = task.x_eq.copy()
+    x[0, : task.vehicle.nq] += 0.02 * task.scales.displacement[0]
+    force = np.zeros((1, task.nu))
+    phases = rng.uniform(0.0, 2.0 * np.pi, (1, 2, 2, IRREGULARITY_WAVELENGTHS.size))
+    for k in range(steps):
+        result = task.advance(x, force, rng.uniform(-0.3, 0.3, (1, task.nu)), np.array([k * config.control_dt]), phases)
+        assert result.failure[0] == 0
+        x, force = result.x, result.force
+    return x[0]
+
+
+@pytest.mark.parametrize(
+    ("vehicle", "action_mode"), [("3dof", "per_magnet"), ("5dof", "per_magnet"), ("5dof", "generalized")]
+)
+def test_the_agent_step_is_fourth_order_with_the_actuators_moving(vehicle, action_mode):
+    """Halving the substep cuts the error ~16x (RK4's order) with the lagged actuators and the guideway
+    profile varying within every substep; a force held at its step mean makes it ~4x (second order)."""
+    reference = _agent_steps(vehicle, 128, action_mode)
+    errors = {n: np.abs(_agent_steps(vehicle, n, action_mode) - reference).max() for n in (4, 8, 16)}
+    assert errors[4] / errors[8] >= 12.0, errors
+    assert errors[8] / errors[16] >= 12.0, errors

@@ -19,10 +19,10 @@ from maglev_env.diagnostics.stability import analyse
 from maglev_env.envs.task import TaskConfig, observe, observe_and_judge, task_scales
 from maglev_env.forces.base import Array
 from maglev_env.params import CommonParams, ParameterError, Vehicle3DOFParams, Vehicle5DOFParams
-from maglev_env.physics.actuators import first_order_lag, lag_coefficients
+from maglev_env.physics.actuators import lag_coefficients, lag_stage_forces
 from maglev_env.physics.common import ActuatedVehicle
 from maglev_env.physics.guideway import IRREGULARITY_WAVELENGTHS, irregularity_amplitudes, irregularity_offsets
-from maglev_env.physics.integrators import rk4_step
+from maglev_env.physics.integrators import rk4_step_varying
 from maglev_env.physics.stepping import Disturbance, advance_in_place
 from maglev_env.physics.vehicle_3dof import DEFAULT_PRESET_3DOF, build_vehicle_3dof
 from maglev_env.physics.vehicle_5dof import DEFAULT_PRESET_5DOF, build_vehicle_5dof
@@ -305,31 +305,36 @@ class TaskBatch:
         self, x: Array, force: Array, command: Array, time: Array, phases: Array | None
     ) -> tuple[Array, Array, Array, Array]:
         """:func:`~maglev_env.physics.stepping.agent_step`'s scheme with the vehicle's ``rhs`` called from
-        Python at every RK4 stage (any force model)."""
+        Python at every RK4 stage (any force model): the lagged force and the guideway profile at each
+        stage time."""
         config = self.config
         dt = config.physics_dt
         failure = np.zeros(self.n, dtype=np.int64)
         done_steps = np.zeros(self.n, dtype=np.int64)
         x, force = x.copy(), force.copy()
+
+        def offsets_at(t: Array) -> Array | None:
+            if phases is None:
+                return None
+            return irregularity_offsets(
+                phases, self.irregularity_amplitudes, self.speed, t, self.magnet_x, self.magnet_side
+            )
+
         for k in range(config.substeps):
             live = failure == 0
             if not live.any():
                 break
-            mean_force, new_force = first_order_lag(force, command, dt, config.actuator_lag)
-            if phases is not None:
-                # The irregularity under each magnet, held at the substep's midpoint.
-                midpoint = time + (k + 0.5) * dt
-                offsets = irregularity_offsets(
-                    phases, self.irregularity_amplitudes, self.speed, midpoint, self.magnet_x, self.magnet_side
-                )
-                x_next = rk4_step(lambda xx, uu, o=offsets: self.system.rhs(xx, uu, gap_offsets=o), x, mean_force, dt)
-            else:
-                x_next = rk4_step(self.system.rhs, x, mean_force, dt)
+            start, half, end = lag_stage_forces(force, command, dt, config.actuator_lag)
+            t0 = time + k * dt
+            inputs = [(start, offsets_at(t0)), (half, offsets_at(t0 + 0.5 * dt)), (end, offsets_at(t0 + dt))]
+            x_next = rk4_step_varying(
+                lambda xx, i, stage=inputs: self.system.rhs(xx, stage[i][0], gap_offsets=stage[i][1]), x, dt
+            )
             finite = np.all(np.isfinite(x_next), axis=1)
             events = np.where(finite, self.vehicle.gap_events(np.where(finite[:, None], x_next, x)), 0)
             advance = live & finite
             x[advance] = x_next[advance]
-            force[live] = new_force[live]
+            force[live] = end[live]
             done_steps[advance] += 1
             failure[live & ~finite] = 3
             failure[advance & (events > 0)] = events[advance & (events > 0)]

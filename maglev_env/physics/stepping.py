@@ -1,8 +1,12 @@
 """The agent step, compiled: substeps x (actuator lag, guideway profile, RK4, gap events) for every row.
 
+The actuator force and the guideway profile vary within a substep; RK4 gets each at its stage times (the
+lag's exact solution, :mod:`maglev_env.physics.actuators`), so the step is fourth order with the actuators
+moving, not only at rest.
+
 One call advances N rows by one agent period without returning to Python between substeps: the per-row
 equations of motion (:func:`maglev_env.physics.vehicle_3dof.rhs_row`, :func:`~maglev_env.physics.vehicle_5dof.rhs_row`)
-are the same compiled functions the vehicles' ``rhs`` runs, the lag is :func:`~maglev_env.physics.actuators.lag_step`
+are the same compiled functions the vehicles' ``rhs`` runs, the lag is :func:`~maglev_env.physics.actuators.lag_stages`
 and the profile :func:`~maglev_env.physics.guideway.irregularity_row`. Rows are independent: above
 :data:`PARALLEL_ROWS` they run on all cores, in blocks on Python threads (the compiled loops release the
 GIL; numba's own parallel loops need an OpenMP runtime that kills a process forked after using it, and their
@@ -18,7 +22,7 @@ import numpy as np
 from maglev_env._jit import kernel, on_all_cores, row_kernel
 from maglev_env.forces.base import Array
 from maglev_env.physics import vehicle_3dof, vehicle_5dof
-from maglev_env.physics.actuators import lag_coefficients, lag_step
+from maglev_env.physics.actuators import lag_coefficients, lag_stages
 from maglev_env.physics.common import KernelVehicle, gap_event, vehicle_scratch
 from maglev_env.physics.guideway import check_profile, irregularity_row
 
@@ -72,9 +76,7 @@ def event_row(kind: int, x: Array, vehicle: tuple, k: int, limits: Array, scratc
 def rk4_from_slope(
     kind: int,
     x: Array,
-    u: Array,
-    active: Array,
-    offsets: Array,
+    inputs: tuple,
     vehicle: tuple,
     k: int,
     model: tuple,
@@ -84,20 +86,23 @@ def rk4_from_slope(
     stages: Array,
     out: Array,
 ) -> None:
-    """One classical RK4 step of one row with the inputs held (the paper's integrator, as
-    :func:`~maglev_env.physics.integrators.rk4_step`), its first slope ``f(x)`` already in ``stages[0]``
-    (the agent step reads the gap events off that slope's kinematics); ``stages (5, nx)``: work space."""
+    """One classical RK4 step of one row with inputs that vary over the step: ``inputs`` = ``(u_half,
+    active_half, offsets_half, u_end, active_end, offsets_end)``, the generalised forces, actuator forces
+    and guideway offsets at the step's middle (stages 2 and 3) and end (stage 4). The first slope, from the
+    inputs at the start, is already in ``stages[0]`` (the agent step reads the gap events off its
+    kinematics); ``stages (5, nx)``: work space. With inputs exact at those times the step is fourth order."""
+    u_half, active_half, offsets_half, u_end, active_end, offsets_end = inputs
     k1, k2, k3, k4, point = stages[0], stages[1], stages[2], stages[3], stages[4]
     nx = x.size
     for i in range(nx):
         point[i] = x[i] + 0.5 * dt * k1[i]
-    rhs_row(kind, point, u, active, offsets, vehicle, k, model, cond, scratch, k2)
+    rhs_row(kind, point, u_half, active_half, offsets_half, vehicle, k, model, cond, scratch, k2)
     for i in range(nx):
         point[i] = x[i] + 0.5 * dt * k2[i]
-    rhs_row(kind, point, u, active, offsets, vehicle, k, model, cond, scratch, k3)
+    rhs_row(kind, point, u_half, active_half, offsets_half, vehicle, k, model, cond, scratch, k3)
     for i in range(nx):
         point[i] = x[i] + dt * k3[i]
-    rhs_row(kind, point, u, active, offsets, vehicle, k, model, cond, scratch, k4)
+    rhs_row(kind, point, u_end, active_end, offsets_end, vehicle, k, model, cond, scratch, k4)
     for i in range(nx):
         out[i] = x[i] + (dt / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
@@ -152,8 +157,7 @@ def step_row(
     command: Array,
     dt: float,
     substeps: int,
-    decay: float,
-    ratio: float,
+    lag: tuple,
     time: Array,
     disturbance: tuple,
     vehicle: tuple,
@@ -166,31 +170,43 @@ def step_row(
     work: tuple,
 ) -> None:
     """One agent step of row ``n``, in place (``x``, ``force``, ``failure``, ``done``): ``substeps`` RK4 steps
-    with the actuators following ``command`` through their lag and the force held at each step's mean; a
-    row stops at the step whose state is not finite (state kept, code :data:`NON_FINITE`) or closes or
-    leaves a gap (state taken, code 1 or 2)."""
-    mean, end, zero_u, zero_active, offsets, stages, x_next = work
+    with the actuators following ``command`` through their lag (the exact lagged force at every stage time,
+    :func:`~maglev_env.physics.actuators.lag_stages`, ``lag`` its weights) and the guideway profile at every
+    stage time too; a row stops at the step whose state is not finite (state kept, code :data:`NON_FINITE`)
+    or closes or leaves a gap (state taken, code 1 or 2)."""
+    start, half, end, zero_u, zero_active, offsets, stages, x_next = work
     phases, amplitudes, speed, magnet_x, magnet_side = disturbance
     disturbed = False
     for amplitude in amplitudes:
         disturbed = disturbed or amplitude > 0.0
     row_x, row_force = x[n], force[n]
     gaps = scratch[3]
+    offsets_start, offsets_half, offsets_end = offsets[0], offsets[1], offsets[2]
+    if disturbed:
+        irregularity_row(phases[n], amplitudes, speed[n, 0], time[n], magnet_x[n], magnet_side, offsets_end)
+    if per_magnet:
+        inputs = (zero_u, half, offsets_half, zero_u, end, offsets_end)
+    else:
+        inputs = (half, zero_active, offsets_half, end, zero_active, offsets_end)
     for step in range(substeps):
-        lag_step(row_force, command[n], decay, ratio, mean, end)  # (row_force itself changes below)
+        lag_stages(row_force, command[n], lag, start, half, end)  # (row_force itself changes below)
         if disturbed:
-            midpoint = time[n] + (step + 0.5) * dt  # the profile held at the substep's midpoint
-            irregularity_row(phases[n], amplitudes, speed[n, 0], midpoint, magnet_x[n], magnet_side, offsets)
-        u, active = (zero_u, mean) if per_magnet else (mean, zero_active)
+            t0 = time[n] + step * dt
+            for i in range(offsets_end.shape[0]):  # (the last substep's end)
+                for m in range(offsets_end.shape[1]):
+                    offsets_start[i, m] = offsets_end[i, m]
+            irregularity_row(phases[n], amplitudes, speed[n, 0], t0 + 0.5 * dt, magnet_x[n], magnet_side, offsets_half)
+            irregularity_row(phases[n], amplitudes, speed[n, 0], t0 + dt, magnet_x[n], magnet_side, offsets_end)
+        u, active = (zero_u, start) if per_magnet else (start, zero_active)
         # The first slope's kinematics leave this state's gaps in the scratch: they are the gap events of
         # the previous substep (the same numbers event_row computes, without computing them twice).
-        rhs_row(kind, row_x, u, active, offsets, vehicle, n, model, cond, scratch, stages[0])
+        rhs_row(kind, row_x, u, active, offsets_start, vehicle, n, model, cond, scratch, stages[0])
         if step > 0:
             code = gap_event(gaps[0], gaps[1], limits)
             if code > 0:
                 failure[n] = code
                 return
-        rk4_from_slope(kind, row_x, u, active, offsets, vehicle, n, model, cond, dt, scratch, stages, x_next)
+        rk4_from_slope(kind, row_x, inputs, vehicle, n, model, cond, dt, scratch, stages, x_next)
         for i in range(row_force.size):
             row_force[i] = end[i]
         if not all_finite(x_next):
@@ -205,13 +221,15 @@ def step_row(
 
 @kernel
 def step_work(nx: int, nq: int, nu: int, n_magnets: int) -> tuple:
-    """Work space of :func:`step_row`: lag mean and end, zero inputs, offsets, RK4 stages, next state."""
+    """Work space of :func:`step_row`: the lagged force at the stage times, zero inputs, the guideway offsets
+    at the stage times ``(3, 4, n_magnets)``, RK4 stages, next state."""
     return (
+        np.empty(nu),
         np.empty(nu),
         np.empty(nu),
         np.zeros(nq),
         np.zeros(2 * n_magnets),
-        np.zeros((4, n_magnets)),
+        np.zeros((3, 4, n_magnets)),
         np.empty((5, nx)),
         np.empty(nx),
     )
@@ -227,8 +245,7 @@ def _step_serial(
     command,
     dt,
     substeps,
-    decay,
-    ratio,
+    lag,
     time,
     disturbance,
     vehicle,
@@ -251,8 +268,7 @@ def _step_serial(
             command,
             dt,
             substeps,
-            decay,
-            ratio,
+            lag,
             time,
             disturbance,
             vehicle,
@@ -351,7 +367,7 @@ def advance_in_place(
     command: Array,
     dt: float,
     substeps: int,
-    lag: tuple[float, float],
+    lag: tuple[float, float, float],
     per_magnet: bool,
     time: Array,
     disturbance: Disturbance,
@@ -362,7 +378,6 @@ def advance_in_place(
     that built the arrays themselves (:meth:`maglev_env.envs.core.TaskBatch.advance`)."""
     n = len(x)
     failure, done = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
-    decay, ratio = lag
     kind, data, model, cond = (
         vehicle.kernel_kind,
         vehicle.kernel_vehicle,
@@ -383,8 +398,7 @@ def advance_in_place(
             command[a:b],
             dt,
             substeps,
-            decay,
-            ratio,
+            lag,
             time[a:b],
             disturbance if whole else Disturbance(phases[a:b], amplitudes, speed[a:b], magnet_x[a:b], magnet_side),
             data if whole else KernelVehicle(*(array[a:b] for array in data)),
