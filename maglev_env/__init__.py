@@ -11,12 +11,21 @@ from gymnasium.envs.registration import register
 _ENTRY = "maglev_env.envs.maglev:MaglevEnv"
 _VECTOR_ENTRY = "maglev_env.envs.vector:MaglevVectorEnv"
 ENV_IDS = {
-    "Maglev3DOF-v0": {"vehicle": "3dof", "h0": 0.025, "g0": 0.0127, "zeta": 0.01},
-    "Maglev3DOFDivergence-v0": {"vehicle": "3dof", "h0": 0.007, "g0": 0.025, "zeta": 0.01},
-    "Maglev5DOF-v0": {"vehicle": "5dof", "z0": 0.010, "y0": 0.010, "zc": 0.003175, "zeta": 0.01},
-    "Maglev5DOFSlipYaw-v0": {"vehicle": "5dof", "z0": 0.025, "y0": 0.010, "zc": 0.003175, "zeta": 0.05},
+    "Maglev3DOF-v0": {"vehicle": "3dof", "h0": 0.025, "g0": 0.0127, "zeta": 0.01, "substeps": 9},
+    "Maglev3DOFDivergence-v0": {"vehicle": "3dof", "h0": 0.007, "g0": 0.025, "zeta": 0.01, "substeps": 2},
+    "Maglev5DOF-v0": {"vehicle": "5dof", "z0": 0.010, "y0": 0.010, "zc": 0.003175, "zeta": 0.01, "substeps": 5},
+    "Maglev5DOFSlipYaw-v0": {
+        "vehicle": "5dof",
+        "z0": 0.025,
+        "y0": 0.010,
+        "zc": 0.003175,
+        "zeta": 0.05,
+        "substeps": 11,
+    },
 }
-"""Registered ids: the paper's operating points as configurations of one class (README, Environments)."""
+"""Registered ids: the paper's operating points as configurations of one class (README, Environments).
+``substeps`` per id: the fewest RK4 steps per agent step whose seeded episodes stay within 1e-4
+observation units of a 100-substep reference (``maglev bench --accuracy``)."""
 
 for _id, _kwargs in ENV_IDS.items():
     register(id=_id, entry_point=_ENTRY, vector_entry_point=_VECTOR_ENTRY, kwargs=_kwargs, max_episode_steps=500)

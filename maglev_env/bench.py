@@ -24,6 +24,7 @@ import gymnasium as gym
 import numpy as np
 
 import maglev_env
+from maglev_env.envs.task import TaskConfig
 
 REFERENCE_IDS = ("CartPole-v1", "Pendulum-v1")
 
@@ -207,6 +208,79 @@ def ppo_env_share(env_id: str, timesteps: int, num_envs: int = 16) -> dict[str, 
         "env_share": spent[0] / total,
         "torch_threads": 1,  # the training default (configs' torch_threads); more threads slow small MLPs here
     }
+
+
+ACCURACY_BUDGET = 1.0e-4
+"""Largest error (observation units) of a seeded episode against the fine reference that the default
+substeps of an id may make."""
+REFERENCE_SUBSTEPS = 100
+
+
+def episode_observations(env_id: str, substeps: int, seed: int, scale: float = 0.3) -> np.ndarray:
+    """Observations ``(T, n_obs)`` (float64) of one seeded episode of ``env_id`` stepped with ``substeps``
+    RK4 steps per agent step, under seeded uniform random actions of ``scale`` times full scale (the same
+    actions for every ``substeps``), until it ends (terminates or is truncated)."""
+    env = gym.make(env_id, substeps=substeps)
+    observation, _ = env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    out = [observation.astype(float)]
+    done = False
+    while not done:
+        action = (scale * rng.uniform(-1.0, 1.0, env.action_space.shape)).astype(np.float32)
+        observation, _, terminated, truncated, _ = env.step(action)
+        out.append(observation.astype(float))
+        done = terminated or truncated
+    env.close()
+    return np.array(out)
+
+
+def accuracy_budget(
+    env_ids: tuple[str, ...] | None = None,
+    substeps: tuple[int, ...] = tuple(range(1, 11)),
+    seeds: tuple[int, ...] = (0, 1, 2),
+    log: Callable[[str], None] = lambda text: None,
+) -> dict[str, Any]:
+    """Per id and number of substeps: the largest difference of the observations of whole seeded episodes
+    (random actions, actuators moving) from the same episodes at :data:`REFERENCE_SUBSTEPS`, over ``seeds``
+    (infinite where an episode ends at another step than the reference's), and the fewest substeps within
+    :data:`ACCURACY_BUDGET`; beside the registered default."""
+    out: dict[str, Any] = {"budget": ACCURACY_BUDGET, "reference_substeps": REFERENCE_SUBSTEPS, "seeds": list(seeds)}
+    ids: dict[str, Any] = {}
+    for env_id in env_ids or tuple(sorted(maglev_env.ENV_IDS)):
+        log(f"accuracy: {env_id}")
+        references = [episode_observations(env_id, REFERENCE_SUBSTEPS, seed) for seed in seeds]
+        errors = {}
+        for n in substeps:
+            worst = 0.0
+            for seed, reference in zip(seeds, references, strict=True):
+                got = episode_observations(env_id, n, seed)
+                worst = max(worst, float(np.abs(got - reference).max()) if got.shape == reference.shape else np.inf)
+            errors[str(n)] = worst
+        within = [n for n in substeps if errors[str(n)] <= ACCURACY_BUDGET]
+        ids[env_id] = {
+            "error": errors,
+            "episode_steps": [len(r) - 1 for r in references],
+            "fewest_within_budget": within[0] if within else None,
+            "default_substeps": gym.spec(env_id).kwargs.get("substeps", TaskConfig().substeps),
+        }
+    out["ids"] = ids
+    return out
+
+
+def accuracy_table(document: dict[str, Any]) -> str:
+    """The accuracy budget as text: error per substeps, the fewest within budget and the default."""
+    counts = list(next(iter(document["ids"].values()))["error"])
+    lines = [
+        f"accuracy: max |obs - obs_ref| over whole seeded episodes (seeds {document['seeds']}, random actions at "
+        f"0.3 of full scale), reference {document['reference_substeps']} substeps; budget "
+        f"{document['budget']:g} observation units",
+        f"  {'substeps':<26}" + "".join(f"{n:>9}" for n in counts) + "   fewest  default",
+    ]
+    for env_id, row in document["ids"].items():
+        cells = "".join(f"{e:>9.1e}" if np.isfinite(e) else f"{'ends':>9}" for e in row["error"].values())
+        fewest = row["fewest_within_budget"]
+        lines.append(f"  {env_id:<26}{cells}   {'-' if fewest is None else fewest:>6}  {row['default_substeps']:>7}")
+    return "\n".join(lines)
 
 
 def run(quick: bool = False, progress: bool = True) -> dict[str, Any]:

@@ -16,12 +16,16 @@ ENV_IDS = sorted(maglev_env.ENV_IDS)
 
 @pytest.mark.parametrize("env_id", ENV_IDS)
 def test_sampled_open_loop_has_the_continuous_eigenvalues_and_the_actuator_poles(env_id):
-    """ln(eig(Phi)) / dt of the RK4 map over one agent step equals eig(A) of the rhs, plus -1/tau per actuator."""
+    """ln(eig(Phi)) / dt of the RK4 map over one agent step is RK4's image of eig(A) of the rhs, plus -1/tau per
+    actuator: the Jacobian of one RK4 substep at the equilibrium is R(A dt), R(z) = 1 + z + z^2/2 + z^3/6 + z^4/24
+    (the actuator block is exact and triangular), so each eigenvalue s of A appears as ln R(s dt) / dt."""
     env = gym.make(env_id)
     task = env.unwrapped.task
     loop = closed_loop(task, ZeroController(env))
     a, _ = linearize(task.vehicle, task.x_eq)
-    expected = np.concatenate([np.linalg.eigvals(a[0]), np.full(task.nu, -1.0 / task.config.actuator_lag)])
+    z = np.linalg.eigvals(a[0]) * task.config.physics_dt
+    rk4 = np.log(1.0 + z + z**2 / 2.0 + z**3 / 6.0 + z**4 / 24.0) / task.config.physics_dt
+    expected = np.concatenate([rk4, np.full(task.nu, -1.0 / task.config.actuator_lag)])
     got = np.sort_complex(loop.closed_loop)
     np.testing.assert_allclose(got, np.sort_complex(expected), rtol=1e-5, atol=1e-4)
     assert loop.stable is False and np.isnan(loop.gain_margin[0])

@@ -99,7 +99,9 @@ class MaglevEnv(gym.Env):
     ## Episode End
     Termination when any scaled displacement leaves ``envelope`` (default 0.5: half the static gap), a gap
     closes below the force map (contact) or leaves it, or the state stops being finite; ``info["failure"]``
-    says which. Truncation only by ``max_episode_steps`` (default 500: 5 s at 100 Hz, physics at 1 kHz).
+    says which. Truncation only by ``max_episode_steps`` (default 500: 5 s at 100 Hz; the physics is RK4 at
+    ``control_dt / substeps``, the registered ids at the fewest substeps within 1e-4 observation units of a
+    fine reference).
 
     ## Rendering
     ``render_mode="rgb_array"``: a ``(320, 960, 3)`` uint8 frame with front and side views of the vehicle in

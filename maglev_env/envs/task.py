@@ -35,7 +35,8 @@ class TaskConfig:
     control_dt: float = 0.01
     """Agent period (s): 100 Hz."""
     substeps: int = 10
-    """RK4 physics steps per agent step (1 kHz at the default)."""
+    """RK4 physics steps per agent step (1 kHz at the default; the registered ids set the fewest that keep
+    their seeded episodes within 1e-4 observation units of a 100-substep reference)."""
     action_mode: str = "per_magnet"
     """``per_magnet``: an active lift and an active guidance force per magnet; ``generalized``: one force
     or moment per degree of freedom."""
