@@ -173,17 +173,18 @@ class TaskBatch:
         self._set_magnet_positions()
         self.irregularity_amplitudes = irregularity_amplitudes(config.irregularity)
 
-    def operating_point(self, row: int, randomized: Sequence[str] = ()) -> dict[str, Any]:
-        """What ``info`` carries at a reset of ``row``: the mass (kg), the equilibrium gaps of every magnet
-        (m; they move away from the design gaps when the speed or the sheet differs from the reference), and
+    def operating_points(self, randomized: Sequence[str] = ()) -> dict[str, Array]:
+        """What ``info`` carries at a reset, one row per env: ``mass`` (kg), the equilibrium gaps of every
+        magnet (``equilibrium_gap_vertical``, ``equilibrium_gap_lateral``, ``(N, n_magnets)`` m: they move
+        away from the design gaps when the speed or the sheet differs from the reference), and
         ``param/<name>`` for the parameters drawn for this episode (SI)."""
-        info: dict[str, Any] = {
-            "mass": float(self.vehicle.mass[row, 0]),
-            "equilibrium_gap_vertical": self.equilibrium_gaps[row, 0].copy(),
-            "equilibrium_gap_lateral": self.equilibrium_gaps[row, 1].copy(),
+        info = {
+            "mass": self.vehicle.mass[:, 0].copy(),
+            "equilibrium_gap_vertical": self.equilibrium_gaps[:, 0].copy(),
+            "equilibrium_gap_lateral": self.equilibrium_gaps[:, 1].copy(),
         }
         for name in randomized:
-            info[f"param/{name}"] = float(getattr(self.params[row], name))
+            info[f"param/{name}"] = np.array([getattr(p, name) for p in self.params], dtype=float)
         return info
 
     def _set_magnet_positions(self) -> None:

@@ -198,7 +198,8 @@ class MaglevEnv(gym.Env):
         self._delay.fill(self.task.observe(self._x))
         self._trace = []
         self._record()
-        return self._observation(), {**self._info(), **self.task.operating_point(0, list(self.randomize))}
+        point = {k: float(v[0]) if v.ndim == 1 else v[0] for k, v in self.task.operating_points(self.randomize).items()}
+        return self._observation(), {**self._info(), **point}
 
     def _record(self) -> None:
         """Keep the recent motion for rendering (only when rendering)."""

@@ -138,15 +138,28 @@ class MaglevVectorEnv(VectorEnv):
             infos[f"_{key}"] = rows.copy()
         return infos
 
+    def _reset_infos(self, rows: np.ndarray) -> dict[str, Any]:
+        """The infos of a reset of ``rows`` (a mask): the step's keys and the operating point (mass,
+        equilibrium gaps, drawn parameters: :meth:`~maglev_env.envs.core.TaskBatch.operating_points`)."""
+        infos = self._infos(np.zeros(self.num_envs, dtype=int), None, rows)
+        for key, value in self.task.operating_points(self.randomize).items():
+            infos[key], infos[f"_{key}"] = value, rows.copy()
+        return infos
+
     @staticmethod
     def _overwrite(infos: dict[str, Any], fresh: dict[str, Any], rows: np.ndarray) -> None:
-        """Replace ``rows`` of ``infos`` by ``fresh`` (a reset's info): keys it lacks become unmasked there."""
+        """Replace ``rows`` of ``infos`` by ``fresh`` (a reset's info): keys it lacks become unmasked there,
+        keys only it has are added, masked to ``rows``."""
         for key in [k for k in infos if not k.startswith("_")]:
             if key in fresh:
                 infos[key][rows] = fresh[key][rows]
                 infos[f"_{key}"][rows] = True
             else:
                 infos[f"_{key}"][rows] = False
+        for key in [k for k in fresh if not k.startswith("_") and k not in infos]:
+            infos[key] = fresh[key].copy()
+            infos[f"_{key}"] = np.zeros(len(fresh[key]), dtype=bool)
+            infos[f"_{key}"][rows] = True
 
     # -- API -----------------------------------------------------------------------------------------------
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
@@ -175,7 +188,7 @@ class MaglevVectorEnv(VectorEnv):
         self._last_observation = observation
         mask_rows = np.zeros(self.num_envs, dtype=bool)
         mask_rows[rows] = True
-        return observation.copy(), self._infos(np.zeros(self.num_envs, dtype=int), None, mask_rows)
+        return observation.copy(), self._reset_infos(mask_rows)
 
     def step(self, actions: Any):
         if not self._all_reset:  # (as the sub-envs of Gymnasium's SyncVectorEnv raise)
@@ -226,7 +239,7 @@ class MaglevVectorEnv(VectorEnv):
             rows = np.flatnonzero(resetting)
             self._reset_rows(rows, None)
             observation[rows] = self._observation(rows)
-            self._overwrite(infos, self._infos(np.zeros(n, dtype=int), None, resetting), rows)
+            self._overwrite(infos, self._reset_infos(resetting), rows)
         if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
             rows = np.flatnonzero(done)
             final = self._infos(failure, terms, done)
@@ -235,7 +248,7 @@ class MaglevVectorEnv(VectorEnv):
             infos["final_info"], infos["_final_info"] = final, done.copy()
             self._reset_rows(rows, None)
             observation[rows] = self._observation(rows)
-            self._overwrite(infos, self._infos(np.zeros(n, dtype=int), None, done), rows)
+            self._overwrite(infos, self._reset_infos(done), rows)
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
             self._needs_reset = done
         elif self.autoreset_mode == AutoresetMode.DISABLED:
