@@ -376,7 +376,8 @@ def test_fitted_cell_polynomials_are_cached_and_reused_exactly(tmp_path, monkeyp
     SplineForceMap(ForceTable.from_function(point_dipole_l_corner, h, g * 1.01))
     assert len(list(tmp_path.glob("*.npy"))) == 2
     files[0].write_bytes(b"not an array")
-    refit = SplineForceMap(table)
+    with pytest.warns(static_map.ForceMapCacheWarning, match="unreadable"):
+        refit = SplineForceMap(table)
     np.testing.assert_array_equal(refit._compiled.coefficients, first._compiled.coefficients)
     monkeypatch.setattr(static_map, "data_cache_directory", lambda: None)
     np.testing.assert_array_equal(SplineForceMap(table)._compiled.coefficients, first._compiled.coefficients)
