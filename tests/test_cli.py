@@ -118,7 +118,7 @@ def test_perturbation_and_sweep_parsing():
         (["stability", "--h0", "-3"], "error: --h0 -3 mm is out of range; allowed (0, 200] mm"),
         (["stability", "--h0", "-5"], "error: --h0 -5 mm is out of range; allowed (0, 200] mm"),
         (["stability", "--zeta", "3"], "error: --zeta 3 is out of range; allowed [0, 2]"),
-        (["stability", "--speed", "-1"], "error: --speed -1 m/s is out of range; allowed > 0"),
+        (["stability", "--speed", "-1"], "error: --speed -1 m/s is out of range; allowed (0, 1000] m/s"),
         (["stability", "--h0", "abc"], "argument --h0"),
         (["stability", "--zeta", "-0.1"], "error: --zeta -0.1 is out of range; allowed [0, 2]"),
         (["stability", "--model", "9dof"], "argument --model"),
