@@ -210,3 +210,11 @@ def test_sb3_adapter_refuses_actions_of_another_shape():
         mine, theirs = venv.step(actions), dummy.step(actions)
         np.testing.assert_array_equal(mine[0], theirs[0])
         np.testing.assert_array_equal(mine[1], theirs[1])
+
+
+def test_the_unwrapped_env_refuses_a_step_before_reset():
+    env = gym.make("Maglev3DOF-v0", randomize={"speed": (30.0, 40.0)}).unwrapped
+    with pytest.raises(ResetNeeded, match=r"before reset\(\)"):
+        env.step(env.action_space.sample())
+    env.reset(seed=0)
+    env.step(env.action_space.sample())

@@ -7,6 +7,7 @@ from typing import Any, ClassVar
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.error import ResetNeeded
 
 from maglev_env.envs.core import (
     FAILURES,
@@ -148,6 +149,7 @@ class MaglevEnv(gym.Env):
         self._substeps_done = 0
         self._phases = np.zeros((1, 2, 2, 12))
         self._renderer = None
+        self._was_reset = False
         self._trace: list[tuple[float, np.ndarray, np.ndarray]] = []
 
     def _resolve(self, params: Any) -> None:
@@ -192,6 +194,7 @@ class MaglevEnv(gym.Env):
         if self.vehicle.gap_events(x)[0] > 0:
             raise ValueError("the initial state closes a gap or leaves the force map; use a smaller offset")
         self._x = x
+        self._was_reset = True
         self._phases = self.task.draw_irregularity(self.np_random)[np.newaxis]
         self._force = np.zeros((1, self.task.nu))
         self._substeps_done = 0
@@ -240,6 +243,8 @@ class MaglevEnv(gym.Env):
         return state
 
     def step(self, action: Any):
+        if not self._was_reset:  # (before a reset no parameters are drawn and no guideway profile is seeded)
+            raise ResetNeeded("Cannot call step() before reset(): call reset(seed=...) first")
         a = validated_action(action, self.action_space.shape)
         time = np.array([self._substeps_done * self.config.physics_dt])
         result = self.task.advance(self._x, self._force, a[np.newaxis], time, self._phases)
