@@ -206,11 +206,16 @@ def cmd_stability(args: argparse.Namespace) -> int:
 
 
 def _context(args: argparse.Namespace, vehicle: Any) -> dict[str, Any]:
+    from maglev_env.diagnostics.equilibrium import find_equilibrium
+
+    h, g, _, _ = vehicle.gaps(find_equilibrium(vehicle))
     return {
         "model": args.model,
         "preset": vehicle.force_model.name,
         "operating_point": _operating_point(args),
         "mass_kg": float(vehicle.mass[0, 0]),
+        "equilibrium_gap_vertical_mm": (h[0] / MM).tolist(),
+        "equilibrium_gap_lateral_mm": (g[0] / MM).tolist(),
         "version": __version__,
     }
 
@@ -281,7 +286,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from maglev_env.diagnostics.equilibrium import find_equilibrium
     from maglev_env.diagnostics.linearize import state_matrix
     from maglev_env.diagnostics.stability import reports_from_matrices
-    from maglev_env.physics.integrators import simulate
+    from maglev_env.physics.integrators import RK4_STEP_LIMIT, simulate
 
     if not (args.t_end >= MIN_T_END):
         raise CliError(
@@ -300,6 +305,13 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         x0[0, vehicle.dof_names.index(name)] += value
     if np.any(vehicle.gap_events(x0) > 0):
         raise CliError("--perturb", f"{args.perturb!r} already closes a gap or leaves the force map at t = 0")
+    fastest = float(np.abs(np.linalg.eigvals(state_matrix(vehicle, x_eq)[0])).max())
+    if fastest * args.dt > RK4_STEP_LIMIT:
+        raise CliError(
+            "--dt",
+            f"{args.dt:g} s is too long for RK4 to follow this vehicle: its fastest mode has |s| = {fastest:.4g} 1/s "
+            f"and RK4 is stable only for |s| dt <= {RK4_STEP_LIMIT}; use --dt {RK4_STEP_LIMIT / fastest:.2g} or less",
+        )
     try:
         trajectory = simulate(vehicle, x0, args.t_end, args.dt, progress=not args.json and sys.stderr.isatty())
     except ValueError as exc:
@@ -632,9 +644,16 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
 
 def cmd_bench(args: argparse.Namespace) -> int:
-    from maglev_env.bench import run, table
+    from maglev_env.bench import accuracy_budget, accuracy_table, run, table
 
     _writable_file(args.out, "--out")
+    if args.accuracy:
+        log = (lambda text: None) if args.json else (lambda text: print(text, file=sys.stderr, flush=True))
+        document = accuracy_budget(log=log)
+        if args.out is not None:
+            write_text_atomic(args.out, to_json(document))
+        print(to_json(document) if args.json else accuracy_table(document))
+        return 0
     document = run(quick=args.quick, progress=True)
     if args.out is not None:
         write_text_atomic(args.out, to_json(document))
@@ -700,6 +719,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bench", help="steps/s, vector throughput, map speed, start-up, PPO share, beside Gymnasium's")
     p.add_argument("--quick", action="store_true", help="a smoke run in seconds (small N, few steps)")
+    p.add_argument(
+        "--accuracy",
+        action="store_true",
+        help="instead: the accuracy budget, each id's seeded episodes at 1-12 substeps against 100 (a few minutes)",
+    )
     p.add_argument("--json", action="store_true", help="print the figures as JSON instead of the table")
     p.add_argument("--out", type=Path, default=None, help="also write the JSON document to this file")
     p.set_defaults(func=cmd_bench)

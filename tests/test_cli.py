@@ -384,3 +384,18 @@ def test_parameter_message_from_the_errors_attributes_or_its_text():
     assert parameter_message(mass, "--mass") == "--mass -2 kg is out of range; allowed > 0 kg"
     outside = ParameterError("h0", "h0 = 0.1 m is outside the force map of x; allowed: [0.001, 0.08] m")
     assert parameter_message(outside, "--h0") == "h0 = 100 mm is outside the force map of x; allowed: [1, 80] mm"
+
+
+def test_simulate_refuses_a_step_rk4_cannot_follow_and_stability_shows_where_the_vehicle_rests():
+    proc = subprocess.run(
+        [sys.executable, "-m", "maglev_env.cli", "simulate", "--dt", "0.05", "--t-end", "2"],
+        capture_output=True,
+        text=True,
+    )
+    assert proc.returncode == 2 and "argument --dt: 0.05 s is too long for RK4" in proc.stderr
+    proc = subprocess.run(
+        [sys.executable, "-m", "maglev_env.cli", "stability", "--speed", "20", "--json"], capture_output=True, text=True
+    )
+    document = json.loads(proc.stdout)
+    assert document["equilibrium_gap_vertical_mm"][0] == pytest.approx(23.05, abs=0.01)  # sunk from 25 mm
+    assert document["equilibrium_gap_lateral_mm"] == [12.7, 12.7]

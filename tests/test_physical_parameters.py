@@ -46,18 +46,20 @@ def test_the_mass_is_fixed_at_the_reference_speed_and_the_equilibrium_moves(spee
 
 
 def test_a_speed_sweep_shows_the_speed_dependence_of_eds_stability():
-    speeds = [20.0, 30.0, 36.0, 40.0, 50.0]
+    speeds = [15.0, 20.0, 25.0, 36.0, 50.0]
     smap = stability_map(Vehicle3DOFParams(zeta=0.01), "speed", speeds)
     # At 36 m/s the paper's flutter (+2.20 1/s, the Maglev3DOF-v0 point) exactly as a single analysis gives it.
     single = analyse(build_vehicle_3dof(Vehicle3DOFParams(zeta=0.01)))[0]
-    assert smap.spectral_abscissa[2] == single.spectral_abscissa
+    assert smap.spectral_abscissa[3] == single.spectral_abscissa
+    # Slower, the vehicle sinks out of the model's flutter band (23.5-30.5 mm at 36 m/s) and is stable.
     assert list(smap.classification) == ["stable", "stable", "flutter", "flutter", "flutter"]
-    assert np.all(np.diff(smap.spectral_abscissa[2:]) > 0.5)  # faster -> higher -> deeper in the flutter band
-    np.testing.assert_array_equal(smap.mass, np.full(5, smap.mass[2]))
+    assert np.all(np.diff(smap.spectral_abscissa[2:]) > 0.1)  # faster: higher and more unstable
+    np.testing.assert_array_equal(smap.mass, np.full(5, smap.mass[3]))
     assert np.all(np.diff(smap.equilibrium_gaps[:, 0, 0]) > 0)
+    assert smap.equilibrium_gaps[1, 0, 0] < 23.5 * MM < smap.equilibrium_gaps[2, 0, 0]
     # Every point is a vehicle of its own; the map's rows are the single analyses.
     low = analyse(build_vehicle_3dof(Vehicle3DOFParams(zeta=0.01, speed=20.0)))[0]
-    assert smap.spectral_abscissa[0] == pytest.approx(low.spectral_abscissa, rel=1e-12)
+    assert smap.spectral_abscissa[1] == pytest.approx(low.spectral_abscissa, rel=1e-9)
 
 
 def test_the_sheet_changes_the_physics_and_the_reference_sheet_sets_the_mass():
@@ -88,7 +90,7 @@ def test_a_map_marks_points_without_an_equilibrium_and_stays_strict_json():
     assert document["spectral_abscissa"][0] is None
     assert document["mass_kg"] == [3.0, 3.0]
     with pytest.raises(
-        ParameterError, match=r"no equilibrium found for batch row 0 \(mass 3 kg, speed 3 m/s, force model"
+        ParameterError, match=r"no equilibrium found for batch row 0 \(mass 3 kg, given; running at 3 m/s; force model"
     ):
         find_equilibrium(build_vehicle_3dof(Vehicle3DOFParams(mass=3.0, speed=3.0)))
 
@@ -153,9 +155,20 @@ class NaNAboveFloor:
         return MagnetForces(np.where(hole, np.nan, f.lift), np.where(hole, np.nan, f.guidance), f.drag)
 
 
+def test_an_unheld_vehicle_is_named_with_its_mass_and_where_it_comes_from():
+    with pytest.raises(
+        ParameterError, match=r"mass 5.9\d* kg, fixed by its design gaps at 36 m/s; running at 2 m/s"
+    ) as caught:
+        find_equilibrium(build_vehicle_3dof(Vehicle3DOFParams(h0=5 * MM, speed=2.0)))
+    assert caught.value.field == "speed"
+
+
 def test_nan_forces_are_named_not_taken_for_an_equilibrium():
     with pytest.raises(ValueError, match=r"force model 'holey' gives non-finite accelerations .*h = \[25.0, 25.0\] mm"):
         find_equilibrium(build_vehicle_3dof(Vehicle3DOFParams(mass=0.3), NaNAboveFloor()))
+    # Met on the way: from 15 mm the light vehicle rises into the hole (the solver's fallback path).
+    with pytest.raises(ValueError, match=r"force model 'holey' gives non-finite accelerations .*h = \[2\d\.\d+"):
+        find_equilibrium(build_vehicle_3dof(Vehicle3DOFParams(h0=15 * MM, mass=0.3), NaNAboveFloor()))
     with pytest.raises(ParameterError, match="force model 'holey' gives a lift of nan N"):
         build_vehicle_3dof(Vehicle3DOFParams(), NaNAboveFloor())
 
@@ -184,3 +197,19 @@ def test_parameter_errors_carry_the_value_and_range_in_si():
         True,
         "m",
     )
+
+
+def test_two_designs_resting_at_the_same_gaps_are_the_same_vehicle():
+    """Same mass, same speed, same equilibrium: the design gap h0 (only the origin of the coordinates and
+    the reference of the force model's anchored terms) must not change the eigenvalues."""
+    reports = []
+    for h0 in (25 * MM, 21.3 * MM, 15 * MM):
+        vehicle = build_vehicle_3dof(Vehicle3DOFParams(h0=h0, speed=23.08, mass=0.30317, zeta=0.01))
+        x_eq = find_equilibrium(vehicle)
+        reports.append((vehicle.gaps(x_eq)[0][0, 0], analyse(vehicle, x_eq)[0]))
+    for gap, report in reports[1:]:
+        assert gap == pytest.approx(reports[0][0], abs=1e-12)
+        np.testing.assert_allclose(
+            np.sort_complex(report.eigenvalues), np.sort_complex(reports[0][1].eigenvalues), rtol=1e-7, atol=1e-7
+        )
+    assert reports[0][1].classification == "flutter"  # (23.6 mm: inside the model's flutter band)

@@ -84,11 +84,30 @@ def _gap_text(system: BatchedSystem, state: Array) -> str:
     return f" at gaps h = {np.round(h[0] * 1e3, 4).tolist()} mm, g = {np.round(g[0] * 1e3, 4).tolist()} mm"
 
 
-def _non_finite_error(system: BatchedSystem, x: Array, row: int) -> ValueError:
+def _non_finite_error(system: BatchedSystem, x: Array, row: int, row_name: int | None = None) -> ValueError:
+    """``x[row]`` is a state of batch row ``row_name`` (default ``row``) with non-finite accelerations."""
+    name = row if row_name is None else row_name
     return ValueError(
-        f"force model {_describe_model(system)} gives non-finite accelerations for batch row {row}"
-        f"{_gap_text(system.select([row]), x[row])}: the forces there are NaN or infinite, so no equilibrium "
+        f"force model {_describe_model(system)} gives non-finite accelerations for batch row {name}"
+        f"{_gap_text(system.select([name]), x[row])}: the forces there are NaN or infinite, so no equilibrium "
         "can be found; check the force table (NaN entries) and the model's terms"
+    )
+
+
+def _no_equilibrium_error(system: BatchedSystem, row: int) -> ParameterError:
+    """Which vehicle cannot be held, with its mass and where it comes from (``field``: the parameter to change)."""
+    vehicle = getattr(system, "vehicle", system)
+    params, mass = getattr(vehicle, "params", None), getattr(vehicle, "mass", None)
+    model = _describe_model(system)
+    if not params or mass is None:
+        return ParameterError("mass", f"no equilibrium found for batch row {row} (force model {model})")
+    p = params[row]
+    origin = "given" if p.mass is not None else f"fixed by its design gaps at {p.reference_speed:g} m/s"
+    field = "mass" if p.mass is not None or p.speed == p.reference_speed else "speed"
+    return ParameterError(
+        field,
+        f"no equilibrium found for batch row {row} (mass {mass[row, 0]:.6g} kg, {origin}; running at "
+        f"{p.speed:g} m/s; force model {model}): the lift cannot hold it within the force map's gaps",
     )
 
 
@@ -131,10 +150,14 @@ def find_equilibrium(system: BatchedSystem, x_guess: Array | None = None, *, mis
         from scipy.optimize import root  # (the fallback only: importing scipy.optimize costs ~0.2 s at every start)
 
         row = system.select([i])
+        non_finite: list[Array] = []  # the first state met whose accelerations are not finite
 
-        def accelerations(q: Array, row: BatchedSystem = row) -> Array:
+        def accelerations(q: Array, row: BatchedSystem = row, seen: list = non_finite) -> Array:
             state = np.concatenate([q, np.zeros(nq)])[np.newaxis]
-            return row.rhs(state)[0, nq:]
+            out = row.rhs(state)[0, nq:]
+            if not seen and np.isfinite(q).all() and not np.isfinite(out).all():
+                seen.append(state[0])
+            return out
 
         def badness(q: Array, row: BatchedSystem = row) -> float:
             """Largest acceleration, infinite outside the force map or where it is not finite."""
@@ -161,18 +184,12 @@ def find_equilibrium(system: BatchedSystem, x_guess: Array | None = None, *, mis
                     )
             best = min(candidates, key=badness)
         if badness(best) > ACCEPT_TOL:
+            if non_finite:  # (NaN forces on the way: a defect of the model, not a missing equilibrium)
+                raise _non_finite_error(system, np.array(non_finite), 0, row_name=i)
             if missing == "nan":
                 failed[i] = True
                 continue
-            vehicle = getattr(system, "vehicle", system)
-            params = getattr(vehicle, "params", None)
-            mass = getattr(vehicle, "mass", None)
-            what = f"mass {mass[i, 0]:.6g} kg, speed {params[i].speed:g} m/s, " if params and mass is not None else ""
-            raise ParameterError(
-                "mass",
-                f"no equilibrium found for batch row {i} ({what}force model {_describe_model(system)}): the force "
-                "map cannot hold this vehicle within its gap range (too heavy or too light)",
-            )
+            raise _no_equilibrium_error(system, i)
         x[i, :nq] = best
     x[failed] = np.nan
     return x

@@ -82,6 +82,45 @@ def reference_conditions(
     )
 
 
+def anchor_at_equilibrium(vehicle: RigidVehicle, moved: Array) -> RigidVehicle:
+    """The vehicle with the force conditions of the ``moved`` rows (``(N,)`` bool: whose equilibrium may
+    differ from the design position) rebuilt about the gaps at their equilibrium: the terms written about a
+    reference gap (the circulatory cross-stiffness, evaluated and anchored there) then act about the point
+    the vehicle actually rests at, so two designs resting at the same gaps with the same mass are the same
+    vehicle. The vertical equilibrium does not depend on that anchor (by symmetry the anchored terms add no
+    net heave force there), so one equilibrium solve suffices. Rows without an equilibrium keep the design
+    anchor (their maps mark them)."""
+    from maglev_env.diagnostics.equilibrium import find_equilibrium
+
+    rows = np.flatnonzero(moved)
+    if rows.size == 0:
+        return vehicle
+    subset = vehicle.select(rows)
+    x_eq = find_equilibrium(subset, missing="nan")
+    found = np.isfinite(x_eq).all(axis=1)
+    if not found.any():
+        return vehicle
+    h, g, _, _ = subset.select(np.flatnonzero(found)).gaps(x_eq[found])
+    h_ref, g_ref = vehicle.conditions.h_ref.copy(), vehicle.conditions.g_ref.copy()
+    h_ref[rows[found], 0], g_ref[rows[found], 0] = h.mean(axis=1), g.mean(axis=1)
+    conditions = force_conditions(vehicle.force_model, vehicle.params, h_ref, g_ref)
+    return dataclasses.replace(vehicle, conditions=conditions)
+
+
+def moved_rows(rows: Sequence[CommonParams]) -> Array:
+    """``(N,)`` True where the equilibrium may lie off the design position: a given mass, or running
+    conditions other than the reference ones."""
+    return np.array(
+        [
+            p.mass is not None
+            or p.speed != p.reference_speed
+            or p.sheet_conductivity != p.reference_sheet_conductivity
+            or p.sheet_thickness != p.reference_sheet_thickness
+            for p in rows
+        ]
+    )
+
+
 def equilibrium_mass(
     model: ForceModel,
     rows: Sequence[CommonParams],

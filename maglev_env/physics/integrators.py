@@ -36,6 +36,11 @@ def rk4_step_varying(f: Callable[[Array, int], Array], x: Array, dt: float) -> A
 INTEGRATORS: dict[str, Callable[[Dynamics, Array, Array | None, float], Array]] = {"rk4": rk4_step}
 
 
+RK4_STEP_LIMIT = 2.5
+"""Largest |s| dt accepted for a linear mode s: RK4's stability region reaches |s| dt = 2.78 on the negative
+real axis and 2.83 on the imaginary axis, so a mode faster than this makes the stepped motion blow up
+whatever the vehicle does (the registered envs resolve the vehicles' fastest modes with |s| dt below 0.25)."""
+
 MAX_STEPS = 10_000_000
 """Longest fixed-step run :func:`simulate` accepts."""
 MAX_RECORDED = 200_000_000

@@ -43,6 +43,7 @@ from maglev_env.forces.registry import resolve_force_model
 from maglev_env.params import Vehicle3DOFParams
 from maglev_env.physics.common import (
     RigidVehicle,
+    anchor_at_equilibrium,
     as_params_tuple,
     check_design_gaps,
     check_magnet,
@@ -51,6 +52,7 @@ from maglev_env.physics.common import (
     force_conditions,
     kernel_rows,
     magnet_loads_row,
+    moved_rows,
     offset_gaps,
     structural_damping,
     zero_rows,
@@ -288,7 +290,8 @@ def build_vehicle_3dof(
     The mass is 2 F_L(h0, g0) / g at the reference speed and sheet unless given
     (:class:`~maglev_env.params.CommonParams`); at those conditions the equilibrium is x = 0 exactly, by
     symmetry. At other running conditions, or with a given mass, the equilibrium heave is found by root
-    finding and the damping uses the stiffness there.
+    finding; the force model's terms written about a reference gap (the circulatory cross-stiffness) are
+    anchored at the gaps there, and the damping uses the stiffness there.
     """
     rows = as_params_tuple(params if params is not None else Vehicle3DOFParams(), Vehicle3DOFParams)
     model = resolve_force_model(force_model)
@@ -310,5 +313,6 @@ def build_vehicle_3dof(
         gravity=column(rows, "gravity"),
         damping=np.zeros((len(rows), 3)),
     )
+    vehicle = anchor_at_equilibrium(vehicle, moved_rows(rows))
     damping = structural_damping(vehicle, column(rows, "zeta"), missing=missing_equilibrium)
     return dataclasses.replace(vehicle, damping=damping)

@@ -52,6 +52,7 @@ from maglev_env.forces.registry import resolve_force_model
 from maglev_env.params import Vehicle5DOFParams
 from maglev_env.physics.common import (
     RigidVehicle,
+    anchor_at_equilibrium,
     as_params_tuple,
     check_design_gaps,
     check_magnet,
@@ -60,6 +61,7 @@ from maglev_env.physics.common import (
     force_conditions,
     kernel_rows,
     magnet_loads_row,
+    moved_rows,
     offset_gaps,
     structural_damping,
     zero_rows,
@@ -404,7 +406,8 @@ def build_vehicle_5dof(
 
     The mass is 4 F_L(z0, y0) / g at the reference speed and sheet unless given
     (:class:`~maglev_env.params.CommonParams`). Drag below the c.g. (z_c > 0) pitches the vehicle, so the
-    equilibrium is found by root finding (:func:`maglev_env.diagnostics.find_equilibrium`).
+    equilibrium is found by root finding (:func:`maglev_env.diagnostics.find_equilibrium`); off the
+    reference conditions the force model's reference gaps are the equilibrium's (as for the 3-DOF vehicle).
     """
     rows = as_params_tuple(params if params is not None else Vehicle5DOFParams(), Vehicle5DOFParams)
     model = resolve_force_model(force_model)
@@ -430,5 +433,6 @@ def build_vehicle_5dof(
         gravity=column(rows, "gravity"),
         damping=np.zeros((len(rows), 5)),
     )
+    vehicle = anchor_at_equilibrium(vehicle, moved_rows(rows))
     damping = structural_damping(vehicle, column(rows, "zeta"), missing=missing_equilibrium)
     return dataclasses.replace(vehicle, damping=damping)
