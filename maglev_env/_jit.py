@@ -12,6 +12,7 @@ numba's compiler lock, held at the fork, would stay held in the child, whose fir
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import itertools
 import os
@@ -117,6 +118,16 @@ def row_kernel(function: Callable[..., Any]) -> Callable[..., Any]:
         return _compile(function, _nrt=False)
     except (KeyError, TypeError):  # pragma: no cover - numba without the _nrt option
         return _compile(function)
+
+
+def bound_call(dispatcher: Any, *args: Any) -> Callable[[], Any]:
+    """``dispatcher(*args)`` as a call of no arguments that skips numba's per-call dispatch: the compiled
+    entry point for exactly these argument types (from the disk cache, or compiled once), with the arguments
+    bound. Resolving the types of nested tuples of arrays costs numba ~10-30 us a call, more than a small
+    batch's arithmetic; the entry point only unboxes them. For arguments that stay the same objects (arrays
+    updated in place): a changed argument needs a new bound call."""
+    entry = dispatcher.compile(tuple(numba.typeof(a) for a in args))
+    return functools.partial(entry, *args)
 
 
 def threads() -> int:

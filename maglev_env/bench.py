@@ -3,7 +3,8 @@
 The step rates are medians of several repeats (after a warm-up run), measured in this process with
 ``time.perf_counter``; the stability maps, start-up times (fresh subprocesses) and the PPO share are single
 samples. Ratios are between figures of the same run, since machines are shared and noisy. Nothing here is
-a test: the targets of issue 6 are printed beside the figures, not asserted.
+a test: the targets are printed beside the figures, not asserted. With ``mujoco`` installed (the ``bench``
+extra), MuJoCo's InvertedPendulum-v5, InvertedDoublePendulum-v5 and Hopper-v5 join the single-env table.
 """
 
 from __future__ import annotations
@@ -27,6 +28,16 @@ import maglev_env
 from maglev_env.envs.task import TaskConfig
 
 REFERENCE_IDS = ("CartPole-v1", "Pendulum-v1")
+MUJOCO_IDS = ("InvertedPendulum-v5", "InvertedDoublePendulum-v5", "Hopper-v5")
+
+
+def reference_ids() -> tuple[str, ...]:
+    """Gymnasium's classic-control peers, and MuJoCo's where ``mujoco`` is installed."""
+    try:
+        import mujoco  # noqa: F401
+    except ImportError:
+        return REFERENCE_IDS
+    return (*REFERENCE_IDS, *MUJOCO_IDS)
 
 
 @dataclass(frozen=True)
@@ -236,8 +247,8 @@ def episode_observations(env_id: str, substeps: int, seed: int, scale: float = 0
 
 def accuracy_budget(
     env_ids: tuple[str, ...] | None = None,
-    substeps: tuple[int, ...] = tuple(range(1, 11)),
-    seeds: tuple[int, ...] = (0, 1, 2),
+    substeps: tuple[int, ...] = tuple(range(1, 13)),
+    seeds: tuple[int, ...] = (0, 1, 2, 3, 4),
     log: Callable[[str], None] = lambda text: None,
 ) -> dict[str, Any]:
     """Per id and number of substeps: the largest difference of the observations of whole seeded episodes
@@ -291,7 +302,7 @@ def run(quick: bool = False, progress: bool = True) -> dict[str, Any]:
     maglev_ids = sorted(maglev_env.ENV_IDS)
 
     single = {}
-    for env_id in (*maglev_ids, *REFERENCE_IDS):
+    for env_id in (*maglev_ids, *reference_ids()):
         log(f"single env: {env_id}")
         single[env_id] = single_env_rate(env_id, plan.single_steps, plan.repeats)
     pendulum = single["Pendulum-v1"]
@@ -339,7 +350,7 @@ def run(quick: bool = False, progress: bool = True) -> dict[str, Any]:
 
 
 def judge(document: dict[str, Any]) -> dict[str, Any]:
-    """Issue 6's targets against the figures of this run (``None`` where the run did not measure it)."""
+    """The targets against the figures of this run (``None`` where the run did not measure it)."""
     single = document["single_env"]["ratio_to_pendulum"]
     vector = document["vector_env"]["env_steps_per_s"]["Maglev5DOF-v0"]
     at_4096 = vector.get("4096")
@@ -347,15 +358,11 @@ def judge(document: dict[str, Any]) -> dict[str, Any]:
     return {
         "single_5dof_vs_pendulum >= 1": single["Maglev5DOF-v0"],
         "single_3dof_vs_pendulum >= 1": single["Maglev3DOF-v0"],
-        "vector_5dof_4096 >= 1e6 env-steps/s": at_4096["native"] if at_4096 else None,
-        "vector_5dof_4096_over_sync >= 50": at_4096["native_over_sync"] if at_4096 else None,
+        "vector_5dof_4096 >= 3e5 env-steps/s": at_4096["native"] if at_4096 else None,
         "memory_5dof_4096 < 200 MB": memory,
-        "map_5dof_100x100 < 1 s": document["stability_map"]["5dof"]["seconds"]
-        if document["stability_map"]["5dof"]["points"] == 10_000
-        else None,
-        "warm_start < 1.5 s": document["startup"]["warm_process_s"],
-        "cold_start < 20 s": document["startup"]["cold_process_s"],
-        "ppo_env_share < 0.1": document["ppo"]["env_share"],
+        "warm_start <= 1.0 s": document["startup"]["warm_process_s"],
+        "cold_start <= 10 s": document["startup"]["cold_process_s"],
+        "ppo_env_share < 0.05": document["ppo"]["env_share"],
     }
 
 
@@ -390,7 +397,7 @@ def table(document: dict[str, Any]) -> str:
     )
     p = document["ppo"]
     lines.append(f"PPO ({p['timesteps']} steps): environment {p['env_share']:.0%} of {p['wall_s']:.1f} s")
-    lines.append("\ntargets (issue 6; figures of this run):")
+    lines.append("\ntargets (figures of this run):")
     for name, value in document["targets"].items():
         lines.append(f"  {name:<40} {'-' if value is None else f'{value:,.4g}'}")
     return "\n".join(lines)

@@ -51,9 +51,24 @@ def test_judge_and_table_report_every_target():
     }
     targets = bench.judge(document)
     assert targets["single_5dof_vs_pendulum >= 1"] == 0.1
-    assert targets["vector_5dof_4096 >= 1e6 env-steps/s"] == 5e4
-    assert targets["map_5dof_100x100 < 1 s"] == 2.0
-    assert targets["ppo_env_share < 0.1"] == 0.5
+    assert targets["vector_5dof_4096 >= 3e5 env-steps/s"] == 5e4
+    assert targets["warm_start <= 1.0 s"] == 2.0 and targets["cold_start <= 10 s"] == 3.0
+    assert targets["ppo_env_share < 0.05"] == 0.5
     document["targets"] = targets
     text = bench.table(document)
     assert "Maglev5DOF-v0" in text and "ppo_env_share" in text
+
+
+def test_the_accuracy_budget_holds_at_the_registered_substeps():
+    """The registered substeps of an id keep its seeded episodes within the budget of the 100-substep
+    reference, and fewer substeps are worse (the measurement the defaults were chosen by; one id and seed
+    here: the whole table takes minutes)."""
+    from maglev_env.bench import ACCURACY_BUDGET, accuracy_budget
+
+    env_id = "Maglev3DOFDivergence-v0"
+    document = accuracy_budget((env_id,), substeps=(1, 2, 4), seeds=(0,))
+    row = document["ids"][env_id]
+    errors = [row["error"][str(n)] for n in (1, 2, 4)]
+    assert row["default_substeps"] == 2 and row["fewest_within_budget"] == 2
+    assert errors[0] > ACCURACY_BUDGET >= errors[1] > errors[2] > 0.0
+    assert errors[1] / errors[2] > 8.0  # (fourth order: 16 in the asymptotic range)

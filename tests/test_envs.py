@@ -224,18 +224,10 @@ def test_each_coordinate_is_scaled_by_the_gap_it_closes():
 
 
 def test_compiled_observation_envelope_and_reward_equal_their_numpy_formulas():
-    """The compiled task functions (issue 6) against the numpy expressions they replaced: the observation to
-    the bit (the same float64 arithmetic, then float32), clipping, NaN left NaN, the envelope judged on the
-    float32 observation, and the reward terms (summation order aside)."""
-    from maglev_env.envs.task import (
-        OBSERVATION_BOUND,
-        REWARD_TERMS,
-        Scales,
-        TaskConfig,
-        observe,
-        observe_and_judge,
-        reward_terms,
-    )
+    """The compiled observation against the numpy expressions: to the bit (the same float64 arithmetic, then
+    float32), clipping, NaN left NaN, the envelope judged on the float32 observation (the env's step computes
+    them in the same way; tests/test_stepping.py holds it to these functions)."""
+    from maglev_env.envs.task import OBSERVATION_BOUND, Scales, observe, observe_and_judge
 
     rng = np.random.default_rng(5)
     n, nq = 64, 5
@@ -257,18 +249,3 @@ def test_compiled_observation_envelope_and_reward_equal_their_numpy_formulas():
     with np.errstate(invalid="ignore"):
         np.testing.assert_array_equal(outside, np.abs(expected[:, :nq]).max(axis=1) > envelope)
     assert outside[6] and not outside[5]  # just past the envelope in float32; a NaN displacement: not judged
-
-    config = TaskConfig(weight_displacement=1.5, weight_velocity=0.25, weight_control=0.125, failure_penalty=7.0)
-    action = rng.uniform(-1.0, 1.0, (n, 8))
-    failure = rng.integers(0, 5, n)
-    squares = np.square(expected, dtype=np.float64)
-    reference = {
-        "displacement": -1.5 * squares[:, :nq].sum(axis=1),
-        "velocity": -0.25 * squares[:, nq:].sum(axis=1),
-        "control": -0.125 * np.square(action).sum(axis=1),
-        "failure": np.where(failure > 0, -7.0, 0.0),
-    }
-    terms = reward_terms(expected, action, failure, config)
-    assert tuple(terms) == REWARD_TERMS
-    for name in REWARD_TERMS:
-        np.testing.assert_allclose(terms[name], reference[name], rtol=1e-15, atol=0.0)

@@ -374,3 +374,59 @@ def test_the_agent_step_is_fourth_order_with_the_actuators_moving(vehicle, actio
     errors = {n: np.abs(_agent_steps(vehicle, n, action_mode) - reference).max() for n in (4, 8, 16)}
     assert errors[4] / errors[8] >= 12.0, errors
     assert errors[8] / errors[16] >= 12.0, errors
+
+
+@pytest.mark.parametrize(
+    ("vehicle", "kwargs"),
+    [
+        ("3dof", {"observation_noise": 0.01, "observation_delay": 2, "irregularity": 3e-4}),
+        ("5dof", {"action_mode": "generalized", "observation_noise": 0.02, "actuator_lag": 0.0}),
+        ("5dof", {"observation_delay": 1, "weight_control": 0.3, "failure_penalty": 7.0}),
+    ],
+)
+def test_the_env_step_is_the_agent_step_observation_reward_noise_and_delay_composed(vehicle, kwargs):
+    """MaglevEnv.step runs one compiled call (clip, physics, observation, envelope, reward, noise, delay);
+    here the same step is composed from its parts: numpy clipping, TaskBatch.advance (the physics and the
+    observation), the reward's formula, the noise from a copy of the env's generator and a delay line."""
+    import copy
+
+    from maglev_env.envs.maglev import MaglevEnv
+    from maglev_env.envs.task import OBSERVATION_BOUND
+
+    env = MaglevEnv(vehicle=vehicle, **kwargs)
+    env.reset(seed=4)
+    task, config, nq = env.task, env.config, env.vehicle.nq
+    x, force, phases = env.state[np.newaxis], np.zeros((1, task.nu)), env._phases.copy()
+    rng, steps_done = copy.deepcopy(env.np_random), 0
+    line = [env._buffers.delay[0, d].copy() for d in range(config.observation_delay + 1)]
+    actions = np.random.default_rng(8).uniform(-1.4, 1.4, (40, task.nu))  # (beyond [-1, 1]: clipped)
+    for action in actions:
+        clipped = np.clip(action, -1.0, 1.0)[np.newaxis]
+        expected = task.advance(x, force, clipped, np.array([steps_done * config.physics_dt]), phases)
+        seen = expected.observation.astype(np.float64)
+        terms = [
+            -config.weight_displacement * np.sum(seen[0, :nq] ** 2),
+            -config.weight_velocity * np.sum(seen[0, nq:] ** 2),
+            -config.weight_control * np.sum(clipped**2),
+            -config.failure_penalty if expected.failure[0] else 0.0,
+        ]
+        delivered = expected.observation[0]
+        if config.observation_noise:
+            noise = rng.normal(0.0, config.observation_noise, (1, 2 * nq))[0]
+            delivered = np.clip(delivered + noise, -OBSERVATION_BOUND, OBSERVATION_BOUND).astype(np.float32)
+        line = [*line[1:], delivered]
+
+        observation, reward, terminated, _, info = env.step(action)
+        np.testing.assert_array_equal(env.state, expected.x[0])
+        np.testing.assert_array_equal(observation, line[0])
+        np.testing.assert_allclose(
+            [info[f"reward/{k}"] for k in ("displacement", "velocity", "control", "failure")],
+            terms,
+            rtol=1e-14,
+            atol=0.0,
+        )
+        assert reward == pytest.approx(sum(terms), rel=1e-14)
+        assert terminated == bool(expected.failure[0])
+        x, force, steps_done = expected.x, expected.force, steps_done + int(expected.substeps[0])
+        if terminated:
+            break

@@ -8,22 +8,33 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import itertools
 from collections.abc import Sequence
 from typing import Any, NamedTuple
 
 import numpy as np
 
+from maglev_env._jit import bound_call, on_all_cores, threads
 from maglev_env.diagnostics.equilibrium import find_equilibrium
 from maglev_env.diagnostics.linearize import stiffness_matrix
 from maglev_env.diagnostics.stability import analyse
-from maglev_env.envs.task import TaskConfig, observe, observe_and_judge, task_scales
+from maglev_env.envs.task import (
+    OBSERVATION_BOUND,
+    StepBuffers,
+    TaskArrays,
+    TaskConfig,
+    observe,
+    observe_and_judge,
+    task_scales,
+    task_step_kernel,
+)
 from maglev_env.forces.base import Array
 from maglev_env.params import CommonParams, ParameterError, Vehicle3DOFParams, Vehicle5DOFParams
 from maglev_env.physics.actuators import lag_coefficients, lag_stage_forces
-from maglev_env.physics.common import ActuatedVehicle
+from maglev_env.physics.common import ActuatedVehicle, KernelVehicle
 from maglev_env.physics.guideway import IRREGULARITY_WAVELENGTHS, irregularity_amplitudes, irregularity_offsets
-from maglev_env.physics.integrators import rk4_step_varying
-from maglev_env.physics.stepping import Disturbance, advance_in_place
+from maglev_env.physics.integrators import RK4_STEP_LIMIT, rk4_step_varying
+from maglev_env.physics.stepping import PARALLEL_ROWS, Disturbance, advance_in_place
 from maglev_env.physics.vehicle_3dof import DEFAULT_PRESET_3DOF, build_vehicle_3dof
 from maglev_env.physics.vehicle_5dof import DEFAULT_PRESET_5DOF, build_vehicle_5dof
 
@@ -100,12 +111,6 @@ def draw_params(rng: np.random.Generator, base: CommonParams, spec: dict[str, tu
     return dataclasses.replace(base, **{name: float(rng.uniform(lo, hi)) for name, (lo, hi) in spec.items()})
 
 
-RK4_STEP_LIMIT = 2.5
-"""Largest |s| dt accepted: RK4's stability region reaches |s| dt = 2.78 on the negative real axis and 2.83
-on the imaginary axis, so a mode faster than this makes the stepped motion blow up whatever the vehicle
-does (the default step resolves the vehicles' fastest modes with |s| dt below 0.1)."""
-
-
 def check_step_resolves(reports: Sequence[Any], params: Sequence[CommonParams], config: TaskConfig) -> None:
     """Refuse a physics step the integrator cannot follow: ``ParameterError`` naming the fastest linear mode
     of the operating point (a 0.5 s step, or a vehicle of a milligram with modes at 10^6 1/s)."""
@@ -172,6 +177,20 @@ class TaskBatch:
         self.n = n
         self._set_magnet_positions()
         self.irregularity_amplitudes = irregularity_amplitudes(config.irregularity)
+        self._refresh_step_data()
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Without the bound compiled call (it holds a compiled entry point, which does not pickle or copy);
+        a copy binds its own at its first step."""
+        state = self.__dict__.copy()
+        state["_bound_step"] = None
+        return state
+
+    def _refresh_step_data(self) -> None:
+        """The compiled task step's constants, rebuilt whenever rows change."""
+        self._task_arrays = self.task_arrays()
+        self._bound_step: tuple | None = None
+        self._flat_phases = np.empty((self.n, 2, 2, 0))  # a flat guideway: a profile of no components
 
     def operating_points(self, randomized: Sequence[str] = ()) -> dict[str, Array]:
         """What ``info`` carries at a reset, one row per env: ``mass`` (kg), the equilibrium gaps of every
@@ -220,6 +239,7 @@ class TaskBatch:
         displacement[rows], velocity[rows] = fresh.scales.displacement, fresh.scales.velocity
         self.scales = type(self.scales)(displacement, velocity)
         self._set_magnet_positions()
+        self._refresh_step_data()
 
     ROW_FIELDS = ("x_eq", "equilibrium_gaps", "classification", "spectral_abscissa", "force_scale", "magnet_x", "speed")
 
@@ -234,6 +254,7 @@ class TaskBatch:
             setattr(out, name, getattr(self, name)[index])
         out.scales = type(self.scales)(self.scales.displacement[index], self.scales.velocity[index])
         out.n = index.size
+        out._refresh_step_data()
         return out
 
     def _arms(self, p: CommonParams) -> list[float]:
@@ -248,6 +269,85 @@ class TaskBatch:
     def _expected_shapes(self) -> tuple[tuple[int, ...], ...]:
         """Shapes of a step's state, actuator forces, actions and times for this batch."""
         return (self.n, self.vehicle.nx), (self.n, self.nu), (self.n, self.nu), (self.n,)
+
+    def task_arrays(self) -> TaskArrays:
+        """This batch's task constants in the layout of the compiled task step."""
+        c = self.config
+        return TaskArrays(
+            np.ascontiguousarray(self.x_eq, dtype=float),
+            np.ascontiguousarray(self.scales.displacement, dtype=float),
+            np.ascontiguousarray(self.scales.velocity, dtype=float),
+            np.ascontiguousarray(self.force_scale, dtype=float),
+            np.array([c.weight_displacement, c.weight_velocity, c.weight_control, c.failure_penalty]),
+            np.array([OBSERVATION_BOUND, c.envelope]),
+        )
+
+    def step(self, buffers: StepBuffers, active: Array, phases: Array) -> int:
+        """One agent step of the ``active`` rows of an episode batch, in one compiled call per block of rows
+        (:func:`~maglev_env.envs.task.task_step_kernel`: actions in ``buffers.action``, results in place).
+        ``phases (N, 2, 2, K)``: each row's guideway profile. Returns -1, or the first row whose action is not
+        finite (nothing stepped). Registered force models only (``vehicle.compiled``).
+
+        The call is bound to these very arrays (:func:`~maglev_env._jit.bound_call`): keep passing the same
+        ``buffers``, ``active`` and ``phases`` objects, updated in place, for the fast path."""
+        key = (buffers, active, phases)
+        cached = self._bound_step
+        if cached is None or any(a is not b for a, b in zip(cached[0], key, strict=True)):
+            blocks = [(0, self.n)]
+            if self.n >= PARALLEL_ROWS:
+                workers = min(threads(), self.n)
+                bounds = [self.n * i // workers for i in range(workers + 1)]
+                blocks = list(itertools.pairwise(bounds))
+            calls = [
+                bound_call(task_step_kernel, *self._step_arguments(buffers, active, phases, a, b)) for a, b in blocks
+            ]
+            cached = self._bound_step = (key, calls)
+        calls = cached[1]
+        if len(calls) == 1:
+            return int(calls[0]())
+        finite = np.isfinite(buffers.action).all(axis=1) | ~active  # (blocks step independently: check first)
+        if not finite.all():
+            return int(np.flatnonzero(~finite)[0])
+        on_all_cores(lambda a, b: calls[a](), len(calls), 2)
+        return -1
+
+    def _step_arguments(self, buffers: StepBuffers, active: Array, phases: Array, a: int, b: int) -> tuple:
+        """The task step kernel's arguments for rows ``a:b`` (views: the kernel updates the buffers in place)."""
+        config, vehicle = self.config, self.vehicle
+        disturbed = config.irregularity > 0.0
+        scheme = (
+            vehicle.kernel_kind,
+            vehicle.nq,
+            config.action_mode == "per_magnet",
+            config.physics_dt,
+            config.substeps,
+            lag_coefficients(config.physics_dt, config.actuator_lag),
+        )
+        disturbance = Disturbance(
+            (phases if disturbed else self._flat_phases)[a:b],
+            self.irregularity_amplitudes if disturbed else np.empty(0),
+            self.speed[a:b],
+            self.magnet_x[a:b],
+            self.magnet_side,
+        )
+        physics = (
+            KernelVehicle(*(v[a:b] for v in vehicle.kernel_vehicle)),
+            vehicle.kernel_model(),
+            vehicle.kernel_conditions[a:b],
+            vehicle.gap_limits,
+            disturbance,
+        )
+        t = self._task_arrays
+        task = t._replace(
+            x_eq=t.x_eq[a:b], displacement=t.displacement[a:b], velocity=t.velocity[a:b], force_scale=t.force_scale[a:b]
+        )
+        rows = StepBuffers(
+            *(
+                v[:, a:b] if name == "terms" else v if name == "noise" and len(v) == 0 else v[a:b]
+                for name, v in zip(StepBuffers._fields, buffers, strict=True)
+            )
+        )
+        return scheme, physics, task, active[a:b], rows
 
     def advance(
         self, x: Array, force: Array, action: Array, time: Array | None = None, phases: Array | None = None

@@ -17,7 +17,7 @@ from maglev_env.envs.core import (
     split_kwargs,
     validate_randomization,
 )
-from maglev_env.envs.task import OBSERVATION_BOUND, REWARD_TERMS, DelayLine, reward_array
+from maglev_env.envs.task import OBSERVATION_BOUND, REWARD_TERMS, step_buffers
 
 REWARD_KEYS = tuple(f"reward/{name}" for name in REWARD_TERMS)
 
@@ -143,10 +143,9 @@ class MaglevEnv(gym.Env):
         self.action_space = spaces.Box(-1.0, 1.0, (self.task.nu,), np.float32)
         self.observation_space = spaces.Box(-OBSERVATION_BOUND, OBSERVATION_BOUND, (2 * nq,), np.float32)
         self.render_mode = render_mode
-        self._x = self.x_eq.copy()
-        self._force = np.zeros((1, self.task.nu))
-        self._delay = DelayLine(1, 2 * nq, config.observation_delay)
-        self._substeps_done = 0
+        noisy = config.observation_noise > 0.0
+        self._buffers = step_buffers(self.x_eq, self.task.nu, nq, config.observation_delay, noisy=noisy)
+        self._active = np.ones(1, dtype=bool)
         self._phases = np.zeros((1, 2, 2, 12))
         self._renderer = None
         self._was_reset = False
@@ -165,22 +164,26 @@ class MaglevEnv(gym.Env):
             self._renderer.params = params
 
     @property
+    def _x(self) -> np.ndarray:
+        """The true state ``(1, n_state)`` (the step's buffer, updated in place)."""
+        return self._buffers.x
+
+    @property
     def state(self) -> np.ndarray:
         """The true physical state ``(n_state,)`` (SI; the equilibrium is ``x_eq[0]``), a copy."""
-        return self._x[0].copy()
+        return self._buffers.x[0].copy()
 
-    def _observation(self, observed: np.ndarray | None = None) -> np.ndarray:
-        """What the agent sees of the true ``observed`` (default: observe the current state): with sensor
-        noise and latency."""
-        observed = self.task.observe(self._x) if observed is None else observed
-        if self.config.observation_noise > 0.0:
-            noise = self.np_random.normal(0.0, self.config.observation_noise, observed.shape)
-            observed = np.clip(observed + noise, -OBSERVATION_BOUND, OBSERVATION_BOUND).astype(np.float32)
-        return self._delay.push(observed)[0]
+    def _draw_noise(self) -> np.ndarray:
+        """This step's sensor noise, drawn from the env's generator into the buffer ``(1, 2 nq)`` (which is
+        ``(0, 2 nq)``, and left alone, without noise)."""
+        noise = self._buffers.noise
+        if len(noise):
+            noise[:] = self.np_random.normal(0.0, self.config.observation_noise, noise.shape)
+        return noise
 
     def _info(self, failure: str | None = None, terms: list[float] | None = None) -> dict[str, Any]:
         """``terms``: the reward's terms in :data:`~maglev_env.envs.task.REWARD_TERMS` order."""
-        time = self._substeps_done * self.config.physics_dt
+        time = int(self._buffers.steps_done[0]) * self.config.physics_dt
         info: dict[str, Any] = {"time": time, "failure": failure, **self.open_loop}
         if terms is not None:
             info.update(zip(REWARD_KEYS, terms, strict=True))
@@ -193,16 +196,21 @@ class MaglevEnv(gym.Env):
         x = self.x_eq + initial_offset(self.np_random, self.task, 0, options)[np.newaxis]
         if self.vehicle.gap_events(x)[0] > 0:
             raise ValueError("the initial state closes a gap or leaves the force map; use a smaller offset")
-        self._x = x
+        buffers = self._buffers
+        buffers.x[:] = x
         self._was_reset = True
-        self._phases = self.task.draw_irregularity(self.np_random)[np.newaxis]
-        self._force = np.zeros((1, self.task.nu))
-        self._substeps_done = 0
-        self._delay.fill(self.task.observe(self._x))
+        self._phases[0] = self.task.draw_irregularity(self.np_random)
+        buffers.force[:] = 0.0
+        buffers.steps_done[:] = 0
+        observed = self.task.observe(x)
+        buffers.delay[:] = observed[:, np.newaxis]
+        noise = self._draw_noise()
+        if len(noise):
+            buffers.delay[:, -1] = np.clip(observed + noise, -OBSERVATION_BOUND, OBSERVATION_BOUND)
         self._trace = []
         self._record()
         point = {k: float(v[0]) if v.ndim == 1 else v[0] for k, v in self.task.operating_points(self.randomize).items()}
-        return self._observation(), {**self._info(), **point}
+        return buffers.delay[0, 0].copy(), {**self._info(), **point}
 
     def _record(self) -> None:
         """Keep the recent motion for rendering (only when rendering)."""
@@ -210,7 +218,8 @@ class MaglevEnv(gym.Env):
             return
         nq = self.vehicle.nq
         q = self._x[0, :nq] - self.x_eq[0, :nq]
-        self._trace.append((self._substeps_done * self.config.physics_dt, q, q / self.scales.displacement[0]))
+        time = int(self._buffers.steps_done[0]) * self.config.physics_dt
+        self._trace.append((time, q, q / self.scales.displacement[0]))
         horizon = 2.0 / self.config.control_dt
         if len(self._trace) > horizon:
             self._trace.pop(0)
@@ -245,14 +254,16 @@ class MaglevEnv(gym.Env):
     def step(self, action: Any):
         if not self._was_reset:  # (before a reset no parameters are drawn and no guideway profile is seeded)
             raise ResetNeeded("Cannot call step() before reset(): call reset(seed=...) first")
-        a = validated_action(action, self.action_space.shape)
-        time = np.array([self._substeps_done * self.config.physics_dt])
-        result = self.task.advance(self._x, self._force, a[np.newaxis], time, self._phases)
-        self._x, self._force = result.x, result.force
-        self._substeps_done += int(result.substeps[0])
+        array = np.asarray(action)
+        if array.shape != self.action_space.shape or array.dtype.kind not in "fiu":
+            validated_action(array, self.action_space.shape)  # (raises the ValueError that says what is wrong)
+        buffers = self._buffers
+        buffers.action[0] = array
+        self._draw_noise()
+        if self.task.step(buffers, self._active, self._phases) >= 0:
+            validated_action(array, self.action_space.shape)  # (a NaN: nothing was stepped)
         self._record()
-        terms = reward_array(result.observation, a[np.newaxis], result.failure, self.config)[:, 0].tolist()
-        reward = terms[0] + terms[1] + terms[2] + terms[3]
-        code = int(result.failure[0])
+        terms = buffers.terms[:, 0].tolist()
+        code = int(buffers.failure[0])
         info = self._info(FAILURES[code] if code else None, terms)
-        return self._observation(result.observation), reward, code > 0, False, info
+        return buffers.delay[0, 0].copy(), terms[0] + terms[1] + terms[2] + terms[3], code > 0, False, info

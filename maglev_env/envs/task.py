@@ -17,11 +17,13 @@ import numpy as np
 from maglev_env._jit import kernel
 from maglev_env.forces.base import Array
 from maglev_env.params import ParameterError, _check
+from maglev_env.physics.common import vehicle_scratch
 from maglev_env.physics.guideway import (  # noqa: F401 (moved to physics/guideway.py; importable from here too)
     IRREGULARITY_WAVELENGTHS,
     irregularity_amplitudes,
     irregularity_offsets,
 )
+from maglev_env.physics.stepping import step_row, step_work
 
 ACTION_MODES = ("per_magnet", "generalized")
 OBSERVATION_BOUND = 10.0
@@ -170,60 +172,166 @@ def observe(x: Array, x_eq: Array, scales: Scales) -> Array:
 
 
 REWARD_TERMS = ("displacement", "velocity", "control", "failure")
-"""The reward's terms, in the order of :func:`reward_array`'s rows (``info["reward/<term>"]``)."""
+"""The reward's terms, in the order of the rows of :attr:`StepBuffers.terms` (``info["reward/<term>"]``):
+``-w_d |obs_q|^2``, ``-w_v |obs_v|^2`` on the float32 observation, ``-w_u |action|^2`` on the clipped
+action, and ``-failure_penalty`` at a terminating failure."""
+
+
+class TaskArrays(NamedTuple):
+    """What the task step needs of a batch besides its physics, one row per env (:func:`task_step_kernel`)."""
+
+    x_eq: Array
+    """``(N, nx)`` equilibria."""
+    displacement: Array
+    """``(N, nq)`` :attr:`Scales.displacement`."""
+    velocity: Array
+    """``(N, nq)`` :attr:`Scales.velocity`."""
+    force_scale: Array
+    """``(N, nu)`` actuator force (N) or moment (N m) of a full-scale action."""
+    weights: Array
+    """``(4,)``: w_d, w_v, w_u and the failure penalty."""
+    bounds: Array
+    """``(2,)``: :data:`OBSERVATION_BOUND` and the envelope."""
+
+
+class StepBuffers(NamedTuple):
+    """The episode state and the step's outputs of N envs, preallocated; :func:`task_step_kernel` updates
+    them in place."""
+
+    x: Array
+    """``(N, nx)`` true states (SI)."""
+    force: Array
+    """``(N, nu)`` actuator forces."""
+    steps_done: Array
+    """``(N,)`` int64 physics steps since the reset (time = steps_done * physics_dt)."""
+    delay: Array
+    """``(N, observation_delay + 1, 2 nq)`` float32: the observations on their way to the agent, oldest
+    first (``[:, 0]`` is what the agent sees)."""
+    action: Array
+    """``(N, nu)`` the actions as given (float64, before clipping)."""
+    noise: Array
+    """``(N, 2 nq)`` sensor noise of this step (drawn by the front-end), or ``(0, 2 nq)`` for none."""
+    command: Array
+    """``(N, nu)`` work: the clipped actions times the force scale."""
+    observation: Array
+    """``(N, 2 nq)`` float32 true observations of the new states (before noise and delay)."""
+    terms: Array
+    """``(4, N)`` reward terms (:data:`REWARD_TERMS`)."""
+    failure: Array
+    """``(N,)`` int64 failure codes (``maglev_env.envs.core.FAILURES``)."""
+    done: Array
+    """``(N,)`` int64 physics steps completed in this agent step."""
+
+
+def step_buffers(x: Array, nu: int, nq: int, delay: int, noisy: bool) -> StepBuffers:
+    """Buffers of N envs at the states ``x (N, nx)`` (forces zero; observations to be filled at reset)."""
+    n = len(x)
+    return StepBuffers(
+        np.array(x, dtype=float, order="C"),
+        np.zeros((n, nu)),
+        np.zeros(n, dtype=np.int64),
+        np.zeros((n, delay + 1, 2 * nq), dtype=np.float32),
+        np.zeros((n, nu)),
+        np.zeros((n if noisy else 0, 2 * nq)),
+        np.zeros((n, nu)),
+        np.zeros((n, 2 * nq), dtype=np.float32),
+        np.zeros((4, n)),
+        np.zeros(n, dtype=np.int64),
+        np.zeros(n, dtype=np.int64),
+    )
 
 
 @kernel
-def _reward_kernel(observation: Array, action: Array, failure: Array, weights: Array, out: Array) -> None:
-    """:func:`reward_array` into ``out (4, N)``; ``weights`` = w_d, w_v, w_u, failure penalty."""
-    nq = observation.shape[1] // 2
-    for n in range(observation.shape[0]):
-        displacement = velocity = effort = 0.0
-        for i in range(nq):
-            displacement += np.float64(observation[n, i]) ** 2
-            velocity += np.float64(observation[n, nq + i]) ** 2
-        for i in range(action.shape[1]):
-            effort += action[n, i] ** 2
-        out[0, n] = -weights[0] * displacement
-        out[1, n] = -weights[1] * velocity
-        out[2, n] = -weights[2] * effort
-        out[3, n] = -weights[3] if failure[n] > 0 else 0.0
+def task_step_kernel(scheme: tuple, physics: tuple, task: TaskArrays, active: Array, buffers: StepBuffers) -> int:
+    """One agent step of every ``active`` row, in one compiled call: clip the actions, scale them to
+    commands, step the physics (:func:`~maglev_env.physics.stepping.step_row`: substeps with the actuator lag
+    and the guideway profile), observe (float32, clipped), judge the envelope (failure 4), the reward terms
+    (:data:`REWARD_TERMS`), then add the sensor noise and push the observation through the delay line.
 
-
-def reward_array(observation: Array, action: Array, failure: Array, config: TaskConfig) -> Array:
-    """``(4, N)``: the terms of :data:`REWARD_TERMS` per row (negative: higher is better); their sum over the
-    first axis is the reward. The quadratic regulation cost on the (float32) observation and the action,
-    and the failure penalty where ``failure`` (``(N,)`` codes, 0 = none) is set."""
-    observation = np.ascontiguousarray(observation, dtype=np.float32)
-    action = np.ascontiguousarray(action, dtype=float)
-    failure = np.ascontiguousarray(failure, dtype=np.int64)
-    weights = np.array(
-        [config.weight_displacement, config.weight_velocity, config.weight_control, config.failure_penalty]
-    )
-    out = np.empty((4, len(observation)))
-    _reward_kernel(observation, action, failure, weights, out)
-    return out
-
-
-def reward_terms(observation: Array, action: Array, failure: Array, config: TaskConfig) -> dict[str, Array]:
-    """:func:`reward_array` as ``{term: (N,)}``."""
-    return dict(zip(REWARD_TERMS, reward_array(observation, action, failure, config), strict=True))
-
-
-class DelayLine:
-    """Sensor latency for N rows: ``push`` returns each row's observation from ``delay`` pushes ago."""
-
-    def __init__(self, n: int, size: int, delay: int) -> None:
-        self.delay = delay
-        self.buffer = np.zeros((delay + 1, n, size), dtype=np.float32)
-
-    def fill(self, observation: Array, rows: Array | slice = slice(None)) -> None:
-        """At reset: the rows' whole history is their first observation."""
-        self.buffer[:, rows] = observation
-
-    def push(self, observation: Array, rows: Array | slice = slice(None)) -> Array:
-        """Push the rows' newest observations; return their delayed ones."""
-        if self.delay:  # (no latency: nothing to shift)
-            self.buffer[:-1, rows] = self.buffer[1:, rows].copy()
-        self.buffer[-1, rows] = observation
-        return self.buffer[0, rows].copy()
+    ``scheme`` = (vehicle kind, nq, per_magnet, physics dt, substeps, lag weights); ``physics`` =
+    (kernel vehicle, force model data, conditions, gap limits, disturbance). Inactive rows are left alone
+    (terms zero). Returns -1, or the first active row whose action is not finite (then nothing is stepped)."""
+    kind, nq, per_magnet, dt, substeps, lag = scheme
+    vehicle, model, cond, limits, disturbance = physics
+    x, force, steps_done, delay = buffers.x, buffers.force, buffers.steps_done, buffers.delay
+    action, noise, command, observation = buffers.action, buffers.noise, buffers.command, buffers.observation
+    terms, failure, done = buffers.terms, buffers.failure, buffers.done
+    n_rows, nu = action.shape
+    for n in range(n_rows):
+        if active[n]:
+            for i in range(nu):
+                if not np.isfinite(action[n, i]):
+                    return n
+    bound, envelope = task.bounds[0], task.bounds[1]
+    n_magnets = vehicle.magnet_positions.shape[1]
+    scratch = vehicle_scratch(n_magnets)
+    work = step_work(x.shape[1], nq, nu, n_magnets)
+    time = np.empty(n_rows)
+    latest = delay.shape[1] - 1
+    for n in range(n_rows):
+        failure[n] = 0
+        done[n] = 0
+        if not active[n]:
+            for t in range(4):
+                terms[t, n] = 0.0
+            continue
+        effort = 0.0
+        for i in range(nu):
+            a = min(max(action[n, i], -1.0), 1.0)
+            effort += a * a
+            command[n, i] = a * task.force_scale[n, i]
+        time[n] = steps_done[n] * dt
+        step_row(
+            kind,
+            n,
+            per_magnet,
+            x,
+            force,
+            command,
+            dt,
+            substeps,
+            lag,
+            time,
+            disturbance,
+            vehicle,
+            model,
+            cond,
+            limits,
+            failure,
+            done,
+            scratch,
+            work,
+        )
+        steps_done[n] += done[n]
+        # Observation and envelope, as _observe_kernel; the reward on the float32 observation.
+        peak = displacement = velocity = 0.0
+        for i in range(2 * nq):
+            scale = task.displacement[n, i] if i < nq else task.velocity[n, i - nq]
+            value = (x[n, i] - task.x_eq[n, i]) / scale
+            if value == value:  # NaN stays NaN
+                value = min(max(value, -bound), bound)
+            observation[n, i] = value
+            seen = np.float64(observation[n, i])
+            if i < nq:
+                displacement += seen * seen
+                if peak == peak:  # a NaN stays the peak
+                    peak = abs(seen) if seen != seen else max(peak, abs(seen))
+            else:
+                velocity += seen * seen
+        if failure[n] == 0 and peak > envelope:
+            failure[n] = 4
+        terms[0, n] = -task.weights[0] * displacement
+        terms[1, n] = -task.weights[1] * velocity
+        terms[2, n] = -task.weights[2] * effort
+        terms[3, n] = -task.weights[3] if failure[n] > 0 else 0.0
+        # What the agent sees: with sensor noise, through the delay line (oldest first).
+        for d in range(latest):
+            for i in range(2 * nq):
+                delay[n, d, i] = delay[n, d + 1, i]
+        for i in range(2 * nq):
+            if noise.shape[0] > 0:
+                noisy = np.float64(observation[n, i]) + noise[n, i]
+                delay[n, latest, i] = noisy if noisy != noisy else min(max(noisy, -bound), bound)
+            else:
+                delay[n, latest, i] = observation[n, i]
+    return -1

@@ -25,7 +25,7 @@ from maglev_env.envs.core import (
     validate_randomization,
 )
 from maglev_env.envs.maglev import initial_offset, validated_action
-from maglev_env.envs.task import OBSERVATION_BOUND, REWARD_TERMS, DelayLine, reward_array
+from maglev_env.envs.task import OBSERVATION_BOUND, REWARD_TERMS, step_buffers
 
 FAILURE_NAMES = np.array([None, *FAILURES[1:]], dtype=object)
 """``info["failure"]`` by failure code (None: the episode goes on)."""
@@ -71,10 +71,7 @@ class MaglevVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.render_mode = render_mode
         self._rngs = [seeding.np_random()[0] for _ in range(self.num_envs)]
-        self._x = self.task.x_eq.copy()
-        self._force = np.zeros((self.num_envs, self.task.nu))
-        self._delay = DelayLine(self.num_envs, 2 * nq, config.observation_delay)
-        self._substeps_done = np.zeros(self.num_envs, dtype=int)
+        self._buffers = step_buffers(self.task.x_eq, self.task.nu, nq, config.observation_delay, noisy=False)
         self._elapsed = np.zeros(self.num_envs, dtype=int)
         self._needs_reset = np.zeros(self.num_envs, dtype=bool)
         self._never_reset = np.ones(self.num_envs, dtype=bool)
@@ -83,9 +80,14 @@ class MaglevVectorEnv(VectorEnv):
         self._phases = np.zeros((self.num_envs, 2, 2, 12))
 
     @property
+    def _x(self) -> np.ndarray:
+        """The true states ``(num_envs, n_state)`` (the step's buffer, updated in place)."""
+        return self._buffers.x
+
+    @property
     def state(self) -> np.ndarray:
         """The true physical states ``(num_envs, n_state)`` (SI; equilibria in ``task.x_eq``), a copy."""
-        return self._x.copy()
+        return self._buffers.x.copy()
 
     # -- helpers -------------------------------------------------------------------------------------------
     def _reset_rows(self, rows: np.ndarray, options: dict[str, Any] | None) -> None:
@@ -98,36 +100,32 @@ class MaglevVectorEnv(VectorEnv):
             self._phases[i] = self.task.draw_irregularity(self._rngs[i])
         if np.any(self.task.vehicle.gap_events(x)[rows] > 0):  # (the whole batch: cheaper than a sub-batch)
             raise ValueError("the initial state closes a gap or leaves the force map; use a smaller offset")
-        self._x[rows] = x[rows]
-        self._force[rows] = 0.0
-        self._substeps_done[rows] = 0
+        buffers = self._buffers
+        buffers.x[rows] = x[rows]
+        buffers.force[rows] = 0.0
+        buffers.steps_done[rows] = 0
         self._elapsed[rows] = 0
         self._needs_reset[rows] = False
-        self._delay.fill(self.task.observe(self._x)[rows], rows)
-
-    def _observation(self, rows: np.ndarray | slice, observed: np.ndarray | None = None) -> np.ndarray:
-        """What the agents of ``rows`` see of their true ``observed`` (default: observe their states), noise
-        drawn from each row's own generator as the single env draws it."""
-        observed = self.task.observe(self._x)[rows] if observed is None else observed
+        observed = self.task.observe(buffers.x)[rows]
+        buffers.delay[rows] = observed[:, np.newaxis]
         if self.config.observation_noise > 0.0:
-            indices = np.arange(self.num_envs)[rows]
-            noise = (
-                np.stack(
-                    [
-                        self._rngs[i].normal(0.0, self.config.observation_noise, (1, observed.shape[1]))[0]
-                        for i in indices
-                    ]
-                )
-                if len(indices)
-                else np.zeros_like(observed)
-            )
-            observed = np.clip(observed + noise, -OBSERVATION_BOUND, OBSERVATION_BOUND).astype(np.float32)
-        return self._delay.push(observed, rows)
+            noise = self._draw_noise(rows)
+            buffers.delay[rows, -1] = np.clip(observed + noise, -OBSERVATION_BOUND, OBSERVATION_BOUND)
+
+    def _draw_noise(self, rows: np.ndarray) -> np.ndarray:
+        """Sensor noise ``(len(rows), 2 nq)``, each row's from its own generator as the single env draws it."""
+        size = (1, self._buffers.observation.shape[1])
+        sigma = self.config.observation_noise
+        return (
+            np.concatenate([self._rngs[i].normal(0.0, sigma, size) for i in rows])
+            if len(rows)
+            else np.zeros((0, size[1]))
+        )
 
     def _infos(self, failure: np.ndarray, terms: dict[str, np.ndarray] | None, rows: np.ndarray) -> dict[str, Any]:
         """Infos with the keys of the single env's info, masked (``_key``) to ``rows``."""
         infos: dict[str, Any] = {
-            "time": self._substeps_done * self.config.physics_dt,
+            "time": self._buffers.steps_done * self.config.physics_dt,
             "failure": FAILURE_NAMES[failure],
             "classification": self.task.classification.copy(),
             "spectral_abscissa": self.task.spectral_abscissa.copy(),
@@ -184,7 +182,7 @@ class MaglevVectorEnv(VectorEnv):
         self._never_reset[rows] = False
         self._all_reset = not self._never_reset.any()
         observation = self._last_observation.copy()
-        observation[rows] = self._observation(rows)
+        observation[rows] = self._buffers.delay[rows, 0]
         self._last_observation = observation
         mask_rows = np.zeros(self.num_envs, dtype=bool)
         mask_rows[rows] = True
@@ -204,41 +202,34 @@ class MaglevVectorEnv(VectorEnv):
                 f"sub-environments {np.flatnonzero(self._needs_reset).tolist()} ended; with autoreset_mode=DISABLED "
                 "reset them first: reset(options={'reset_mask': mask})"
             )
-        a = validated_action(actions, self.action_space.shape)
-        n = self.num_envs
+        if actions.dtype.kind not in "fiu":
+            validated_action(actions, self.action_space.shape)  # (raises the ValueError that says what is wrong)
+        n, buffers = self.num_envs, self._buffers
         resetting = self._needs_reset.copy() if self.autoreset_mode == AutoresetMode.NEXT_STEP else np.zeros(n, bool)
-        waiting = bool(resetting.any())  # (usually no row waits for its reset: the arrays are used whole)
-        time = self._substeps_done * self.config.physics_dt
-        result = self.task.advance(self._x, self._force, a, time, self._phases)
-        failure = result.failure
-        if waiting:
-            stepping = np.flatnonzero(~resetting)
-            self._x[stepping], self._force[stepping] = result.x[stepping], result.force[stepping]
-            self._substeps_done[stepping] += result.substeps[stepping]
-            self._elapsed[stepping] += 1
-            failure[resetting] = 0
-        else:
-            self._x, self._force = result.x, result.force
-            self._substeps_done += result.substeps
-            self._elapsed += 1
-        terms = reward_array(result.observation, a, failure, self.config)
-        if waiting:
-            terms[:, resetting] = 0.0
+        waiting = bool(resetting.any())  # (usually no row waits for its reset)
+        buffers.action[:] = actions
+        step_buffers_now = buffers
+        if self.config.observation_noise > 0.0:
+            noise = np.zeros((n, buffers.observation.shape[1]))
+            stepping_rows = np.flatnonzero(~resetting)
+            noise[stepping_rows] = self._draw_noise(stepping_rows)
+            step_buffers_now = buffers._replace(noise=noise)
+        if self.task.step(step_buffers_now, ~resetting, self._phases) >= 0:
+            validated_action(actions, self.action_space.shape)  # (a NaN: nothing was stepped)
+        failure = buffers.failure.copy()
+        self._elapsed[~resetting] += 1
+        terms = buffers.terms.copy()
         reward = terms[0] + terms[1] + terms[2] + terms[3]
         terms = dict(zip(REWARD_TERMS, terms, strict=True))
         terminated = failure > 0
         truncated = ~resetting & (self._elapsed >= self.max_episode_steps if self.max_episode_steps else False)
         done = terminated | truncated
         infos = self._infos(failure, terms, ~resetting)
-        if waiting:
-            observation = np.zeros((n, self.single_observation_space.shape[0]), np.float32)
-            observation[stepping] = self._observation(stepping, result.observation[stepping])
-        else:
-            observation = self._observation(slice(None), result.observation)
+        observation = buffers.delay[:, 0].copy()
         if waiting:
             rows = np.flatnonzero(resetting)
             self._reset_rows(rows, None)
-            observation[rows] = self._observation(rows)
+            observation[rows] = buffers.delay[rows, 0]
             self._overwrite(infos, self._reset_infos(resetting), rows)
         if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
             rows = np.flatnonzero(done)
@@ -247,7 +238,7 @@ class MaglevVectorEnv(VectorEnv):
             infos["_final_obs"] = done.copy()
             infos["final_info"], infos["_final_info"] = final, done.copy()
             self._reset_rows(rows, None)
-            observation[rows] = self._observation(rows)
+            observation[rows] = buffers.delay[rows, 0]
             self._overwrite(infos, self._reset_infos(done), rows)
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
             self._needs_reset = done
