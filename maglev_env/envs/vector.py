@@ -71,7 +71,9 @@ class MaglevVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.render_mode = render_mode
         self._rngs = [seeding.np_random()[0] for _ in range(self.num_envs)]
-        self._buffers = step_buffers(self.task.x_eq, self.task.nu, nq, config.observation_delay, noisy=False)
+        noisy = config.observation_noise > 0.0
+        self._buffers = step_buffers(self.task.x_eq, self.task.nu, nq, config.observation_delay, noisy=noisy)
+        self._stepping = np.ones(self.num_envs, dtype=bool)
         self._elapsed = np.zeros(self.num_envs, dtype=int)
         self._needs_reset = np.zeros(self.num_envs, dtype=bool)
         self._never_reset = np.ones(self.num_envs, dtype=bool)
@@ -208,13 +210,12 @@ class MaglevVectorEnv(VectorEnv):
         resetting = self._needs_reset.copy() if self.autoreset_mode == AutoresetMode.NEXT_STEP else np.zeros(n, bool)
         waiting = bool(resetting.any())  # (usually no row waits for its reset)
         buffers.action[:] = actions
-        step_buffers_now = buffers
-        if self.config.observation_noise > 0.0:
-            noise = np.zeros((n, buffers.observation.shape[1]))
-            stepping_rows = np.flatnonzero(~resetting)
-            noise[stepping_rows] = self._draw_noise(stepping_rows)
-            step_buffers_now = buffers._replace(noise=noise)
-        if self.task.step(step_buffers_now, ~resetting, self._phases) >= 0:
+        np.logical_not(resetting, out=self._stepping)  # (the same arrays every step: the bound call stays)
+        if len(buffers.noise):
+            buffers.noise[:] = 0.0
+            stepping_rows = np.flatnonzero(self._stepping)
+            buffers.noise[stepping_rows] = self._draw_noise(stepping_rows)
+        if self.task.step(buffers, self._stepping, self._phases) >= 0:
             validated_action(actions, self.action_space.shape)  # (a NaN: nothing was stepped)
         failure = buffers.failure.copy()
         self._elapsed[~resetting] += 1
