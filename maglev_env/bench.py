@@ -34,7 +34,7 @@ MUJOCO_IDS = ("InvertedPendulum-v5", "InvertedDoublePendulum-v5", "Hopper-v5")
 def reference_ids() -> tuple[str, ...]:
     """Gymnasium's classic-control peers, and MuJoCo's where ``mujoco`` is installed."""
     try:
-        import mujoco  # noqa: F401
+        import gymnasium.envs.mujoco  # noqa: F401  (needs mujoco and imageio: the bench extra)
     except ImportError:
         return REFERENCE_IDS
     return (*REFERENCE_IDS, *MUJOCO_IDS)

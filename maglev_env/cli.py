@@ -206,7 +206,7 @@ def cmd_stability(args: argparse.Namespace) -> int:
 
 
 def _context(args: argparse.Namespace, vehicle: Any) -> dict[str, Any]:
-    from maglev_env.diagnostics.equilibrium import find_equilibrium
+    from maglev_env.physics.equilibrium import find_equilibrium
 
     h, g, _, _ = vehicle.gaps(find_equilibrium(vehicle))
     return {
@@ -283,10 +283,10 @@ def _operating_point(args: argparse.Namespace, swept: str | None = None) -> dict
 def cmd_simulate(args: argparse.Namespace) -> int:
     from maglev_env.analysis.plots import plot_time_histories
     from maglev_env.analysis.response import envelope_amplitudes, linear_prediction, run_response
-    from maglev_env.diagnostics.equilibrium import find_equilibrium
-    from maglev_env.diagnostics.linearize import state_matrix
     from maglev_env.diagnostics.stability import reports_from_matrices
+    from maglev_env.physics.equilibrium import find_equilibrium
     from maglev_env.physics.integrators import RK4_STEP_LIMIT, simulate
+    from maglev_env.physics.linearize import state_matrix
 
     if not (args.t_end >= MIN_T_END):
         raise CliError(

@@ -93,10 +93,10 @@ def test_batched_helpers_of_the_stability_maps_equal_the_plain_ones():
     eig, linearize's A and dataclasses.replace give."""
     import dataclasses
 
-    from maglev_env.diagnostics.linearize import linearize, state_matrix
     from maglev_env.diagnostics.stability import PARALLEL_EIG, eig
     from maglev_env.params import ParameterError, Vehicle5DOFParams, grid_points
     from maglev_env.physics import build_vehicle_5dof
+    from maglev_env.physics.linearize import linearize, state_matrix
 
     a = np.random.default_rng(3).normal(size=(PARALLEL_EIG + 7, 6, 6))
     for got, expected in zip(eig(a), np.linalg.eig(a), strict=True):

@@ -10,9 +10,9 @@ import reference_physics as reference
 from scipy.optimize import root
 
 from maglev_env.diagnostics import find_equilibrium
-from maglev_env.diagnostics.equilibrium import batched_newton
 from maglev_env.params import Vehicle3DOFParams, Vehicle5DOFParams
 from maglev_env.physics import build_vehicle_3dof, build_vehicle_5dof
+from maglev_env.physics.equilibrium import batched_newton
 from maglev_env.physics.vehicle_3dof import gaps_3dof
 from maglev_env.physics.vehicle_5dof import direction_cosines
 

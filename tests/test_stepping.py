@@ -16,6 +16,7 @@ from maglev_env.forces.base import ForceConditions, MagnetForces
 from maglev_env.forces.registry import resolve_force_model
 from maglev_env.params import Vehicle3DOFParams, Vehicle5DOFParams
 from maglev_env.physics import build_vehicle_3dof, build_vehicle_5dof, stepping
+from maglev_env.physics.common import PARALLEL_RHS_ROWS
 from maglev_env.physics.guideway import IRREGULARITY_WAVELENGTHS, irregularity_amplitudes, irregularity_offsets
 
 RNG = np.random.default_rng(66)
@@ -237,7 +238,7 @@ def test_rhs_inputs_take_their_documented_shapes_on_both_paths(build):
 
 
 def test_rhs_on_all_cores_gives_the_numbers_of_one():
-    n = stepping.PARALLEL_RHS_ROWS + 5
+    n = PARALLEL_RHS_ROWS + 5
     params = [Vehicle5DOFParams(zc=0.001 * (i % 4), speed=30.0 + i % 7, z0=0.009 + 0.0005 * (i % 5)) for i in range(n)]
     vehicle = build_vehicle_5dof(params)
     x = RNG.normal(0.0, 3e-4, (n, 10))

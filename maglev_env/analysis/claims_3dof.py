@@ -16,13 +16,13 @@ import numpy as np
 from scipy.optimize import bisect
 
 from maglev_env.analysis.response import envelope_growth_rate, run_response
-from maglev_env.diagnostics.equilibrium import find_equilibrium
-from maglev_env.diagnostics.linearize import stiffness_matrix
 from maglev_env.diagnostics.stability import DOMINANT_FRACTION, StabilityReport, analyse
 from maglev_env.diagnostics.sweeps import StabilityMap, stability_map
 from maglev_env.forces.model import EDSForceModel
 from maglev_env.params import Vehicle3DOFParams
+from maglev_env.physics.equilibrium import find_equilibrium
 from maglev_env.physics.integrators import simulate
+from maglev_env.physics.linearize import stiffness_matrix
 from maglev_env.physics.vehicle_3dof import build_vehicle_3dof
 from maglev_env.units import DEG, MM
 

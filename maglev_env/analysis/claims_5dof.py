@@ -24,10 +24,10 @@ from maglev_env.analysis.response import (
     linear_growth_rate,
     linear_range_end,
 )
-from maglev_env.diagnostics.equilibrium import find_equilibrium
 from maglev_env.diagnostics.stability import StabilityReport, analyse
 from maglev_env.forces.base import ForceModel
 from maglev_env.params import Vehicle5DOFParams
+from maglev_env.physics.equilibrium import find_equilibrium
 from maglev_env.physics.integrators import simulate
 from maglev_env.physics.vehicle_5dof import build_vehicle_5dof
 from maglev_env.state import DOF_5DOF

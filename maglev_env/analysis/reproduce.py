@@ -17,10 +17,10 @@ import numpy as np
 from maglev_env import __version__
 from maglev_env.analysis import claims_3dof, claims_5dof
 from maglev_env.analysis.plots import _pyplot, plot_stability_map, plot_time_histories, save_atomic
-from maglev_env.diagnostics.equilibrium import find_equilibrium
-from maglev_env.diagnostics.linearize import state_matrix
 from maglev_env.forces.registry import read_preset, resolve_force_model
 from maglev_env.io import git_revision, write_text_atomic
+from maglev_env.physics.equilibrium import find_equilibrium
+from maglev_env.physics.linearize import state_matrix
 from maglev_env.physics.vehicle_3dof import DEFAULT_PRESET_3DOF, build_vehicle_3dof
 from maglev_env.physics.vehicle_5dof import DEFAULT_PRESET_5DOF
 from maglev_env.state import DOF_3DOF, DOF_5DOF, display_unit

@@ -15,8 +15,8 @@ from typing import Any
 import numpy as np
 from scipy.linalg import solve_continuous_are
 
-from maglev_env.diagnostics.linearize import linearize
 from maglev_env.forces.base import Array
+from maglev_env.physics.linearize import linearize
 
 
 @dataclass(frozen=True)

@@ -1,7 +1,6 @@
-"""Equilibrium, linearisation, eigen-analysis and stability maps."""
+"""Eigen-analysis and stability maps (with the equilibrium and the linearisation of :mod:`maglev_env.physics`
+re-exported: the diagnostics take them from there)."""
 
-from maglev_env.diagnostics.equilibrium import find_equilibrium
-from maglev_env.diagnostics.linearize import linearize, state_matrix, stiffness_matrix
 from maglev_env.diagnostics.stability import (
     KINDS,
     Mode,
@@ -14,6 +13,8 @@ from maglev_env.diagnostics.stability import (
     reports_from_matrices,
     spectral_abscissa,
 )
+from maglev_env.physics.equilibrium import find_equilibrium
+from maglev_env.physics.linearize import linearize, state_matrix, stiffness_matrix
 
 __all__ = [
     "KINDS",

@@ -18,9 +18,9 @@ from typing import Any
 import numpy as np
 
 from maglev_env._jit import on_all_cores
-from maglev_env.diagnostics.linearize import state_matrix
 from maglev_env.forces.base import Array
 from maglev_env.physics.base import BatchedSystem
+from maglev_env.physics.linearize import state_matrix
 
 KINDS = ("stable", "flutter", "divergence")
 ABS_TOL = 1.0e-6
@@ -153,7 +153,7 @@ def participation(vectors: Array, nq: int, scales: Array) -> Array:
 
 def analyse(system: BatchedSystem, x0: Array | None = None) -> list[StabilityReport]:
     """Linearise at ``x0`` (default: the equilibrium) and report modes for every row."""
-    from maglev_env.diagnostics.equilibrium import find_equilibrium
+    from maglev_env.physics.equilibrium import find_equilibrium
 
     x0 = find_equilibrium(system) if x0 is None else x0
     a = state_matrix(system, x0)

@@ -10,13 +10,13 @@ from typing import Any
 
 import numpy as np
 
-from maglev_env.diagnostics.equilibrium import find_equilibrium
-from maglev_env.diagnostics.linearize import state_matrix
 from maglev_env.diagnostics.stability import classify, eig, mode_kinds, participation, spectral_abscissa
 from maglev_env.forces.base import Array
 from maglev_env.forces.model import EDSForceModel
 from maglev_env.params import CommonParams, Vehicle3DOFParams, Vehicle5DOFParams, grid_points
 from maglev_env.physics.base import BatchedSystem
+from maglev_env.physics.equilibrium import find_equilibrium
+from maglev_env.physics.linearize import state_matrix
 from maglev_env.physics.vehicle_3dof import build_vehicle_3dof
 from maglev_env.physics.vehicle_5dof import build_vehicle_5dof
 

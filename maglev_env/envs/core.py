@@ -15,8 +15,6 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from maglev_env._jit import bound_call, on_all_cores, threads
-from maglev_env.diagnostics.equilibrium import find_equilibrium
-from maglev_env.diagnostics.linearize import stiffness_matrix
 from maglev_env.diagnostics.stability import analyse
 from maglev_env.envs.task import (
     OBSERVATION_BOUND,
@@ -32,8 +30,10 @@ from maglev_env.forces.base import Array
 from maglev_env.params import CommonParams, ParameterError, Vehicle3DOFParams, Vehicle5DOFParams
 from maglev_env.physics.actuators import lag_coefficients, lag_stage_forces
 from maglev_env.physics.common import ActuatedVehicle, KernelVehicle
+from maglev_env.physics.equilibrium import find_equilibrium
 from maglev_env.physics.guideway import IRREGULARITY_WAVELENGTHS, irregularity_amplitudes, irregularity_offsets
 from maglev_env.physics.integrators import RK4_STEP_LIMIT, rk4_step_varying
+from maglev_env.physics.linearize import stiffness_matrix
 from maglev_env.physics.stepping import PARALLEL_ROWS, Disturbance, advance_in_place
 from maglev_env.physics.vehicle_3dof import DEFAULT_PRESET_3DOF, build_vehicle_3dof
 from maglev_env.physics.vehicle_5dof import DEFAULT_PRESET_5DOF, build_vehicle_5dof

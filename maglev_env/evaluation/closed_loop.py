@@ -20,8 +20,8 @@ from typing import Any
 import numpy as np
 from scipy.optimize import brentq
 
-from maglev_env.diagnostics.linearize import state_matrix
 from maglev_env.forces.base import Array
+from maglev_env.physics.linearize import state_matrix
 
 RELATIVE_STEP = 1e-5
 """Central-difference step, relative to each coordinate's scale (state, force, action)."""

@@ -7,16 +7,18 @@ import dataclasses
 import functools
 import math
 import re
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import NamedTuple
 
 import numpy as np
 
-from maglev_env._jit import kernel, row_kernel
+from maglev_env._jit import kernel, on_all_cores, row_kernel
 from maglev_env.forces.base import Array, ForceConditions, ForceModel
 from maglev_env.forces.model import EDSForceModel, magnet_forces_point, stack_conditions
 from maglev_env.params import PAPER_MAGNET, CommonParams, ParameterError
 from maglev_env.physics.base import BatchedSystem
+from maglev_env.physics.equilibrium import find_equilibrium
+from maglev_env.physics.linearize import stiffness_matrix
 from maglev_env.units import MM
 
 
@@ -90,8 +92,6 @@ def anchor_at_equilibrium(vehicle: RigidVehicle, moved: Array) -> RigidVehicle:
     vehicle. The vertical equilibrium does not depend on that anchor (by symmetry the anchored terms add no
     net heave force there), so one equilibrium solve suffices. Rows without an equilibrium keep the design
     anchor (their maps mark them)."""
-    from maglev_env.diagnostics.equilibrium import find_equilibrium
-
     rows = np.flatnonzero(moved)
     if rows.size == 0:
         return vehicle
@@ -194,11 +194,8 @@ def structural_damping(vehicle: BatchedSystem, zeta: Array, *, missing: str = "r
 
     The paper's damping matrices (Eq. 6) "should be determined from experimental data"; it uses assumed
     damping ratios instead. This is the per-coordinate reading of that assumption. ``missing="nan"``: a row
-    without an equilibrium gets NaN dampers (see :func:`~maglev_env.diagnostics.equilibrium.find_equilibrium`).
+    without an equilibrium gets NaN dampers (see :func:`~maglev_env.physics.equilibrium.find_equilibrium`).
     """
-    from maglev_env.diagnostics.equilibrium import find_equilibrium
-    from maglev_env.diagnostics.linearize import stiffness_matrix
-
     out = np.zeros((vehicle.n_batch, vehicle.nq))
     damped = np.flatnonzero(zeta[:, 0] > 0.0)
     if damped.size == 0:
@@ -292,6 +289,30 @@ def gap_event(h: Array, g: Array, limits: Array) -> int:
 def _events_kernel(h: Array, g: Array, limits: Array, out: Array) -> None:
     for n in range(h.shape[0]):
         out[n] = gap_event(h[n], g[n], limits)
+
+
+PARALLEL_RHS_ROWS = 2048
+"""Batches of at least this many rows evaluate the equations of motion on all cores (stability maps and
+linearisations evaluate 10^5 rows at once)."""
+
+
+def compiled_rhs(
+    serial: Callable[..., None], vehicle: RigidVehicle, x: Array, u: Array, active: Array, offsets: Array
+) -> Array:
+    """The compiled equations of motion of every row: ``serial`` is the vehicle module's own loop kernel
+    (one per vehicle, so making one vehicle compiles only its own), ``x (N, nx)`` and the kernels' rows of
+    generalised inputs ``u``, actuator forces ``active (., 2 n_magnets)`` and guideway offsets
+    ``offsets (., 4, n_magnets)`` (one row or N). On all cores from :data:`PARALLEL_RHS_ROWS` rows."""
+    out = np.empty_like(x)
+    data, model, cond = vehicle.kernel_vehicle, vehicle.kernel_model(), vehicle.kernel_conditions
+
+    def rows(a: int, b: int) -> None:
+        cut = lambda array: array if len(array) == 1 else array[a:b]  # noqa: E731 (one row serves all)
+        vehicle_rows = data if len(data.mass) == 1 else KernelVehicle(*(array[a:b] for array in data))
+        serial(x[a:b], cut(u), cut(active), cut(offsets), vehicle_rows, model, cut(cond), out[a:b])
+
+    on_all_cores(rows, len(x), PARALLEL_RHS_ROWS)
+    return out
 
 
 def kernel_rows(values: Array | None, n: int, shape: tuple[int, ...], name: str) -> Array | None:

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from maglev_env.diagnostics.linearize import acceleration_jacobian
 from maglev_env.forces.base import Array
 from maglev_env.params import ParameterError
 from maglev_env.physics.base import BatchedSystem
+from maglev_env.physics.linearize import acceleration_jacobian
 
 EQUILIBRIUM_TOL = 1.0e-12
 """At rest: every acceleration below this fraction of g."""

@@ -34,8 +34,6 @@ by the compiled loop with the GIL released. Measured on 2 cores (interleaved, 5-
 back gain 1.2x at 16 rows, 1.6x at 64, 1.8x at 256; with 2 ms of other work between steps, as in PPO's
 rollouts, the idle worker's wake-up eats the gain: 0.86x at 16 rows, 1.06x at 64, 1.24x at 256, and PPO on
 16 envs spent ~1 point more of its time in the env with threads."""
-PARALLEL_RHS_ROWS = 2048
-"""The same for one ``rhs`` evaluation (~40x cheaper a row than an agent step)."""
 NON_FINITE = 3
 """Failure code of a row whose state stopped being finite (``maglev_env.envs.core.FAILURES``)."""
 
@@ -280,47 +278,6 @@ def _step_serial(
             scratch,
             work,
         )
-
-
-@kernel
-def _rhs_serial(kind, x, u, active, offsets, vehicle, model, cond, out):
-    scratch = vehicle_scratch(vehicle[5].shape[1])
-    for n in range(x.shape[0]):
-        rhs_row(
-            kind,
-            x[n],
-            u[0 if u.shape[0] == 1 else n],
-            active[0 if active.shape[0] == 1 else n],
-            offsets[0 if offsets.shape[0] == 1 else n],
-            vehicle,
-            0 if vehicle[0].shape[0] == 1 else n,  # one vehicle row serves every state
-            model,
-            cond,
-            scratch,
-            out[n],
-        )
-
-
-def vehicle_rhs(vehicle, x: Array, u: Array, active: Array, offsets: Array) -> Array:
-    """The compiled equations of motion of every row (``vehicle.compiled``): ``x (N, nx)`` and the kernels'
-    rows of generalised inputs ``u``, actuator forces ``active (., 2 n_magnets)`` and guideway offsets
-    ``offsets (., 4, n_magnets)`` (one row or N). On all cores from :data:`PARALLEL_RHS_ROWS` rows (stability
-    maps and linearisations evaluate 10^5 rows at once)."""
-    out = np.empty_like(x)
-    kind, data, model, cond = (
-        vehicle.kernel_kind,
-        vehicle.kernel_vehicle,
-        vehicle.kernel_model(),
-        vehicle.kernel_conditions,
-    )
-
-    def rows(a: int, b: int) -> None:
-        cut = lambda array: array if len(array) == 1 else array[a:b]  # noqa: E731 (one row serves all)
-        vehicle_rows = data if len(data.mass) == 1 else KernelVehicle(*(array[a:b] for array in data))
-        _rhs_serial(kind, x[a:b], cut(u), cut(active), cut(offsets), vehicle_rows, model, cut(cond), out[a:b])
-
-    on_all_cores(rows, len(x), PARALLEL_RHS_ROWS)
-    return out
 
 
 def agent_step(

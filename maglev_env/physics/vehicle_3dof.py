@@ -48,6 +48,7 @@ from maglev_env.physics.common import (
     check_design_gaps,
     check_magnet,
     column,
+    compiled_rhs,
     equilibrium_mass,
     force_conditions,
     kernel_rows,
@@ -55,6 +56,7 @@ from maglev_env.physics.common import (
     moved_rows,
     offset_gaps,
     structural_damping,
+    vehicle_scratch,
     zero_rows,
 )
 from maglev_env.state import DOF_3DOF
@@ -244,6 +246,28 @@ def generalized_forces_3dof(x: Array, forces: MagnetForces, vehicle: Vehicle3DOF
     return out
 
 
+@kernel
+def _rhs_serial(
+    x: Array, u: Array, active: Array, offsets: Array, vehicle: tuple, model: tuple, cond: Array, out: Array
+) -> None:
+    """:func:`rhs_row` over the rows (one input, vehicle or condition row serves every state)."""
+    scratch = vehicle_scratch(vehicle[5].shape[1])
+    for n in range(x.shape[0]):
+        k = 0 if vehicle[0].shape[0] == 1 else n
+        rhs_row(
+            x[n],
+            u[0 if u.shape[0] == 1 else n],
+            active[0 if active.shape[0] == 1 else n],
+            offsets[0 if offsets.shape[0] == 1 else n],
+            vehicle,
+            k,
+            model,
+            cond,
+            scratch,
+            out[n],
+        )
+
+
 def rhs_3dof(
     x: Array, u: Array | None, vehicle: Vehicle3DOF, active: Array | None = None, gap_offsets: Array | None = None
 ) -> Array:
@@ -262,9 +286,8 @@ def rhs_3dof(
     gap_offsets = kernel_rows(gap_offsets, n, (4, 2), "gap_offsets")
     u_rows = zero_rows(u, (3,))
     if vehicle.compiled:
-        from maglev_env.physics.stepping import vehicle_rhs  # (stepping imports this module)
-
-        return vehicle_rhs(vehicle, x, u_rows, zero_rows(active, (2, 2)).reshape(-1, 4), zero_rows(gap_offsets, (4, 2)))
+        active_rows = zero_rows(active, (2, 2)).reshape(-1, 4)
+        return compiled_rhs(_rhs_serial, vehicle, x, u_rows, active_rows, zero_rows(gap_offsets, (4, 2)))
     out = np.empty_like(x)
     forces = magnet_forces_3dof(x, vehicle, gap_offsets)
     if active is not None:

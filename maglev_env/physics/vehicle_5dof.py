@@ -57,6 +57,7 @@ from maglev_env.physics.common import (
     check_design_gaps,
     check_magnet,
     column,
+    compiled_rhs,
     equilibrium_mass,
     force_conditions,
     kernel_rows,
@@ -64,6 +65,7 @@ from maglev_env.physics.common import (
     moved_rows,
     offset_gaps,
     structural_damping,
+    vehicle_scratch,
     zero_rows,
 )
 from maglev_env.state import DOF_5DOF
@@ -365,6 +367,28 @@ def body_loads_5dof(
     return force, moment
 
 
+@kernel
+def _rhs_serial(
+    x: Array, u: Array, active: Array, offsets: Array, vehicle: tuple, model: tuple, cond: Array, out: Array
+) -> None:
+    """:func:`rhs_row` over the rows (one input, vehicle or condition row serves every state)."""
+    scratch = vehicle_scratch(vehicle[5].shape[1])
+    for n in range(x.shape[0]):
+        k = 0 if vehicle[0].shape[0] == 1 else n
+        rhs_row(
+            x[n],
+            u[0 if u.shape[0] == 1 else n],
+            active[0 if active.shape[0] == 1 else n],
+            offsets[0 if offsets.shape[0] == 1 else n],
+            vehicle,
+            k,
+            model,
+            cond,
+            scratch,
+            out[n],
+        )
+
+
 def rhs_5dof(
     x: Array, u: Array | None, vehicle: Vehicle5DOF, active: Array | None = None, gap_offsets: Array | None = None
 ) -> Array:
@@ -382,9 +406,8 @@ def rhs_5dof(
     gap_offsets = kernel_rows(gap_offsets, n, (4, 4), "gap_offsets")
     u_rows = zero_rows(u, (5,))
     if vehicle.compiled:
-        from maglev_env.physics.stepping import vehicle_rhs  # (stepping imports this module)
-
-        return vehicle_rhs(vehicle, x, u_rows, zero_rows(active, (2, 4)).reshape(-1, 8), zero_rows(gap_offsets, (4, 4)))
+        active_rows = zero_rows(active, (2, 4)).reshape(-1, 8)
+        return compiled_rhs(_rhs_serial, vehicle, x, u_rows, active_rows, zero_rows(gap_offsets, (4, 4)))
     out = np.empty_like(x)
     kinematics = kinematics_5dof(x, vehicle)
     force, moment = body_loads_5dof(x, vehicle, active, gap_offsets, kinematics)
@@ -406,7 +429,7 @@ def build_vehicle_5dof(
 
     The mass is 4 F_L(z0, y0) / g at the reference speed and sheet unless given
     (:class:`~maglev_env.params.CommonParams`). Drag below the c.g. (z_c > 0) pitches the vehicle, so the
-    equilibrium is found by root finding (:func:`maglev_env.diagnostics.find_equilibrium`); off the
+    equilibrium is found by root finding (:func:`maglev_env.physics.equilibrium.find_equilibrium`); off the
     reference conditions the force model's reference gaps are the equilibrium's (as for the 3-DOF vehicle).
     """
     rows = as_params_tuple(params if params is not None else Vehicle5DOFParams(), Vehicle5DOFParams)
