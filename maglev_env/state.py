@@ -9,7 +9,7 @@ from __future__ import annotations
 DOF_3DOF = ("heave", "slip", "roll")
 """3-DOF coordinates: heave z (up), slip y (toward magnet 2's wall), roll phi (from +y toward +z)."""
 DOF_5DOF = ("heave", "slip", "roll", "pitch", "yaw")
-"""5-DOF coordinates (issue 3)."""
+"""5-DOF coordinates."""
 ROTATIONS = frozenset({"roll", "pitch", "yaw"})
 """Coordinates that are angles (rad inside, degrees at the command line)."""
 

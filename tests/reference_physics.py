@@ -1,4 +1,4 @@
-"""The straightforward numpy physics the compiled kernels replaced (issue 6), kept as the tests' reference.
+"""The straightforward numpy physics the compiled kernels replaced, kept as the tests' reference.
 
 Copied from the last numpy versions of ``maglev_env/physics/vehicle_5dof.py`` (commit 24206ca),
 ``vehicle_3dof.py`` (commit 39a9626), ``EDSForceModel.quasi_static`` and ``forces`` (commit 242ea37;
@@ -10,6 +10,7 @@ only: the package has one copy of each equation.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
@@ -327,3 +328,14 @@ def irregularity_offsets(phases, amplitudes, speed, time, magnet_x, magnet_side)
     offset = np.sum(amplitudes * np.sin(argument), axis=-1)  # (N, 2, n_mag)
     rate = np.sum(amplitudes * k * np.cos(argument), axis=-1) * speed[:, :, np.newaxis]
     return np.concatenate([offset, rate], axis=1)
+
+
+def rk4_step_varying(f: Callable[[Array, int], Array], x: Array, dt: float) -> Array:
+    """One classical RK4 step of ``x_dot = f(x, t)`` with inputs that vary over the step: ``f(x, i)`` is the
+    right-hand side with the inputs at the step's start (``i = 0``), middle (1) or end (2), the times RK4's
+    stages sample, so the step stays fourth order when the inputs are smooth in time."""
+    k1 = f(x, 0)
+    k2 = f(x + 0.5 * dt * k1, 1)
+    k3 = f(x + 0.5 * dt * k2, 1)
+    k4 = f(x + dt * k3, 2)
+    return x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)

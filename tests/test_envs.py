@@ -1,4 +1,4 @@
-"""Gymnasium environments, parametrised over every registered id (issue 4, first part)."""
+"""Gymnasium environments, parametrised over every registered id."""
 
 from __future__ import annotations
 

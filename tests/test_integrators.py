@@ -76,7 +76,7 @@ def test_the_lag_gives_its_exact_solution_at_the_stage_times():
 
 def test_rk4_with_varying_inputs_is_simpson_exact_for_cubics():
     """For x_dot = g(t), RK4 with the inputs at its stage times is Simpson's rule: exact for a cubic g."""
-    from maglev_env.physics.integrators import rk4_step_varying
+    from reference_physics import rk4_step_varying
 
     t0, dt = 0.3, 0.2
     g = lambda t: 1.0 - 2.0 * t + 3.0 * t**2 + 5.0 * t**3  # noqa: E731

@@ -1,4 +1,4 @@
-"""The compiled physics (issue 6) against the straightforward numpy it replaced, and the batched Newton
+"""The compiled physics against the straightforward numpy it replaced, and the batched Newton
 equilibrium against scipy's root finder."""
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
-"""The compiled agent step (issue 6) against the scheme it replaced, run from Python substep by substep
-(``TaskBatch._advance_python``: RK4 in numpy over the vehicles' ``rhs``, the failure bookkeeping in numpy).
+"""The compiled agent step against the scheme it replaced, run from Python substep by substep
+(:func:`python_agent_step`: RK4 in numpy over the vehicles' ``rhs``, the failure bookkeeping in numpy).
 Both call the same compiled rhs, lag and profile, which have their own references: tests/test_kernels.py (rhs
 and forces against the old numpy physics), test_integrators.py (the lag against its closed form) and the
 profile against its numpy formula below."""
@@ -16,7 +16,8 @@ from maglev_env.forces.base import ForceConditions, MagnetForces
 from maglev_env.forces.registry import resolve_force_model
 from maglev_env.params import Vehicle3DOFParams, Vehicle5DOFParams
 from maglev_env.physics import build_vehicle_3dof, build_vehicle_5dof, stepping
-from maglev_env.physics.common import PARALLEL_RHS_ROWS
+from maglev_env.physics.actuators import lag_stage_forces
+from maglev_env.physics.common import PARALLEL_RHS_ROWS, ActuatedVehicle
 from maglev_env.physics.guideway import IRREGULARITY_WAVELENGTHS, irregularity_amplitudes, irregularity_offsets
 
 RNG = np.random.default_rng(66)
@@ -60,11 +61,55 @@ def start(task: TaskBatch, scale: float = 0.3) -> tuple[np.ndarray, np.ndarray, 
     return x, force, actions, phases
 
 
-def python_step(task: TaskBatch, x, force, action, time, phases):
-    """The Python scheme plus the envelope check ``advance`` adds."""
+def python_agent_step(task: TaskBatch, system, x, force, command, time, phases):
+    """The agent step's scheme in numpy over ``system.rhs`` (any force model) at every RK4 stage, the lagged
+    force and the guideway profile at each stage time, the failure bookkeeping in numpy: the oracle of the
+    compiled step."""
+    config = task.config
+    dt = config.physics_dt
+    failure = np.zeros(task.n, dtype=np.int64)
+    done_steps = np.zeros(task.n, dtype=np.int64)
+    x, force = x.copy(), force.copy()
+
+    def offsets_at(t):
+        if phases is None:
+            return None
+        return irregularity_offsets(
+            phases, task.irregularity_amplitudes, task.speed, t, task.magnet_x, task.magnet_side
+        )
+
+    for k in range(config.substeps):
+        live = failure == 0
+        if not live.any():
+            break
+        start_force, half, end = lag_stage_forces(force, command, dt, config.actuator_lag)
+        t0 = time + k * dt
+        inputs = [(start_force, offsets_at(t0)), (half, offsets_at(t0 + 0.5 * dt)), (end, offsets_at(t0 + dt))]
+        x_next = reference.rk4_step_varying(
+            lambda xx, i, stage=inputs: system.rhs(xx, stage[i][0], gap_offsets=stage[i][1]), x, dt
+        )
+        finite = np.all(np.isfinite(x_next), axis=1)
+        events = np.where(finite, task.vehicle.gap_events(np.where(finite[:, None], x_next, x)), 0)
+        advance = live & finite
+        x[advance] = x_next[advance]
+        force[live] = end[live]
+        done_steps[advance] += 1
+        failure[live & ~finite] = 3
+        failure[advance & (events > 0)] = events[advance & (events > 0)]
+    return x, force, failure, done_steps
+
+
+def python_step(task: TaskBatch, x, force, action, time, phases, system=None):
+    """The Python scheme (over ``system``, default the task's own) plus the envelope check ``advance`` adds."""
     disturbed = task.config.irregularity > 0.0
-    x_new, f_new, failure, done = task._advance_python(
-        x, force, action * task.force_scale, time, phases if disturbed else None
+    x_new, f_new, failure, done = python_agent_step(
+        task,
+        task.system if system is None else system,
+        x,
+        force,
+        action * task.force_scale,
+        time,
+        phases if disturbed else None,
     )
     envelope = (failure == 0) & (np.abs(task.observe(x_new)[:, : task.vehicle.nq]).max(axis=1) > task.config.envelope)
     failure[envelope] = 4
@@ -166,12 +211,14 @@ def test_a_python_force_model_gives_the_compiled_numbers(build):
     params = [PARAMS[vehicle][0]] * 2
     config = TaskConfig(irregularity=2e-4)
     fast_task = TaskBatch(vehicle, params, config, preset)
-    slow_task = TaskBatch(vehicle, params, config, PythonForces(resolve_force_model(preset)))
+    slow_system = ActuatedVehicle(build(params, PythonForces(resolve_force_model(preset))))
     x, force, action, phases = start(fast_task)
-    got = slow_task.advance(x, force, action, np.zeros(2), phases)
+    got = python_step(fast_task, x, force, action, np.zeros(2), phases, system=slow_system)
     expected = fast_task.advance(x, force, action, np.zeros(2), phases)
-    for a, b in zip(got, expected, strict=True):
+    for a, b in zip(got, expected[:4], strict=True):
         np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-15)
+    with pytest.raises(ValueError, match="is not an EDSForceModel: the environments step their physics compiled"):
+        TaskBatch(vehicle, params, config, PythonForces(resolve_force_model(preset)))
 
 
 def test_guideway_profile_equals_the_numpy_formula():

@@ -1,4 +1,4 @@
-"""Classical baselines with stable-baselines3's ``predict`` interface (issue 5, first part)."""
+"""Classical baselines with stable-baselines3's ``predict`` interface."""
 
 from maglev_env.baselines.base import Controller, ZeroController
 from maglev_env.baselines.damping import passive_damping_kwargs, required_damping_for_env, required_damping_ratio

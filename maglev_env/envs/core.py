@@ -28,11 +28,11 @@ from maglev_env.envs.task import (
 )
 from maglev_env.forces.base import Array
 from maglev_env.params import CommonParams, ParameterError, Vehicle3DOFParams, Vehicle5DOFParams
-from maglev_env.physics.actuators import lag_coefficients, lag_stage_forces
+from maglev_env.physics.actuators import lag_coefficients
 from maglev_env.physics.common import ActuatedVehicle, KernelVehicle
 from maglev_env.physics.equilibrium import find_equilibrium
-from maglev_env.physics.guideway import IRREGULARITY_WAVELENGTHS, irregularity_amplitudes, irregularity_offsets
-from maglev_env.physics.integrators import RK4_STEP_LIMIT, rk4_step_varying
+from maglev_env.physics.guideway import IRREGULARITY_WAVELENGTHS, irregularity_amplitudes
+from maglev_env.physics.integrators import RK4_STEP_LIMIT
 from maglev_env.physics.linearize import stiffness_matrix
 from maglev_env.physics.stepping import PARALLEL_ROWS, Disturbance, advance_in_place
 from maglev_env.physics.vehicle_3dof import DEFAULT_PRESET_3DOF, build_vehicle_3dof
@@ -153,6 +153,14 @@ class TaskBatch:
         self.preset = preset
         self.params = tuple(params)
         self.vehicle = build(self.params, preset or default_preset)
+        if not self.vehicle.compiled:
+            name = getattr(self.vehicle.force_model, "name", type(self.vehicle.force_model).__name__)
+            raise ValueError(
+                f"force model {name!r} is not an EDSForceModel: the environments step their physics compiled, "
+                "which serves every registered and tabulated model; tabulate its forces into a CSV (h_m, g_m, "
+                "lift_N, guidance_N[, drag_N]) and load it with make_force_model('tabulated', table=...). "
+                "The vehicles' rhs, the diagnostics and the maps take any ForceModel"
+            )
         self.x_eq = find_equilibrium(self.vehicle)
         h, g, _, _ = self.vehicle.gaps(self.x_eq)
         self.equilibrium_gaps = np.stack([h, g], axis=1)  # (N, 2, n_magnets): vertical, lateral (m)
@@ -355,9 +363,9 @@ class TaskBatch:
         """One agent step of every row: ``substeps`` RK4 steps with the actuators following the command.
 
         Returns the new states, actuator forces, failure codes, the physics steps each row completed and the
-        new observations (:class:`AgentStep`); a row that fails stops where it failed. Compiled in one
-        call (:func:`~maglev_env.physics.stepping.advance_in_place`) for the registered force models; a custom
-        :class:`~maglev_env.forces.base.ForceModel` runs the same scheme substep by substep from Python.
+        new observations (:class:`AgentStep`); a row that fails stops where it failed. One compiled call
+        (:func:`~maglev_env.physics.stepping.advance_in_place`); for analyses (the closed-loop plant), the
+        envs' step is :meth:`step`.
         """
         config = self.config
         if np.shape(action)[-1:] != (self.nu,):
@@ -367,76 +375,34 @@ class TaskBatch:
         if time.size == 1 and self.n > 1:
             time = np.full(self.n, time[0])
         disturbed = config.irregularity > 0.0 and phases is not None
-        if self.vehicle.compiled:
-            k = IRREGULARITY_WAVELENGTHS.size if disturbed else 0  # a flat guideway: a profile of no components
-            disturbance = Disturbance(
-                np.ascontiguousarray(np.broadcast_to(phases, (self.n, 2, 2, k)), dtype=float)
-                if disturbed
-                else np.empty((self.n, 2, 2, 0)),
-                self.irregularity_amplitudes if disturbed else np.empty(0),
-                self.speed,
-                self.magnet_x,
-                self.magnet_side,
-            )
-            x, force = np.array(x, dtype=float), np.array(force, dtype=float)  # (new arrays, stepped in place)
-            got, want = (x.shape, force.shape, command.shape, time.shape), self._expected_shapes()
-            if got != want:  # (the kernel reads row n of each: one comparison, it runs every step)
-                for name, have, expected in zip(("x", "force", "action", "time"), got, want, strict=True):
-                    if have != expected:
-                        raise ValueError(f"{name} must have shape {expected} for this batch of {self.n}, got {have}")
-            failure, done_steps = advance_in_place(
-                self.vehicle,
-                x,
-                force,
-                command,
-                config.physics_dt,
-                config.substeps,
-                lag_coefficients(config.physics_dt, config.actuator_lag),
-                config.action_mode == "per_magnet",
-                np.ascontiguousarray(time),
-                disturbance,
-            )
-        else:
-            x, force, failure, done_steps = self._advance_python(x, force, command, time, phases if disturbed else None)
+        k = IRREGULARITY_WAVELENGTHS.size if disturbed else 0  # a flat guideway: a profile of no components
+        disturbance = Disturbance(
+            np.ascontiguousarray(np.broadcast_to(phases, (self.n, 2, 2, k)), dtype=float)
+            if disturbed
+            else np.empty((self.n, 2, 2, 0)),
+            self.irregularity_amplitudes if disturbed else np.empty(0),
+            self.speed,
+            self.magnet_x,
+            self.magnet_side,
+        )
+        x, force = np.array(x, dtype=float), np.array(force, dtype=float)  # (new arrays, stepped in place)
+        got, want = (x.shape, force.shape, command.shape, time.shape), self._expected_shapes()
+        if got != want:  # (the kernel reads row n of each: one comparison, it runs every step)
+            for name, have, expected in zip(("x", "force", "action", "time"), got, want, strict=True):
+                if have != expected:
+                    raise ValueError(f"{name} must have shape {expected} for this batch of {self.n}, got {have}")
+        failure, done_steps = advance_in_place(
+            self.vehicle,
+            x,
+            force,
+            command,
+            config.physics_dt,
+            config.substeps,
+            lag_coefficients(config.physics_dt, config.actuator_lag),
+            config.action_mode == "per_magnet",
+            np.ascontiguousarray(time),
+            disturbance,
+        )
         observation, outside = observe_and_judge(x, self.x_eq, self.scales, config.envelope)
         failure[(failure == 0) & outside] = 4
         return AgentStep(x, force, failure, done_steps, observation)
-
-    def _advance_python(
-        self, x: Array, force: Array, command: Array, time: Array, phases: Array | None
-    ) -> tuple[Array, Array, Array, Array]:
-        """:func:`~maglev_env.physics.stepping.agent_step`'s scheme with the vehicle's ``rhs`` called from
-        Python at every RK4 stage (any force model): the lagged force and the guideway profile at each
-        stage time."""
-        config = self.config
-        dt = config.physics_dt
-        failure = np.zeros(self.n, dtype=np.int64)
-        done_steps = np.zeros(self.n, dtype=np.int64)
-        x, force = x.copy(), force.copy()
-
-        def offsets_at(t: Array) -> Array | None:
-            if phases is None:
-                return None
-            return irregularity_offsets(
-                phases, self.irregularity_amplitudes, self.speed, t, self.magnet_x, self.magnet_side
-            )
-
-        for k in range(config.substeps):
-            live = failure == 0
-            if not live.any():
-                break
-            start, half, end = lag_stage_forces(force, command, dt, config.actuator_lag)
-            t0 = time + k * dt
-            inputs = [(start, offsets_at(t0)), (half, offsets_at(t0 + 0.5 * dt)), (end, offsets_at(t0 + dt))]
-            x_next = rk4_step_varying(
-                lambda xx, i, stage=inputs: self.system.rhs(xx, stage[i][0], gap_offsets=stage[i][1]), x, dt
-            )
-            finite = np.all(np.isfinite(x_next), axis=1)
-            events = np.where(finite, self.vehicle.gap_events(np.where(finite[:, None], x_next, x)), 0)
-            advance = live & finite
-            x[advance] = x_next[advance]
-            force[live] = end[live]
-            done_steps[advance] += 1
-            failure[live & ~finite] = 3
-            failure[advance & (events > 0)] = events[advance & (events > 0)]
-        return x, force, failure, done_steps

@@ -1,4 +1,4 @@
-"""Gymnasium front-end over the batched physics: no equation lives here (issue 4)."""
+"""Gymnasium front-end over the batched physics: no equation lives here."""
 
 from __future__ import annotations
 

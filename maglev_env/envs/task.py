@@ -3,7 +3,7 @@
 The single environment (:class:`maglev_env.envs.maglev.MaglevEnv`) is the ``N = 1`` case; the vector
 environment runs the same functions on ``N`` rows. Nothing here integrates physics (that is
 :mod:`maglev_env.physics.stepping`). The observation and the reward are compiled loops over the rows: a
-handful of numpy calls on one row cost several times the arithmetic (issue 6).
+handful of numpy calls on one row cost several times the arithmetic.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Compiled evaluation of scipy's bicubic force splines (issue 6): the same piecewise polynomials.
+"""Compiled evaluation of scipy's bicubic force splines: the same piecewise polynomials.
 
 scipy's ``RectBivariateSpline`` fits the force tables and stays the reference; evaluating it costs about
 17 us of Python overhead per call, far too much for the ~10^5 magnet evaluations of an agent step. A

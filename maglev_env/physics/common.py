@@ -448,7 +448,7 @@ class ActuatedVehicle:
     """A vehicle batch whose input is the actuator force per magnet: ``u (N, 2 n_magnets)`` =
     (active lift of each magnet, then active guidance of each magnet), in N.
 
-    The same ``rhs`` as the vehicle's, so linearising this gives the B matrix of the actuators (issue 4's
+    The same ``rhs`` as the vehicle's, so linearising this gives the B matrix of the actuators (the
     control coils beside the permanent magnets).
     """
 

@@ -22,17 +22,6 @@ def rk4_step(f: Dynamics, x: Array, u: Array | None, dt: float) -> Array:
     return x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
-def rk4_step_varying(f: Callable[[Array, int], Array], x: Array, dt: float) -> Array:
-    """One classical RK4 step of ``x_dot = f(x, t)`` with inputs that vary over the step: ``f(x, i)`` is the
-    right-hand side with the inputs at the step's start (``i = 0``), middle (1) or end (2), the times RK4's
-    stages sample, so the step stays fourth order when the inputs are smooth in time."""
-    k1 = f(x, 0)
-    k2 = f(x + 0.5 * dt * k1, 1)
-    k3 = f(x + 0.5 * dt * k2, 1)
-    k4 = f(x + dt * k3, 2)
-    return x + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-
-
 INTEGRATORS: dict[str, Callable[[Dynamics, Array, Array | None, float], Array]] = {"rk4": rk4_step}
 
 
