@@ -1,7 +1,7 @@
 """Write the 5-DOF force preset with its claim record, and the evidence that one preset cannot serve both.
 
 The 5-DOF results of Zhu, Cai, Chen et al. (1995) rest on motion-dependent (damping) effects. The preset
-``cai1995_5dof`` takes the eddy-current lag of the design note (section 4.6) at its formula value,
+``cai1995_5dof`` takes the thin-sheet eddy-current lag at its formula value,
 ``tau = kappa mu0 sigma d / (2 k)`` with kappa = 1 (1.13 ms for lift, 2.26 ms for guidance), no
 circulatory term and no edge term. No parameter is fitted: at these values b1 and b2 already hold, and
 the b3 failures are structural (README, "Known gaps"), so a fit would only move margins around.
@@ -62,14 +62,15 @@ def main() -> None:
         "name": "cai1995_5dof",
         "description": (
             "5-DOF surrogate for Argonne's unpublished force data (Zhu, Cai, Chen et al. 1995): magpylib "
-            "L-corner image map x thin-sheet speed factor with the eddy-current lag of the design note at its "
+            "L-corner image map x thin-sheet speed factor with the thin-sheet eddy-current lag at its "
             "formula value (kappa = 1), no circulatory or edge term. Not fitted."
         ),
         "model": "image",
         "terms": TERMS.to_dict(),
         "provenance": {
             "script": "agents/calibrate_5dof.py",
-            "method": "formula values (design note 4.6), checked against the 5-DOF claims; no fit",
+            "method": "formula values (tau = kappa mu0 sigma d / (2 k), kappa = 1), checked against the 5-DOF "
+            "claims; no fit",
             "maglev_env_version": maglev_env.__version__,
             "git_revision": git_revision() or "unknown",
             "scipy_version": scipy.__version__,

@@ -1,4 +1,4 @@
-"""Measure issue 5's controller targets (a benchmark script, not a test).
+"""Measure the controllers' targets (a benchmark script, not a test).
 
 1. The demo's PPO (``runs/maglev5dof-demo``): no contact in >= 95 % of the evaluation episodes where the
    passive vehicle fails, with RMS motion within 1.5x of LQR's, on the nominal operating point.
