@@ -16,6 +16,7 @@ import functools
 import hashlib
 import itertools
 import os
+import sys
 import threading
 import warnings
 from collections.abc import Callable
@@ -24,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 import numba
+import numba.core.event
 
 PACKAGE = Path(__file__).resolve().parent
 
@@ -113,11 +115,46 @@ def row_kernel(function: Callable[..., Any]) -> Callable[..., Any]:
     compiled without numba's reference counting (``_nrt=False``). With it, every array handed to such a
     call costs an atomic increment and decrement, 2-5x the arithmetic of a magnet's force (measured: 62 vs
     111-290 ns a point). Numba refuses to compile one of these that allocates, so the flag cannot hide a
-    leak; a numba without the (private) flag gets the plain :func:`kernel`."""
+    leak; a numba without the (private) flag (:data:`HAS_NRT_OPTION`) gets the plain :func:`kernel`."""
+    return _compile(function, _nrt=False) if HAS_NRT_OPTION else _compile(function)
+
+
+def _has_nrt_option() -> bool:
+    """Whether this numba's CPU target takes the private ``_nrt`` option (numba only rejects an unknown
+    option at the first compile, too late to fall back, so it is looked up here)."""
     try:
-        return _compile(function, _nrt=False)
-    except (KeyError, TypeError):  # pragma: no cover - numba without the _nrt option
-        return _compile(function)
+        from numba.core.cpu import CPUTargetOptions
+    except ImportError:  # pragma: no cover - a numba without it
+        return False
+    return hasattr(CPUTargetOptions, "_nrt")
+
+
+HAS_NRT_OPTION = _has_nrt_option()
+
+
+class _FirstCompileNotice(numba.core.event.Listener):
+    """Says once on stderr that the package's kernels are being compiled (the first run on a machine, or
+    after an upgrade: ~20-30 s); numba signals compiles only on a cache miss, so a warm start is silent."""
+
+    def __init__(self) -> None:
+        self.told = False
+
+    def on_start(self, event: Any) -> None:
+        dispatcher = (event.data or {}).get("dispatcher")
+        module = getattr(getattr(dispatcher, "py_func", None), "__module__", "") or ""
+        if not self.told and module.startswith("maglev_env"):
+            self.told = True
+            print(
+                "maglev_env: compiling the physics kernels for this machine (once: they are cached on disk)...",
+                file=sys.stderr,
+                flush=True,
+            )
+
+    def on_end(self, event: Any) -> None:
+        pass
+
+
+numba.core.event.register("numba:compile", _FirstCompileNotice())
 
 
 def bound_call(dispatcher: Any, *args: Any) -> Callable[[], Any]:

@@ -218,3 +218,38 @@ def test_the_unwrapped_env_refuses_a_step_before_reset():
         env.step(env.action_space.sample())
     env.reset(seed=0)
     env.step(env.action_space.sample())
+
+
+def test_the_private_nrt_option_is_detected_and_its_fallback_compiles():
+    """row_kernel compiles without numba's reference counting where numba takes the private _nrt option, and
+    falls back to a plain kernel where it does not (numba only rejects an unknown option at the first call)."""
+    from maglev_env import _jit
+
+    assert _jit.HAS_NRT_OPTION is _jit._has_nrt_option() is True  # (this numba: the tested range)
+
+    def twice(x: float) -> float:
+        return 2.0 * x
+
+    fast = _jit.row_kernel(twice)
+    assert fast.targetoptions.get("_nrt") is False and fast(1.5) == 3.0
+    original = _jit.HAS_NRT_OPTION
+    try:
+        _jit.HAS_NRT_OPTION = False
+        plain = _jit.row_kernel(twice)
+    finally:
+        _jit.HAS_NRT_OPTION = original
+    assert "_nrt" not in plain.targetoptions and plain(1.5) == 3.0
+
+
+def test_a_first_compile_says_so_once_on_stderr_and_a_warm_start_is_silent(tmp_path):
+    code = (
+        "import numpy as np\n"
+        "from maglev_env.physics.guideway import irregularity_amplitudes, irregularity_offsets\n"
+        "irregularity_offsets(np.zeros((1, 2, 2, 12)), irregularity_amplitudes(1e-4), np.ones((1, 1)),"
+        " np.zeros(1), np.zeros((1, 2)), np.array([0, 1]))\n"
+    )
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path), "MAGLEV_ENV_CACHE_DIR": str(tmp_path)}
+    runs = [subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env) for _ in range(2)]
+    assert all(run.returncode == 0 for run in runs), runs[0].stderr[-2000:]
+    assert runs[0].stderr.count("maglev_env: compiling the physics kernels") == 1
+    assert "compiling" not in runs[1].stderr
