@@ -349,6 +349,12 @@ def test_compare_report_reads_as_text():
         "closed_loop": [{"frequency_hz": 1.0, "damping_ratio": 0.5}],
         "gain_margin": {"low": 0.1, "high": float("inf")},
     }
+    zero = policy(1.0, None, 0.0)
+    zero["closed_loop"] = {
+        **lqr["closed_loop"],
+        "stable": False,
+        "gain_margin": {"low": float("nan"), "high": float("nan")},
+    }
     document = {
         "config": {"env": {"id": "Maglev5DOF-v0"}, "episodes": 20, "seed": 0},
         "version": "0",
@@ -357,7 +363,7 @@ def test_compare_report_reads_as_text():
             "nominal": {
                 "description": "",
                 "env_kwargs": {},
-                "policies": {"zero": policy(1.0, None, 0.0), "lqr": lqr},
+                "policies": {"zero": zero, "lqr": lqr},
                 "targets": {},
             }
         },
@@ -366,6 +372,8 @@ def test_compare_report_reads_as_text():
     assert "| passive | 100 % | -113 | 0.1 | 0.123 | never | 0 % | 3.07 |" in report
     assert "| LQR | 0 % | -113 | 0.1 | 0.123 | 3.07 | 100 % | 3.07 |" in report
     assert "| LQR | yes | 1.15 | -10.2 | 1 Hz, zeta 0.5 | 0.1 - unbounded |" in report
+    assert "| passive | no | 1.15 | -10.2 | 1 Hz, zeta 0.5 | - |" in report  # (no stable range: no margin)
+    assert "not a number" not in report
     assert "None" not in report and "0000000" not in report and "issue" not in report
 
 

@@ -124,6 +124,13 @@ def compare(config: CompareConfig, out: str | Path, *, progress: bool = True) ->
     return document
 
 
+def gain_margin_text(low: Any, high: Any) -> str:
+    """``0.1 - 6.02``; ``-`` where the loop has no stable range to scale (the margin is undefined, NaN)."""
+    if any(v is None or (isinstance(v, float) and math.isnan(v)) for v in (low, high)):
+        return "-"
+    return f"{format_number(low)} - {format_number(high)}"
+
+
 def format_number(value: Any, digits: int = 3) -> str:
     """A number for people: ``digits`` significant digits (``3.07``, not ``3.0650000000000004``); ``-`` for
     none, ``unbounded`` for an infinite one."""
@@ -210,7 +217,7 @@ def report_markdown(document: dict[str, Any]) -> str:
                     format_number(loop["open_loop_spectral_abscissa"]),
                     format_number(loop["closed_loop_spectral_abscissa"]),
                     f"{format_number(worst['frequency_hz'])} Hz, zeta {format_number(worst['damping_ratio'])}",
-                    f"{format_number(margin['low'])} - {format_number(margin['high'])}",
+                    gain_margin_text(margin["low"], margin["high"]),
                 ]
                 lines.append("| " + " | ".join(cells) + " |")
             lines.append("")

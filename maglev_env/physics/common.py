@@ -59,26 +59,17 @@ def check_design_gaps(model: ForceModel, h_ref: Array, g_ref: Array, names: tupl
             )
 
 
-def force_conditions(model: ForceModel, rows: Sequence[CommonParams], h_ref: Array, g_ref: Array) -> ForceConditions:
-    """The force model's per-row conditions at the design gaps."""
-    return model.conditions(
-        speed=column(rows, "speed"),
-        conductivity=column(rows, "sheet_conductivity"),
-        thickness=column(rows, "sheet_thickness"),
-        h_ref=h_ref,
-        g_ref=g_ref,
-    )
-
-
-def reference_conditions(
-    model: ForceModel, rows: Sequence[CommonParams], h_ref: Array, g_ref: Array
+def force_conditions(
+    model: ForceModel, rows: Sequence[CommonParams], h_ref: Array, g_ref: Array, *, reference: bool = False
 ) -> ForceConditions:
-    """The force model's per-row conditions at the reference speed and sheet (where, with ``mass=None``,
-    the design gaps are the equilibrium)."""
+    """The force model's per-row conditions about the gaps ``h_ref``, ``g_ref``: at the running speed and
+    sheet, or (``reference``) at the reference ones, where with ``mass=None`` the design gaps are the
+    equilibrium."""
+    prefix = "reference_" if reference else ""
     return model.conditions(
-        speed=column(rows, "reference_speed"),
-        conductivity=column(rows, "reference_sheet_conductivity"),
-        thickness=column(rows, "reference_sheet_thickness"),
+        speed=column(rows, f"{prefix}speed"),
+        conductivity=column(rows, f"{prefix}sheet_conductivity"),
+        thickness=column(rows, f"{prefix}sheet_thickness"),
         h_ref=h_ref,
         g_ref=g_ref,
     )
@@ -136,7 +127,7 @@ def equilibrium_mass(
     if derive:
         sub = [rows[i] for i in derive]
         zero = np.zeros((len(derive), 1))
-        cond = reference_conditions(model, sub, h_ref[derive], g_ref[derive])
+        cond = force_conditions(model, sub, h_ref[derive], g_ref[derive], reference=True)
         lift = model.forces(h_ref[derive], g_ref[derive], zero, zero, cond).lift[:, 0]
         mass[derive, 0] = n_magnets * lift / column(sub, "gravity")[:, 0]
     bad = np.flatnonzero(~(mass[:, 0] > 0.0))  # (NaN too)
