@@ -19,6 +19,8 @@ from maglev_env.diagnostics.stability import analyse
 from maglev_env.envs.task import (
     OBSERVATION_BOUND,
     StepBuffers,
+    StepPhysics,
+    StepScheme,
     TaskArrays,
     TaskConfig,
     observe,
@@ -323,7 +325,7 @@ class TaskBatch:
         """The task step kernel's arguments for rows ``a:b`` (views: the kernel updates the buffers in place)."""
         config, vehicle = self.config, self.vehicle
         disturbed = config.irregularity > 0.0
-        scheme = (
+        scheme = StepScheme(
             vehicle.kernel_kind,
             vehicle.nq,
             config.action_mode == "per_magnet",
@@ -338,7 +340,7 @@ class TaskBatch:
             self.magnet_x[a:b],
             self.magnet_side,
         )
-        physics = (
+        physics = StepPhysics(
             KernelVehicle(*(v[a:b] for v in vehicle.kernel_vehicle)),
             vehicle.kernel_model(),
             vehicle.kernel_conditions[a:b],

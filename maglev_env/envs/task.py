@@ -194,6 +194,38 @@ class TaskArrays(NamedTuple):
     """``(2,)``: :data:`OBSERVATION_BOUND` and the envelope."""
 
 
+class StepScheme(NamedTuple):
+    """How the task step integrates (:func:`task_step_kernel`)."""
+
+    kind: int
+    """The vehicle (``kernel_kind``: 3 or 5)."""
+    nq: int
+    """Degrees of freedom."""
+    per_magnet: bool
+    """Actuators at the magnets (else generalised forces)."""
+    dt: float
+    """The physics step (s)."""
+    substeps: int
+    """RK4 steps per agent step."""
+    lag: tuple
+    """The actuator lag's weights at the stage times (:func:`~maglev_env.physics.actuators.lag_coefficients`)."""
+
+
+class StepPhysics(NamedTuple):
+    """The physics data of the task step's rows."""
+
+    vehicle: tuple
+    """:class:`~maglev_env.physics.common.KernelVehicle`."""
+    model: tuple
+    """:class:`~maglev_env.forces.model.KernelForceModel`."""
+    conditions: Array
+    """``(N, 8)`` the force conditions (:func:`~maglev_env.forces.model.stack_conditions`)."""
+    limits: Array
+    """``(4,)`` the force map's gap range."""
+    disturbance: tuple
+    """:class:`~maglev_env.physics.stepping.Disturbance`."""
+
+
 class StepBuffers(NamedTuple):
     """The episode state and the step's outputs of N envs, preallocated; :func:`task_step_kernel` updates
     them in place."""
@@ -242,17 +274,26 @@ def step_buffers(x: Array, nu: int, nq: int, delay: int, noisy: bool) -> StepBuf
 
 
 @kernel
-def task_step_kernel(scheme: tuple, physics: tuple, task: TaskArrays, active: Array, buffers: StepBuffers) -> int:
+def task_step_kernel(
+    scheme: StepScheme, physics: StepPhysics, task: TaskArrays, active: Array, buffers: StepBuffers
+) -> int:
     """One agent step of every ``active`` row, in one compiled call: clip the actions, scale them to
     commands, step the physics (:func:`~maglev_env.physics.stepping.step_row`: substeps with the actuator lag
     and the guideway profile), observe (float32, clipped), judge the envelope (failure 4), the reward terms
     (:data:`REWARD_TERMS`), then add the sensor noise and push the observation through the delay line.
 
-    ``scheme`` = (vehicle kind, nq, per_magnet, physics dt, substeps, lag weights); ``physics`` =
-    (kernel vehicle, force model data, conditions, gap limits, disturbance). Inactive rows are left alone
-    (terms zero). Returns -1, or the first active row whose action is not finite (then nothing is stepped)."""
-    kind, nq, per_magnet, dt, substeps, lag = scheme
-    vehicle, model, cond, limits, disturbance = physics
+    Inactive rows are left alone (terms zero). Returns -1, or the first active row whose action is not
+    finite (then nothing is stepped)."""
+    kind, nq, per_magnet, dt, substeps, lag = (
+        scheme.kind,
+        scheme.nq,
+        scheme.per_magnet,
+        scheme.dt,
+        scheme.substeps,
+        scheme.lag,
+    )
+    vehicle, model, cond = physics.vehicle, physics.model, physics.conditions
+    limits, disturbance = physics.limits, physics.disturbance
     x, force, steps_done, delay = buffers.x, buffers.force, buffers.steps_done, buffers.delay
     action, noise, command, observation = buffers.action, buffers.noise, buffers.command, buffers.observation
     terms, failure, done = buffers.terms, buffers.failure, buffers.done

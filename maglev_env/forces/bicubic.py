@@ -12,7 +12,7 @@ table are clamped to it, as fitpack clamps them. Compiled code is cached on disk
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -110,6 +110,19 @@ def _axis(breaks: Array) -> tuple[Array, Array, float]:
     return breaks, 1.0 / width, float(1.0 / width.mean()) if uniform else 0.0
 
 
+class SplineData(NamedTuple):
+    """Tensor splines as the compiled kernels take them: each axis's breaks, ``1 / width`` of its cells and
+    ``1 / spacing`` (0 for a non-uniform axis), and the cell polynomials ``(I, J, K, 4, 4)``."""
+
+    breaks_h: Array
+    inv_h: Array
+    uniform_h: float
+    breaks_g: Array
+    inv_g: Array
+    uniform_g: float
+    coefficients: Array
+
+
 class TensorSplines:
     """Several cubic ``RectBivariateSpline`` s on the same knots as per-cell bicubic polynomials (compiled).
 
@@ -160,10 +173,9 @@ class TensorSplines:
         return np.einsum("pa,iajb,qb->ijpq", inverse, values, inverse)
 
     @property
-    def data(self) -> tuple:
-        """What the compiled kernels take for these splines: the h and g axes (breaks, ``1 / width``,
-        ``1 / spacing`` or 0) and the coefficients ``(I, J, K, 4, 4)``."""
-        return (*self.h_axis, *self.g_axis, self.coefficients)
+    def data(self) -> SplineData:
+        """What the compiled kernels take for these splines (:class:`SplineData`)."""
+        return SplineData(*self.h_axis, *self.g_axis, self.coefficients)
 
     def __call__(self, h: Array, g: Array, *, order: int = 1, which: slice = slice(None)) -> Array:
         """``(K, T, *shape)``: each spline's value (``order=0``, T = 1), with d/dh and d/dg (``order=1``, T =

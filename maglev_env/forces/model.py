@@ -27,12 +27,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, fields
+from typing import NamedTuple
 
 import numpy as np
 
 from maglev_env._jit import kernel, row_kernel
 from maglev_env.forces.base import Array, ForceConditions, MagnetForces
-from maglev_env.forces.bicubic import cell_values, locate
+from maglev_env.forces.bicubic import SplineData, cell_values, locate
 from maglev_env.forces.static_map import SplineForceMap
 from maglev_env.params import _check
 from maglev_env.units import MM, MU0
@@ -240,7 +241,8 @@ def _quasi_static_kernel(
     out: Array,
 ) -> None:
     """:func:`quasi_static_point` at P points, ``out (6, P)``; conditions of one row or ``per_row`` points each."""
-    breaks_h, inv_h, uniform_h, breaks_g, inv_g, uniform_g, coefficients = splines
+    breaks_h, inv_h, uniform_h = splines.breaks_h, splines.inv_h, splines.uniform_h
+    breaks_g, inv_g, uniform_g, coefficients = splines.breaks_g, splines.inv_g, splines.uniform_g, splines.coefficients
     for p in range(h.size):
         k = p // per_row if cond.shape[0] > 1 else 0
         values = quasi_static_point(
@@ -276,7 +278,8 @@ def _forces_kernel(
     out: Array,
 ) -> None:
     """:func:`magnet_forces_point` at P points, ``out (3, P)`` = lift, guidance, drag."""
-    breaks_h, inv_h, uniform_h, breaks_g, inv_g, uniform_g, coefficients = splines
+    breaks_h, inv_h, uniform_h = splines.breaks_h, splines.inv_h, splines.uniform_h
+    breaks_g, inv_g, uniform_g, coefficients = splines.breaks_g, splines.inv_g, splines.uniform_g, splines.coefficients
     for p in range(h.size):
         k = p // per_row if cond.shape[0] > 1 else 0
         out[0, p], out[1, p], out[2, p] = magnet_forces_point(
@@ -301,6 +304,17 @@ def _forces_kernel(
 def stack_conditions(cond: ForceConditions) -> Array:
     """The conditions as the compiled kernels read them: ``(R, 8)``, columns in field order."""
     return np.ascontiguousarray(np.hstack([np.asarray(c, dtype=float).reshape(-1, 1) for c in cond]))
+
+
+class KernelForceModel(NamedTuple):
+    """An :class:`EDSForceModel` as the compiled kernels take it."""
+
+    splines: SplineData
+    """The static map's splines (lift, guidance, potential[, drag])."""
+    switches: Array
+    """``(5,)`` int64: edge term, circulation, lift lag, guidance lag, tabulated drag (1 = on)."""
+    constants: Array
+    """``(4,)``: the edge term's saturation, gap, length and logistic offset."""
 
 
 class EDSForceModel:
@@ -366,8 +380,8 @@ class EDSForceModel:
             guidance_lag=guidance_lag,
         )
 
-    def kernel_data(self) -> tuple[tuple, Array, Array]:
-        """``(splines, switches, constants)``: the model as the compiled kernels take it (with conditions
+    def kernel_data(self) -> KernelForceModel:
+        """The model as the compiled kernels take it (:class:`KernelForceModel`; with conditions
         from :func:`stack_conditions`); rebuilt when ``terms`` or ``drag_model`` change."""
         key = getattr(self, "_kernel_key", None)
         if key is None or key[0] is not self.terms or key[1] != self.drag_model:  # terms are frozen: identity
@@ -385,7 +399,7 @@ class EDSForceModel:
             )
             offset = math.log(t.edge_fraction / (t.edge_saturation - t.edge_fraction)) if edge else 0.0
             constants = np.array([t.edge_saturation, t.edge_gap, t.edge_length, offset])
-            self._kernel_data = (self.static_map.spline_data, switches, constants)
+            self._kernel_data = KernelForceModel(self.static_map.spline_data, switches, constants)
             self._kernel_key = (self.terms, self.drag_model)
         return self._kernel_data
 

@@ -24,7 +24,7 @@ import numpy as np
 
 from maglev_env._jit import PACKAGE_STAMP, data_cache_directory
 from maglev_env.forces.base import Array
-from maglev_env.forces.bicubic import TensorSplines
+from maglev_env.forces.bicubic import SplineData, TensorSplines
 from maglev_env.units import MM, MU0
 
 if TYPE_CHECKING:  # (scipy.interpolate costs ~0.5 s to import: only a fit needs it)
@@ -248,7 +248,7 @@ class SplineForceMap:
         return (float(self.table.h[0]), float(self.table.h[-1])), (float(self.table.g[0]), float(self.table.g[-1]))
 
     @property
-    def spline_data(self) -> tuple:
+    def spline_data(self) -> SplineData:
         """The compiled splines (lift, guidance, potential[, drag]) as the force kernels take them."""
         return self._compiled.data
 

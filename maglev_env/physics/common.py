@@ -221,12 +221,27 @@ class KernelVehicle(NamedTuple):
     """``(N, n_magnets, 3)``: the magnets' body positions (m), in the vehicle's own axes."""
 
 
+class RowScratch(NamedTuple):
+    """Work space of one row's equations of motion (:func:`vehicle_scratch`)."""
+
+    l_mat: Array
+    """``(3, 3)`` direction cosines [l] (5-DOF)."""
+    displacement: Array
+    """``(n_magnets, 3)`` magnet displacements (5-DOF)."""
+    velocity: Array
+    """``(n_magnets, 3)`` magnet velocities (5-DOF)."""
+    gaps: Array
+    """``(4, n_magnets)``: h, g, h_dot, g_dot."""
+    magnet: Array
+    """``(3, n_magnets)`` magnet forces: lift, guidance, drag."""
+    loads: Array
+    """``(2, 3)`` body loads: force and moment (5-DOF); the generalised forces in row 0 (3-DOF)."""
+
+
 @kernel
-def vehicle_scratch(n_magnets: int) -> tuple:
-    """Work space of one row's equations of motion: ``[l] (3, 3)``, magnet displacements and velocities
-    ``(n, 3)``, gaps ``(4, n)`` (h, g, h_dot, g_dot), magnet forces ``(3, n)`` (lift, guidance, drag), body
-    loads ``(2, 3)``."""
-    return (
+def vehicle_scratch(n_magnets: int) -> RowScratch:
+    """A fresh :class:`RowScratch` for a vehicle of ``n_magnets`` magnets."""
+    return RowScratch(
         np.zeros((3, 3)),
         np.zeros((n_magnets, 3)),
         np.zeros((n_magnets, 3)),
@@ -241,7 +256,9 @@ def magnet_loads_row(gaps: Array, offsets: Array, active: Array, model: tuple, c
     """Forces on every magnet of one row, ``out (3, n)`` = lift, guidance, drag: the force model at the gaps
     ``(4, n)`` closed by the guideway's ``offsets (4, n)``, plus the actuators' lift and guidance ``active
     (2 n,)`` (zeros for none: adding them is exact)."""
-    (breaks_h, inv_h, uniform_h, breaks_g, inv_g, uniform_g, coefficients), switches, constants = model
+    splines, switches, constants = model.splines, model.switches, model.constants
+    breaks_h, inv_h, uniform_h = splines.breaks_h, splines.inv_h, splines.uniform_h
+    breaks_g, inv_g, uniform_g, coefficients = splines.breaks_g, splines.inv_g, splines.uniform_g, splines.coefficients
     n = gaps.shape[1]
     for m in range(n):
         lift, guidance, drag = magnet_forces_point(

@@ -66,7 +66,7 @@ def event_row(kind: int, x: Array, vehicle: tuple, k: int, limits: Array, scratc
         vehicle_3dof.state_gaps_row(x, vehicle, k, scratch)
     else:
         vehicle_5dof.state_gaps_row(x, vehicle, k, scratch)
-    gaps = scratch[3]
+    gaps = scratch.gaps
     return gap_event(gaps[0], gaps[1], limits)
 
 
@@ -172,13 +172,15 @@ def step_row(
     :func:`~maglev_env.physics.actuators.lag_stages`, ``lag`` its weights) and the guideway profile at every
     stage time too; a row stops at the step whose state is not finite (state kept, code :data:`NON_FINITE`)
     or closes or leaves a gap (state taken, code 1 or 2)."""
-    start, half, end, zero_u, zero_active, offsets, stages, x_next = work
-    phases, amplitudes, speed, magnet_x, magnet_side = disturbance
+    start, half, end, zero_u, zero_active = work.start, work.half, work.end, work.zero_u, work.zero_active
+    offsets, stages, x_next = work.offsets, work.stages, work.x_next
+    phases, amplitudes, speed = disturbance.phases, disturbance.amplitudes, disturbance.speed
+    magnet_x, magnet_side = disturbance.magnet_x, disturbance.magnet_side
     disturbed = False
     for amplitude in amplitudes:
         disturbed = disturbed or amplitude > 0.0
     row_x, row_force = x[n], force[n]
-    gaps = scratch[3]
+    gaps = scratch.gaps
     offsets_start, offsets_half, offsets_end = offsets[0], offsets[1], offsets[2]
     if disturbed:
         irregularity_row(phases[n], amplitudes, speed[n, 0], time[n], magnet_x[n], magnet_side, offsets_end)
@@ -217,11 +219,31 @@ def step_row(
         failure[n] = event_row(kind, row_x, vehicle, n, limits, scratch)
 
 
+class StepWork(NamedTuple):
+    """Work space of :func:`step_row` (:func:`step_work`)."""
+
+    start: Array
+    """``(nu,)`` the lagged actuator force at a substep's start."""
+    half: Array
+    """``(nu,)`` ... at its middle."""
+    end: Array
+    """``(nu,)`` ... at its end."""
+    zero_u: Array
+    """``(nq,)`` no generalised input."""
+    zero_active: Array
+    """``(2 n_magnets,)`` no actuator force at the magnets."""
+    offsets: Array
+    """``(3, 4, n_magnets)`` the guideway profile at the stage times."""
+    stages: Array
+    """``(5, nx)`` RK4 slopes and the stage point."""
+    x_next: Array
+    """``(nx,)`` the state after the substep."""
+
+
 @kernel
-def step_work(nx: int, nq: int, nu: int, n_magnets: int) -> tuple:
-    """Work space of :func:`step_row`: the lagged force at the stage times, zero inputs, the guideway offsets
-    at the stage times ``(3, 4, n_magnets)``, RK4 stages, next state."""
-    return (
+def step_work(nx: int, nq: int, nu: int, n_magnets: int) -> StepWork:
+    """A fresh :class:`StepWork`."""
+    return StepWork(
         np.empty(nu),
         np.empty(nu),
         np.empty(nu),
@@ -253,7 +275,7 @@ def _step_serial(
     failure,
     done,
 ):
-    n_magnets = vehicle[5].shape[1]
+    n_magnets = vehicle.magnet_positions.shape[1]
     scratch = vehicle_scratch(n_magnets)
     work = step_work(x.shape[1], nq, force.shape[1], n_magnets)
     for n in range(x.shape[0]):

@@ -151,7 +151,7 @@ def generalized_row(s: float, c: float, magnet: Array, a: float, b: float, out: 
 @row_kernel
 def newton_row(x: Array, generalized: Array, u: Array, vehicle: tuple, k: int, out: Array) -> None:
     """Newton-Euler in the plane (module docstring) for one row, ``out (6,)``."""
-    mass, inertia, damping, gravity = vehicle[0], vehicle[1], vehicle[2], vehicle[3]
+    mass, inertia, damping, gravity = vehicle.mass, vehicle.inertia, vehicle.damping, vehicle.gravity
     m = mass[k, 0]
     out[0], out[1], out[2] = x[3], x[4], x[5]
     out[3] = (generalized[0] - m * gravity[k, 0] - damping[k, 0] * x[3] + u[0]) / m
@@ -163,15 +163,15 @@ def newton_row(x: Array, generalized: Array, u: Array, vehicle: tuple, k: int, o
 def arms(vehicle: tuple, k: int) -> tuple[float, float]:
     """(a, b): the magnets' depth below and half-span beside the c.g., from their body positions
     (0, -b, -a) and (0, +b, -a)."""
-    positions = vehicle[5]
+    positions = vehicle.magnet_positions
     return -positions[k, 0, 2], positions[k, 1, 1]
 
 
 @row_kernel
 def state_gaps_row(x: Array, vehicle: tuple, k: int, scratch: tuple) -> tuple[float, float]:
-    """Gaps of one state, into ``scratch[3]`` ``(4, 2)``; returns :func:`gaps_row`'s sin and cos."""
+    """Gaps of one state, into ``scratch.gaps`` ``(4, 2)``; returns :func:`gaps_row`'s sin and cos."""
     a, b = arms(vehicle, k)
-    return gaps_row(x, vehicle[4][k, 0], vehicle[4][k, 1], a, b, scratch[3])
+    return gaps_row(x, vehicle.design_gaps[k, 0], vehicle.design_gaps[k, 1], a, b, scratch.gaps)
 
 
 @row_kernel
@@ -189,9 +189,9 @@ def rhs_row(
 ) -> None:
     """The whole equations of motion of one row, ``out (6,)``: gaps, the force model at both magnets,
     virtual work and Newton-Euler (vehicle row ``k``: :class:`~maglev_env.physics.common.KernelVehicle`)."""
-    magnet, generalized = scratch[4], scratch[5][0]
+    magnet, generalized = scratch.magnet, scratch.loads[0]
     s, c = state_gaps_row(x, vehicle, k, scratch)
-    magnet_loads_row(scratch[3], offsets, active, model, cond, k, magnet)
+    magnet_loads_row(scratch.gaps, offsets, active, model, cond, k, magnet)
     a, b = arms(vehicle, k)
     generalized_row(s, c, magnet, a, b, generalized)
     newton_row(x, generalized, u, vehicle, k, out)
@@ -200,22 +200,22 @@ def rhs_row(
 @kernel
 def _gaps_kernel(x: Array, vehicle: tuple, out: Array) -> None:
     for n in range(x.shape[0]):
-        k = n if vehicle[0].shape[0] > 1 else 0
+        k = n if vehicle.mass.shape[0] > 1 else 0
         a, b = arms(vehicle, k)
-        gaps_row(x[n], vehicle[4][k, 0], vehicle[4][k, 1], a, b, out[:, n])
+        gaps_row(x[n], vehicle.design_gaps[k, 0], vehicle.design_gaps[k, 1], a, b, out[:, n])
 
 
 @kernel
 def _generalized_kernel(x: Array, magnet: Array, vehicle: tuple, out: Array) -> None:
     for n in range(x.shape[0]):
-        a, b = arms(vehicle, n if vehicle[0].shape[0] > 1 else 0)
+        a, b = arms(vehicle, n if vehicle.mass.shape[0] > 1 else 0)
         generalized_row(np.sin(x[n, 2]), np.cos(x[n, 2]), magnet[:, n], a, b, out[n])
 
 
 @kernel
 def _newton_kernel(x: Array, generalized: Array, u: Array, vehicle: tuple, out: Array) -> None:
     for n in range(x.shape[0]):
-        k = n if vehicle[0].shape[0] > 1 else 0
+        k = n if vehicle.mass.shape[0] > 1 else 0
         newton_row(x[n], generalized[n], u[0 if u.shape[0] == 1 else n], vehicle, k, out[n])
 
 
@@ -251,9 +251,9 @@ def _rhs_serial(
     x: Array, u: Array, active: Array, offsets: Array, vehicle: tuple, model: tuple, cond: Array, out: Array
 ) -> None:
     """:func:`rhs_row` over the rows (one input, vehicle or condition row serves every state)."""
-    scratch = vehicle_scratch(vehicle[5].shape[1])
+    scratch = vehicle_scratch(vehicle.magnet_positions.shape[1])
     for n in range(x.shape[0]):
-        k = 0 if vehicle[0].shape[0] == 1 else n
+        k = 0 if vehicle.mass.shape[0] == 1 else n
         rhs_row(
             x[n],
             u[0 if u.shape[0] == 1 else n],

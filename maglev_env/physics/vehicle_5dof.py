@@ -244,7 +244,7 @@ def newton_euler_row(
 ) -> None:
     """Newton's and Euler's laws in vehicle axes (module docstring) for one row, ``out (10,)``; ``trig``: sin
     and cos of roll and pitch (:func:`kinematics_row`)."""
-    mass, inertia, damping, gravity = vehicle[0], vehicle[1], vehicle[2], vehicle[3]
+    mass, inertia, damping, gravity = vehicle.mass, vehicle.inertia, vehicle.damping, vehicle.gravity
     w, v = x[5], x[6]
     p, q, r = x[7], x[8], x[9]
     m, g, c, i_mat = mass[k, 0], gravity[k, 0], damping[k], inertia[k]
@@ -262,11 +262,11 @@ def newton_euler_row(
 
 @row_kernel
 def state_gaps_row(x: Array, vehicle: tuple, k: int, scratch: tuple) -> tuple[float, float, float, float]:
-    """Kinematics and gaps of one state, into ``scratch`` (the gaps ``(4, 4)`` in ``scratch[3]``); returns
+    """Kinematics and gaps of one state, into ``scratch`` (the gaps ``(4, 4)`` in ``scratch.gaps``); returns
     :func:`kinematics_row`'s sines and cosines."""
-    l_mat, displacement, velocity, gaps = scratch[0], scratch[1], scratch[2], scratch[3]
-    trig = kinematics_row(x, vehicle[5], k, l_mat, displacement, velocity)
-    gaps_row(displacement, velocity, vehicle[4][k, 0], vehicle[4][k, 1], gaps)
+    l_mat, displacement, velocity, gaps = scratch.l_mat, scratch.displacement, scratch.velocity, scratch.gaps
+    trig = kinematics_row(x, vehicle.magnet_positions, k, l_mat, displacement, velocity)
+    gaps_row(displacement, velocity, vehicle.design_gaps[k, 0], vehicle.design_gaps[k, 1], gaps)
     return trig
 
 
@@ -285,10 +285,10 @@ def rhs_row(
 ) -> None:
     """The whole equations of motion of one row, ``out (10,)``: kinematics, gaps, the force model at every
     magnet, loads and Newton-Euler (vehicle row ``k``: :class:`~maglev_env.physics.common.KernelVehicle`)."""
-    l_mat, magnet, loads = scratch[0], scratch[4], scratch[5]
+    l_mat, magnet, loads = scratch.l_mat, scratch.magnet, scratch.loads
     trig = state_gaps_row(x, vehicle, k, scratch)
-    magnet_loads_row(scratch[3], offsets, active, model, cond, k, magnet)
-    loads_row(l_mat, magnet, vehicle[5], k, loads[0], loads[1])
+    magnet_loads_row(scratch.gaps, offsets, active, model, cond, k, magnet)
+    loads_row(l_mat, magnet, vehicle.magnet_positions, k, loads[0], loads[1])
     newton_euler_row(x, u, l_mat, trig, loads[0], loads[1], vehicle, k, out)
 
 
@@ -316,7 +316,7 @@ def _newton_euler_kernel(
     x: Array, u: Array, l_mat: Array, force: Array, moment: Array, vehicle: tuple, out: Array
 ) -> None:
     for n in range(x.shape[0]):
-        k = n if vehicle[0].shape[0] > 1 else 0
+        k = n if vehicle.mass.shape[0] > 1 else 0
         phi, theta = x[n, 2], x[n, 3]
         trig = (np.sin(phi), np.cos(phi), np.sin(theta), np.cos(theta))
         newton_euler_row(x[n], u[0 if u.shape[0] == 1 else n], l_mat[n], trig, force[n], moment[n], vehicle, k, out[n])
@@ -372,9 +372,9 @@ def _rhs_serial(
     x: Array, u: Array, active: Array, offsets: Array, vehicle: tuple, model: tuple, cond: Array, out: Array
 ) -> None:
     """:func:`rhs_row` over the rows (one input, vehicle or condition row serves every state)."""
-    scratch = vehicle_scratch(vehicle[5].shape[1])
+    scratch = vehicle_scratch(vehicle.magnet_positions.shape[1])
     for n in range(x.shape[0]):
-        k = 0 if vehicle[0].shape[0] == 1 else n
+        k = 0 if vehicle.mass.shape[0] == 1 else n
         rhs_row(
             x[n],
             u[0 if u.shape[0] == 1 else n],
