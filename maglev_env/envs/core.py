@@ -19,8 +19,6 @@ from maglev_env.diagnostics.stability import analyse
 from maglev_env.envs.task import (
     OBSERVATION_BOUND,
     StepBuffers,
-    StepPhysics,
-    StepScheme,
     TaskArrays,
     TaskConfig,
     observe,
@@ -36,7 +34,7 @@ from maglev_env.physics.equilibrium import find_equilibrium
 from maglev_env.physics.guideway import IRREGULARITY_WAVELENGTHS, irregularity_amplitudes
 from maglev_env.physics.integrators import RK4_STEP_LIMIT
 from maglev_env.physics.linearize import stiffness_matrix
-from maglev_env.physics.stepping import PARALLEL_ROWS, Disturbance, advance_in_place
+from maglev_env.physics.stepping import PARALLEL_ROWS, Disturbance, StepPhysics, StepScheme, advance_in_place
 from maglev_env.physics.vehicle_3dof import DEFAULT_PRESET_3DOF, build_vehicle_3dof
 from maglev_env.physics.vehicle_5dof import DEFAULT_PRESET_5DOF, build_vehicle_5dof
 

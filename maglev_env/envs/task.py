@@ -23,7 +23,7 @@ from maglev_env.physics.guideway import (  # noqa: F401 (moved to physics/guidew
     irregularity_amplitudes,
     irregularity_offsets,
 )
-from maglev_env.physics.stepping import step_row, step_work
+from maglev_env.physics.stepping import StepPhysics, StepScheme, step_row, step_work
 
 ACTION_MODES = ("per_magnet", "generalized")
 OBSERVATION_BOUND = 10.0
@@ -194,38 +194,6 @@ class TaskArrays(NamedTuple):
     """``(2,)``: :data:`OBSERVATION_BOUND` and the envelope."""
 
 
-class StepScheme(NamedTuple):
-    """How the task step integrates (:func:`task_step_kernel`)."""
-
-    kind: int
-    """The vehicle (``kernel_kind``: 3 or 5)."""
-    nq: int
-    """Degrees of freedom."""
-    per_magnet: bool
-    """Actuators at the magnets (else generalised forces)."""
-    dt: float
-    """The physics step (s)."""
-    substeps: int
-    """RK4 steps per agent step."""
-    lag: tuple
-    """The actuator lag's weights at the stage times (:func:`~maglev_env.physics.actuators.lag_coefficients`)."""
-
-
-class StepPhysics(NamedTuple):
-    """The physics data of the task step's rows."""
-
-    vehicle: tuple
-    """:class:`~maglev_env.physics.common.KernelVehicle`."""
-    model: tuple
-    """:class:`~maglev_env.forces.model.KernelForceModel`."""
-    conditions: Array
-    """``(N, 8)`` the force conditions (:func:`~maglev_env.forces.model.stack_conditions`)."""
-    limits: Array
-    """``(4,)`` the force map's gap range."""
-    disturbance: tuple
-    """:class:`~maglev_env.physics.stepping.Disturbance`."""
-
-
 class StepBuffers(NamedTuple):
     """The episode state and the step's outputs of N envs, preallocated; :func:`task_step_kernel` updates
     them in place."""
@@ -284,16 +252,7 @@ def task_step_kernel(
 
     Inactive rows are left alone (terms zero). Returns -1, or the first active row whose action is not
     finite (then nothing is stepped)."""
-    kind, nq, per_magnet, dt, substeps, lag = (
-        scheme.kind,
-        scheme.nq,
-        scheme.per_magnet,
-        scheme.dt,
-        scheme.substeps,
-        scheme.lag,
-    )
-    vehicle, model, cond = physics.vehicle, physics.model, physics.conditions
-    limits, disturbance = physics.limits, physics.disturbance
+    nq, dt, vehicle = scheme.nq, scheme.dt, physics.vehicle
     x, force, steps_done, delay = buffers.x, buffers.force, buffers.steps_done, buffers.delay
     action, noise, command, observation = buffers.action, buffers.noise, buffers.command, buffers.observation
     terms, failure, done = buffers.terms, buffers.failure, buffers.done
@@ -322,27 +281,7 @@ def task_step_kernel(
             effort += a * a
             command[n, i] = a * task.force_scale[n, i]
         time[n] = steps_done[n] * dt
-        step_row(
-            kind,
-            n,
-            per_magnet,
-            x,
-            force,
-            command,
-            dt,
-            substeps,
-            lag,
-            time,
-            disturbance,
-            vehicle,
-            model,
-            cond,
-            limits,
-            failure,
-            done,
-            scratch,
-            work,
-        )
+        step_row(scheme, physics, n, x, force, command, time, failure, done, scratch, work)
         steps_done[n] += done[n]
         # Observation and envelope, as _observe_kernel; the reward on the float32 observation.
         peak = displacement = velocity = 0.0

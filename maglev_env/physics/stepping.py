@@ -145,23 +145,45 @@ def check_disturbance(disturbance: Disturbance, n: int, n_magnets: int) -> None:
     check_profile(amplitudes, magnet_side, n_magnets, flat_allowed=True)
 
 
+class StepScheme(NamedTuple):
+    """How an agent step integrates."""
+
+    kind: int
+    """The vehicle (``kernel_kind``: :data:`THREE_DOF` or :data:`FIVE_DOF`)."""
+    nq: int
+    """Degrees of freedom."""
+    per_magnet: bool
+    """Actuators at the magnets (else generalised forces)."""
+    dt: float
+    """The physics step (s)."""
+    substeps: int
+    """RK4 steps per agent step."""
+    lag: tuple
+    """The actuator lag's weights at the stage times (:func:`~maglev_env.physics.actuators.lag_coefficients`)."""
+
+
+class StepPhysics(NamedTuple):
+    """The physics data of an agent step's rows."""
+
+    vehicle: KernelVehicle
+    model: tuple
+    """:class:`~maglev_env.forces.model.KernelForceModel`."""
+    conditions: Array
+    """``(N, 8)`` the force conditions (:func:`~maglev_env.forces.model.stack_conditions`)."""
+    limits: Array
+    """``(4,)`` the force map's gap range."""
+    disturbance: Disturbance
+
+
 @row_kernel
 def step_row(
-    kind: int,
+    scheme: StepScheme,
+    physics: StepPhysics,
     n: int,
-    per_magnet: bool,
     x: Array,
     force: Array,
     command: Array,
-    dt: float,
-    substeps: int,
-    lag: tuple,
     time: Array,
-    disturbance: tuple,
-    vehicle: tuple,
-    model: tuple,
-    cond: Array,
-    limits: Array,
     failure: Array,
     done: Array,
     scratch: tuple,
@@ -169,9 +191,12 @@ def step_row(
 ) -> None:
     """One agent step of row ``n``, in place (``x``, ``force``, ``failure``, ``done``): ``substeps`` RK4 steps
     with the actuators following ``command`` through their lag (the exact lagged force at every stage time,
-    :func:`~maglev_env.physics.actuators.lag_stages`, ``lag`` its weights) and the guideway profile at every
-    stage time too; a row stops at the step whose state is not finite (state kept, code :data:`NON_FINITE`)
-    or closes or leaves a gap (state taken, code 1 or 2)."""
+    :func:`~maglev_env.physics.actuators.lag_stages`) and the guideway profile at every stage time too; a
+    row stops at the step whose state is not finite (state kept, code :data:`NON_FINITE`) or closes or
+    leaves a gap (state taken, code 1 or 2)."""
+    kind, per_magnet, dt, substeps, lag = scheme.kind, scheme.per_magnet, scheme.dt, scheme.substeps, scheme.lag
+    vehicle, model, cond, limits = physics.vehicle, physics.model, physics.conditions, physics.limits
+    disturbance = physics.disturbance
     start, half, end, zero_u, zero_active = work.start, work.half, work.end, work.zero_u, work.zero_active
     offsets, stages, x_next = work.offsets, work.stages, work.x_next
     phases, amplitudes, speed = disturbance.phases, disturbance.amplitudes, disturbance.speed
@@ -256,50 +281,12 @@ def step_work(nx: int, nq: int, nu: int, n_magnets: int) -> StepWork:
 
 
 @kernel
-def _step_serial(
-    kind,
-    nq,
-    per_magnet,
-    x,
-    force,
-    command,
-    dt,
-    substeps,
-    lag,
-    time,
-    disturbance,
-    vehicle,
-    model,
-    cond,
-    limits,
-    failure,
-    done,
-):
-    n_magnets = vehicle.magnet_positions.shape[1]
+def _step_serial(scheme, physics, x, force, command, time, failure, done):
+    n_magnets = physics.vehicle.magnet_positions.shape[1]
     scratch = vehicle_scratch(n_magnets)
-    work = step_work(x.shape[1], nq, force.shape[1], n_magnets)
+    work = step_work(x.shape[1], scheme.nq, force.shape[1], n_magnets)
     for n in range(x.shape[0]):
-        step_row(
-            kind,
-            n,
-            per_magnet,
-            x,
-            force,
-            command,
-            dt,
-            substeps,
-            lag,
-            time,
-            disturbance,
-            vehicle,
-            model,
-            cond,
-            limits,
-            failure,
-            done,
-            scratch,
-            work,
-        )
+        step_row(scheme, physics, n, x, force, command, time, failure, done, scratch, work)
 
 
 def agent_step(
@@ -357,36 +344,27 @@ def advance_in_place(
     that built the arrays themselves (:meth:`maglev_env.envs.core.TaskBatch.advance`)."""
     n = len(x)
     failure, done = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
-    kind, data, model, cond = (
-        vehicle.kernel_kind,
+    scheme = StepScheme(vehicle.kernel_kind, vehicle.nq, per_magnet, dt, substeps, lag)
+    data, model, cond, limits = (
         vehicle.kernel_vehicle,
         vehicle.kernel_model(),
         vehicle.kernel_conditions,
+        vehicle.gap_limits,
     )
-    limits, nq = vehicle.gap_limits, vehicle.nq
-    phases, amplitudes, speed, magnet_x, magnet_side = disturbance
 
     def rows(a: int, b: int) -> None:
         whole = a == 0 and b == n  # (one block: the tuples as they are)
-        _step_serial(
-            kind,
-            nq,
-            per_magnet,
-            x[a:b],
-            force[a:b],
-            command[a:b],
-            dt,
-            substeps,
-            lag,
-            time[a:b],
-            disturbance if whole else Disturbance(phases[a:b], amplitudes, speed[a:b], magnet_x[a:b], magnet_side),
+        block = disturbance._replace(
+            phases=disturbance.phases[a:b], speed=disturbance.speed[a:b], magnet_x=disturbance.magnet_x[a:b]
+        )
+        physics = StepPhysics(
             data if whole else KernelVehicle(*(array[a:b] for array in data)),
             model,
             cond[a:b],
             limits,
-            failure[a:b],
-            done[a:b],
+            disturbance if whole else block,
         )
+        _step_serial(scheme, physics, x[a:b], force[a:b], command[a:b], time[a:b], failure[a:b], done[a:b])
 
     on_all_cores(rows, n, PARALLEL_ROWS)
     return failure, done
