@@ -144,3 +144,21 @@ def test_evaluate_cli_rejects_bad_arguments(argv, fragment, capsys):
         main(["evaluate", *argv])
     assert info.value.code == 2
     assert fragment in capsys.readouterr().err
+
+
+def test_evaluate_lqr_needs_no_training_extra():
+    """`maglev evaluate --policy lqr` on a core install: neither yaml nor pydantic (the train extra) is imported."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\n"
+        "sys.modules['yaml'] = None\n"
+        "sys.modules['pydantic'] = None\n"
+        "from maglev_env.cli import main\n"
+        "argv = ['evaluate', '--policy', 'lqr', '--env', 'Maglev3DOF-v0', '--episodes', '1', '--json']\n"
+        "raise SystemExit(main(argv))\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert '"failure_rate": 0.0' in proc.stdout

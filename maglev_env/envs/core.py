@@ -44,6 +44,9 @@ VEHICLES = {
 }
 """Vehicle name -> (parameter class, builder, default force preset, the static gap each coordinate closes:
 heave, roll and pitch the vertical gap, slip and yaw the lateral one)."""
+RESERVED_ENV_KEYS = frozenset({"num_envs", "autoreset_mode", "vectorization_mode", "render_mode"})
+"""Env arguments the commands set themselves (``num_envs`` is a training key; evaluation runs one sub-env per
+episode): a configuration may not give them."""
 FAILURES = ("none", "contact", "left_force_map", "non-finite state", "envelope")
 """``info["failure"]`` values (index 0: the episode goes on)."""
 

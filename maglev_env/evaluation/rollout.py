@@ -17,9 +17,9 @@ import numpy as np
 
 import maglev_env
 from maglev_env.baselines import LQRController, ZeroController, passive_damping_kwargs
+from maglev_env.envs.core import RESERVED_ENV_KEYS
 from maglev_env.forces.base import Array
 from maglev_env.state import display_unit
-from maglev_env.training.config import RESERVED_ENV_KEYS
 
 POLICY_NAMES = ("zero", "passive-damping", "lqr")
 """Baselines by name; anything else is a path to a trained stable-baselines3 ``model.zip``."""

@@ -15,8 +15,7 @@ from typing import Any, Literal
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-RESERVED_ENV_KEYS = frozenset({"num_envs", "autoreset_mode", "vectorization_mode", "render_mode"})
-"""Set by the commands (``num_envs`` is a training key; evaluation runs one sub-env per episode)."""
+from maglev_env.envs.core import RESERVED_ENV_KEYS
 
 
 def _check_env_kwargs(value: dict[str, Any]) -> dict[str, Any]:
