@@ -19,17 +19,19 @@ import numpy as np
 
 from maglev_env import __version__
 from maglev_env.io import to_json, write_text_atomic
-from maglev_env.params import ParameterError, Vehicle3DOFParams
+from maglev_env.params import ParameterError
 from maglev_env.state import display_unit, is_rotation
 from maglev_env.units import DEG, MM
+from maglev_env.vehicles import VEHICLES
 
-MODELS = ("3dof", "5dof")
+MODELS = tuple(VEHICLES)
 """Vehicle models on the command line."""
 GAP_FLAGS = {
-    "3dof": {"h0": 25.0, "g0": 12.7},
-    "5dof": {"z0": 10.0, "y0": 10.0, "zc": 3.175},
+    name: {flag: round(getattr(spec.params(), flag) / MM, 9) for flag in spec.geometry_flags}
+    for name, spec in VEHICLES.items()
 }
-"""Geometry flags of each model (mm) and their defaults (the paper's operating points)."""
+"""Geometry flags of each model (mm) and their defaults (the parameter classes' defaults: the paper's
+operating points)."""
 
 
 class CliError(Exception):
@@ -74,9 +76,7 @@ def _gaps_mm(args: argparse.Namespace) -> dict[str, float]:
 
 
 def _params(args: argparse.Namespace) -> Any:
-    from maglev_env.params import Vehicle5DOFParams
-
-    kind = Vehicle3DOFParams if args.model == "3dof" else Vehicle5DOFParams
+    kind = VEHICLES[args.model].params
     values: dict[str, Any] = {name: value * MM for name, value in _gaps_mm(args).items()}
     values.update(zeta=args.zeta, speed=args.speed, mass=args.mass)
     try:
@@ -158,10 +158,7 @@ def _parameter_error(exc: ParameterError, args: argparse.Namespace) -> CliError:
 
 
 def _default_preset(model: str) -> str:
-    from maglev_env.physics.vehicle_3dof import DEFAULT_PRESET_3DOF
-    from maglev_env.physics.vehicle_5dof import DEFAULT_PRESET_5DOF
-
-    return DEFAULT_PRESET_3DOF if model == "3dof" else DEFAULT_PRESET_5DOF
+    return VEHICLES[model].default_preset
 
 
 def _vehicle(args: argparse.Namespace, params: Any):
@@ -407,10 +404,9 @@ def sweep_help() -> str:
     import dataclasses
 
     from maglev_env.analysis.plots import parameter_unit
-    from maglev_env.params import Vehicle5DOFParams
 
     names: dict[str, None] = {}
-    for kind in (Vehicle3DOFParams, Vehicle5DOFParams):
+    for kind in (spec.params for spec in VEHICLES.values()):
         names.update({f.name: None for f in dataclasses.fields(kind) if f.name != "inertia_factors"})
     by_unit: dict[str, list[str]] = {}
     for name in names:

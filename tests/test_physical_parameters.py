@@ -4,6 +4,7 @@ cannot change the physics are refused, equilibria are never NaN, and a step too 
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import gymnasium as gym
@@ -213,3 +214,18 @@ def test_two_designs_resting_at_the_same_gaps_are_the_same_vehicle():
             np.sort_complex(report.eigenvalues), np.sort_complex(reports[0][1].eigenvalues), rtol=1e-7, atol=1e-7
         )
     assert reports[0][1].classification == "flutter"  # (23.6 mm: inside the model's flutter band)
+
+
+def test_the_vehicle_table_describes_every_vehicle_it_builds():
+    from maglev_env.vehicles import VEHICLES, vehicle_spec
+
+    for name, spec in VEHICLES.items():
+        vehicle = spec.build(spec.params())
+        p = spec.params()
+        assert vehicle_spec(p) is spec and vehicle_spec(name) is spec
+        assert len(spec.gaps(p)) == len(spec.arms(p)) == vehicle.nq  # one scale per coordinate
+        assert spec.arms(p)[:2] == [1.0, 1.0] and all(arm > 0.0 for arm in spec.arms(p))
+        assert vehicle.force_model.name == spec.default_preset
+        assert set(spec.geometry_flags) <= {f.name for f in dataclasses.fields(spec.params)}
+    with pytest.raises(ValueError, match=r"unknown vehicle '9dof'; valid: \['3dof', '5dof'\]"):
+        gym.make("Maglev5DOF-v0", vehicle="9dof")

@@ -13,23 +13,16 @@ import numpy as np
 from maglev_env.diagnostics.stability import classify, eig, mode_kinds, participation, spectral_abscissa
 from maglev_env.forces.base import Array
 from maglev_env.forces.model import EDSForceModel
-from maglev_env.params import CommonParams, Vehicle3DOFParams, Vehicle5DOFParams, grid_points
+from maglev_env.params import CommonParams, grid_points
 from maglev_env.physics.base import BatchedSystem
 from maglev_env.physics.equilibrium import find_equilibrium
 from maglev_env.physics.linearize import state_matrix
-from maglev_env.physics.vehicle_3dof import build_vehicle_3dof
-from maglev_env.physics.vehicle_5dof import build_vehicle_5dof
-
-Builder = Callable[..., BatchedSystem]
-BUILDERS: dict[type, Builder] = {Vehicle3DOFParams: build_vehicle_3dof, Vehicle5DOFParams: build_vehicle_5dof}
+from maglev_env.vehicles import vehicle_spec
 
 
-def builder_for(params: CommonParams) -> Builder:
-    """The vehicle builder for a parameter type."""
-    for kind, build in BUILDERS.items():
-        if isinstance(params, kind):
-            return build
-    raise ValueError(f"no vehicle model for parameters of type {type(params).__name__}; valid: {list(BUILDERS)}")
+def builder_for(params: CommonParams) -> Callable[..., BatchedSystem]:
+    """The vehicle builder for a parameter type (:data:`maglev_env.vehicles.VEHICLES`)."""
+    return vehicle_spec(params).build
 
 
 NO_EQUILIBRIUM = "no_equilibrium"

@@ -27,7 +27,7 @@ from maglev_env.envs.task import (
     task_step_kernel,
 )
 from maglev_env.forces.base import Array
-from maglev_env.params import CommonParams, ParameterError, Vehicle3DOFParams, Vehicle5DOFParams
+from maglev_env.params import CommonParams, ParameterError
 from maglev_env.physics.actuators import lag_coefficients
 from maglev_env.physics.common import ActuatedVehicle, KernelVehicle
 from maglev_env.physics.equilibrium import find_equilibrium
@@ -35,15 +35,8 @@ from maglev_env.physics.guideway import IRREGULARITY_WAVELENGTHS, irregularity_a
 from maglev_env.physics.integrators import RK4_STEP_LIMIT
 from maglev_env.physics.linearize import stiffness_matrix
 from maglev_env.physics.stepping import PARALLEL_ROWS, Disturbance, StepPhysics, StepScheme, advance_in_place
-from maglev_env.physics.vehicle_3dof import DEFAULT_PRESET_3DOF, build_vehicle_3dof
-from maglev_env.physics.vehicle_5dof import DEFAULT_PRESET_5DOF, build_vehicle_5dof
+from maglev_env.vehicles import vehicle_spec
 
-VEHICLES = {
-    "3dof": (Vehicle3DOFParams, build_vehicle_3dof, DEFAULT_PRESET_3DOF, ("h0", "g0", "h0")),
-    "5dof": (Vehicle5DOFParams, build_vehicle_5dof, DEFAULT_PRESET_5DOF, ("z0", "y0", "z0", "z0", "y0")),
-}
-"""Vehicle name -> (parameter class, builder, default force preset, the static gap each coordinate closes:
-heave, roll and pitch the vertical gap, slip and yaw the lateral one)."""
 RESERVED_ENV_KEYS = frozenset({"num_envs", "autoreset_mode", "vectorization_mode", "render_mode"})
 """Env arguments the commands set themselves (``num_envs`` is a training key; evaluation runs one sub-env per
 episode): a configuration may not give them."""
@@ -53,9 +46,7 @@ FAILURES = ("none", "contact", "left_force_map", "non-finite state", "envelope")
 
 def split_kwargs(vehicle: str, kwargs: dict[str, Any]) -> tuple[CommonParams, TaskConfig]:
     """Vehicle parameters and task settings from environment keyword arguments (unknown ones rejected)."""
-    if vehicle not in VEHICLES:
-        raise ValueError(f"unknown vehicle {vehicle!r}; valid: {sorted(VEHICLES)}")
-    params_cls = VEHICLES[vehicle][0]
+    params_cls = vehicle_spec(vehicle).params
     param_names = [f.name for f in dataclasses.fields(params_cls)]
     task_names = TaskConfig.field_names()
     unknown = sorted(set(kwargs) - set(param_names) - set(task_names))
@@ -75,7 +66,7 @@ def validate_randomization(vehicle: str, spec: dict[str, Any] | None) -> dict[st
         return {}
     if not isinstance(spec, dict):
         raise ValueError(f"randomize must be a dict {{parameter: (low, high)}}, got {type(spec).__name__}")
-    params_cls = VEHICLES[vehicle][0]
+    params_cls = vehicle_spec(vehicle).params
     valid = sorted(f.name for f in dataclasses.fields(params_cls) if f.type in ("float", float))
     out = {}
     for name in sorted(spec):
@@ -98,11 +89,11 @@ def check_randomization_bounds(
 ) -> None:
     """Build the vehicle at both bounds of every randomised parameter, so a range the force map (or the
     equilibrium) cannot serve fails at construction, not at some later reset."""
-    _, build, default_preset, _ = VEHICLES[vehicle]
+    vehicle_model = vehicle_spec(vehicle)
     for name, bounds in spec.items():
         for value in bounds:
             try:
-                build(dataclasses.replace(base, **{name: value}), preset or default_preset)
+                vehicle_model.build(dataclasses.replace(base, **{name: value}), preset or vehicle_model.default_preset)
             except ValueError as exc:
                 raise ValueError(f"randomize[{name!r}] = {bounds}: the bound {value!r} is not usable: {exc}") from exc
 
@@ -150,12 +141,12 @@ class TaskBatch:
     """N operating points of one vehicle model with one task configuration."""
 
     def __init__(self, vehicle: str, params: Sequence[CommonParams], config: TaskConfig, preset: str | None) -> None:
-        _, build, default_preset, gap_fields = VEHICLES[vehicle]
+        spec = vehicle_spec(vehicle)
         self.vehicle_name = vehicle
         self.config = config
         self.preset = preset
         self.params = tuple(params)
-        self.vehicle = build(self.params, preset or default_preset)
+        self.vehicle = spec.build(self.params, preset or spec.default_preset)
         if not self.vehicle.compiled:
             name = getattr(self.vehicle.force_model, "name", type(self.vehicle.force_model).__name__)
             raise ValueError(
@@ -173,10 +164,10 @@ class TaskBatch:
         self.spectral_abscissa = np.array([r.spectral_abscissa for r in reports])
         n, n_mag = len(self.params), self.vehicle.n_magnets
         weight = self.vehicle.mass * self.vehicle.gravity  # (N, 1)
-        arms = np.array([self._arms(p) for p in self.params])  # (N, nq)
+        arms = np.array([spec.arms(p) for p in self.params])  # (N, nq)
         k_heave = stiffness_matrix(self.vehicle, self.x_eq)[:, 0, 0]
         omega_ref = np.sqrt(np.abs(k_heave) / self.vehicle.mass[:, 0])[:, np.newaxis]
-        gaps = np.array([[getattr(p, name) for name in gap_fields] for p in self.params])
+        gaps = np.array([spec.gaps(p) for p in self.params])
         self.scales = task_scales(gaps, arms, omega_ref)
         if config.action_mode == "per_magnet":
             self.system = ActuatedVehicle(self.vehicle)
@@ -219,12 +210,8 @@ class TaskBatch:
 
     def _set_magnet_positions(self) -> None:
         """Longitudinal position (m) and side (0 left, 1 right) of each magnet, for the irregularity."""
-        if self.vehicle_name == "3dof":
-            self.magnet_x = np.zeros((self.n, 2))
-            self.magnet_side = np.array([0, 1], dtype=np.int64)
-        else:
-            self.magnet_x = self.vehicle.magnet_positions[:, :, 0].copy()
-            self.magnet_side = (self.vehicle.magnet_positions[0, :, 1] > 0).astype(np.int64)
+        self.magnet_x = np.ascontiguousarray(self.vehicle.magnet_positions[:, :, 0])
+        self.magnet_side = (self.vehicle.magnet_positions[0, :, 1] > 0).astype(np.int64)
         self.speed = np.array([[p.speed] for p in self.params])
 
     def draw_irregularity(self, rng: np.random.Generator) -> Array:
@@ -267,12 +254,6 @@ class TaskBatch:
         out.n = index.size
         out._refresh_step_data()
         return out
-
-    def _arms(self, p: CommonParams) -> list[float]:
-        """Length that turns each coordinate into motion at a magnet (1 for translations)."""
-        if self.vehicle_name == "3dof":
-            return [1.0, 1.0, p.magnet_half_span]
-        return [1.0, 1.0, p.magnet_half_span, p.fore_aft_arm, p.fore_aft_arm]
 
     def observe(self, x: Array) -> Array:
         return observe(x, self.x_eq, self.scales)

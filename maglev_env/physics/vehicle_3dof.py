@@ -60,8 +60,9 @@ from maglev_env.physics.common import (
     zero_rows,
 )
 from maglev_env.state import DOF_3DOF
+from maglev_env.vehicles import VEHICLES
 
-DEFAULT_PRESET_3DOF = "cai1995_3dof"
+DEFAULT_PRESET_3DOF = VEHICLES["3dof"].default_preset
 
 
 @dataclass(frozen=True, eq=False)

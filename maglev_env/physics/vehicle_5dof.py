@@ -69,8 +69,9 @@ from maglev_env.physics.common import (
     zero_rows,
 )
 from maglev_env.state import DOF_5DOF
+from maglev_env.vehicles import VEHICLES
 
-DEFAULT_PRESET_5DOF = "cai1995_5dof"
+DEFAULT_PRESET_5DOF = VEHICLES["5dof"].default_preset
 MAGNET_SIGNS = np.array([[1.0, -1.0], [1.0, 1.0], [-1.0, -1.0], [-1.0, 1.0]])
 """(x, y) signs of the magnets: front-left, front-right, rear-left, rear-right."""
 WALL_SIDE = -MAGNET_SIGNS[:, 1]
