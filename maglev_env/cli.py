@@ -24,6 +24,10 @@ from maglev_env.state import display_unit, is_rotation
 from maglev_env.units import DEG, MM
 from maglev_env.vehicles import VEHICLES
 
+BASELINE_NAMES = ("zero", "passive-damping", "lqr")
+"""The baselines ``--policy`` takes by name (:data:`maglev_env.baselines.BASELINES`; a test keeps them equal:
+importing the baselines here would load scipy for ``maglev --help``)."""
+
 MODELS = tuple(VEHICLES)
 """Vehicle models on the command line."""
 GAP_FLAGS = {
@@ -699,7 +703,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_train)
 
     p = sub.add_parser("evaluate", help="seeded episodes of one policy, with motion and control metrics")
-    p.add_argument("--policy", required=True, help="zero, passive-damping, lqr, or PATH/model.zip")
+    p.add_argument("--policy", required=True, help=f"{', '.join(BASELINE_NAMES)}, or PATH/model.zip")
     p.add_argument("--env", default="Maglev5DOF-v0", help="registered env id (default Maglev5DOF-v0)")
     p.add_argument("--episodes", type=_positive_int, default=20, help="number of episodes (default 20)")
     p.add_argument("--seed", type=_non_negative_int, default=0, help="episode i uses seed + i (default 0)")

@@ -45,7 +45,7 @@ def test_lqr_suppresses_what_the_passive_vehicle_does_not(env_id):
     results = {}
     for name in ("zero", "lqr"):
         env = gym.make(env_id)
-        policy = BASELINES[name](env)
+        policy = BASELINES[name].controller(env)
         obs, _ = env.reset(seed=3)
         late, steps, done = [], 0, False
         while not done:
@@ -81,3 +81,19 @@ def test_required_passive_damping_brackets_the_papers_thresholds():
     just_above = analyse(build_vehicle_3dof(params.replace(zeta=zeta + 1e-3), model))[0]
     assert just_below.classification != "stable" and just_above.classification == "stable"
     assert required_damping_for_env(gym.make("Maglev3DOFDivergence-v0")) == float("inf")  # divergence
+
+
+def test_one_table_names_every_policy_for_every_front_end():
+    """The CLI's --policy names, the rollouts' names, the comparison's styles and the config's allowed set all
+    come from (or equal) the one policy table."""
+    from maglev_env.baselines import POLICIES
+    from maglev_env.cli import BASELINE_NAMES
+    from maglev_env.evaluation.compare import COLOURS, LABELS
+    from maglev_env.evaluation.rollout import POLICY_NAMES
+    from maglev_env.training.config import CompareConfig
+
+    assert BASELINE_NAMES == POLICY_NAMES == tuple(BASELINES)
+    assert set(LABELS) == set(COLOURS) == set(POLICIES) == {*BASELINES, "ppo"}
+    assert CompareConfig(policies=list(POLICIES)).policies == list(POLICIES)
+    with pytest.raises(ValueError, match="policies must be a non-empty list from"):
+        CompareConfig(policies=["pid"])

@@ -18,14 +18,15 @@ import gymnasium as gym
 import numpy as np
 
 import maglev_env
+from maglev_env.baselines import POLICIES
 from maglev_env.evaluation.closed_loop import ClosedLoop, closed_loop
 from maglev_env.evaluation.rollout import Evaluation, PolicyHandle, evaluate, resolve_policy
 from maglev_env.io import git_revision, to_json, write_text_atomic
 from maglev_env.state import display_unit
 from maglev_env.training.config import CompareConfig, ConfigError, dump_config
 
-LABELS = {"zero": "passive", "passive-damping": "passive damping", "lqr": "LQR", "ppo": "PPO"}
-COLOURS = {"zero": "tab:red", "passive-damping": "tab:orange", "lqr": "tab:blue", "ppo": "tab:green"}
+LABELS = {name: style.label for name, style in POLICIES.items()}
+COLOURS = {name: style.colour for name, style in POLICIES.items()}
 NO_CONTACT_TARGET = 0.95
 RMS_RATIO_TARGET = 1.5
 ACTUATOR_POLE_CUTOFF = -100.0
@@ -311,7 +312,7 @@ def _plot_eigenvalues(loops: dict[str, ClosedLoop], path: Path) -> None:
     fig, ax = plt.subplots(figsize=(7, 5))
     first = next(iter(loops.values()))
     ax.scatter(first.open_loop.real, first.open_loop.imag, marker="x", color="k", s=40, label="open loop (passive)")
-    markers = {"zero": "+", "passive-damping": "s", "lqr": "o", "ppo": "^"}
+    markers = {name: style.marker for name, style in POLICIES.items()}
     for name, loop in loops.items():
         if name == "zero":
             continue

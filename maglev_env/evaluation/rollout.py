@@ -16,13 +16,14 @@ import gymnasium as gym
 import numpy as np
 
 import maglev_env
-from maglev_env.baselines import LQRController, ZeroController, passive_damping_kwargs
+from maglev_env.baselines import BASELINES
 from maglev_env.envs.core import RESERVED_ENV_KEYS
 from maglev_env.forces.base import Array
 from maglev_env.state import display_unit
 
-POLICY_NAMES = ("zero", "passive-damping", "lqr")
-"""Baselines by name; anything else is a path to a trained stable-baselines3 ``model.zip``."""
+POLICY_NAMES = tuple(BASELINES)
+"""Baselines by name (:data:`~maglev_env.baselines.BASELINES`); anything else is a path to a trained
+stable-baselines3 ``model.zip``."""
 SETTLING_BAND = 0.01
 """Settled: every scaled displacement within this band (1 % of the gap it closes) from then on."""
 
@@ -50,9 +51,7 @@ class PolicyHandle:
     def controller(self, env: Any) -> Any:
         if self.model is not None:
             return self.model
-        if self.name == "lqr":
-            return LQRController(env)
-        return ZeroController(env)
+        return BASELINES[self.name].controller(env)
 
 
 def load_ppo(path: str | Path) -> Any:
@@ -68,9 +67,10 @@ def load_ppo(path: str | Path) -> Any:
 def resolve_policy(policy: str, env_id: str, env_kwargs: dict[str, Any] | None = None) -> PolicyHandle:
     """``zero``, ``passive-damping``, ``lqr`` or a model path, at an environment configuration."""
     kwargs = dict(env_kwargs or {})
-    if policy == "passive-damping":
+    baseline = BASELINES.get(policy)
+    if baseline is not None and baseline.design is not None:
         probe = make_vector_env(env_id, 1, kwargs)
-        required, extra = passive_damping_kwargs(probe)
+        required, extra = baseline.design(probe)
         probe.close()
         design = {"required_zeta": required, "zeta": extra["zeta"], "attainable": math.isfinite(required)}
         return PolicyHandle(policy, {**kwargs, **extra}, design)

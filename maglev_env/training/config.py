@@ -139,7 +139,9 @@ class CompareConfig(_Strict):
     @field_validator("policies")
     @classmethod
     def _known_policies(cls, value: list[str]) -> list[str]:
-        allowed = {"zero", "passive-damping", "lqr", "ppo"}
+        from maglev_env.baselines import POLICIES
+
+        allowed = set(POLICIES)
         unknown = [p for p in value if p not in allowed]
         if unknown or not value:
             raise ValueError(f"policies must be a non-empty list from {sorted(allowed)}, got {value}")

@@ -1,0 +1,49 @@
+"""The policies by name, one table: how each is made and how reports draw it.
+
+Adding a baseline is its module (a controller with SB3's ``predict``) and one entry in :data:`BASELINES`;
+``ppo`` (a trained stable-baselines3 model) is the one learned policy, given by the path of its ``model.zip``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from maglev_env.baselines.base import ZeroController
+from maglev_env.baselines.damping import passive_damping_kwargs
+from maglev_env.baselines.lqr import LQRController
+
+
+@dataclass(frozen=True)
+class PolicyStyle:
+    """How reports name and draw a policy."""
+
+    label: str
+    colour: str
+    marker: str
+
+
+@dataclass(frozen=True)
+class Baseline:
+    """A classical controller: ``controller(env)`` builds it from an environment; ``design(probe)``, if
+    given, changes the environment instead (returns the required damping ratio and the env arguments)."""
+
+    name: str
+    controller: Callable[[Any], Any]
+    style: PolicyStyle
+    design: Callable[[Any], tuple[float, dict[str, Any]]] | None = None
+
+
+BASELINES: dict[str, Baseline] = {
+    "zero": Baseline("zero", ZeroController, PolicyStyle("passive", "tab:red", "+")),
+    "passive-damping": Baseline(
+        "passive-damping", ZeroController, PolicyStyle("passive damping", "tab:orange", "s"), passive_damping_kwargs
+    ),
+    "lqr": Baseline("lqr", LQRController, PolicyStyle("LQR", "tab:blue", "o")),
+}
+"""Baselines by name."""
+PPO = PolicyStyle("PPO", "tab:green", "^")
+"""The trained policy's style (name ``ppo``)."""
+POLICIES: dict[str, PolicyStyle] = {**{name: b.style for name, b in BASELINES.items()}, "ppo": PPO}
+"""Every policy name a comparison takes, with its style."""
