@@ -95,10 +95,8 @@ def _flag_for(field: str, args: argparse.Namespace) -> str:
     return flags.get(field, "--model")
 
 
-_RANGE = re.compile(
-    r" = (?P<value>\S+?)(?: [^ ]+)? is out of range; allowed: (?P<left>[(\[])(?P<low>[^,]+), (?P<high>[^\]]+)\]"
-)
-_LENGTH = re.compile(r"(?P<low>\[)?(?P<a>-?[0-9][0-9.e+-]*)(?:, (?P<b>-?[0-9][0-9.e+-]*)\])? m\b")
+_LENGTH = re.compile(r"(?P<low>\[)?(?P<a>-?[0-9][0-9.e+-]*)(?:, (?P<b>-?[0-9][0-9.e+-]*)\])? m(?![/\w^])")
+"""A length in metres in a message (``0.1 m``, ``[0.001, 0.08] m``; not ``36 m/s`` or ``m^2``)."""
 
 
 def _number(value: float) -> str:
@@ -133,15 +131,8 @@ def parameter_message(exc: ParameterError, name: str) -> str:
         scale, unit = parameter_unit(exc.field)
     value, low, high = (getattr(exc, key, None) for key in ("value", "low", "high"))
     low_open = getattr(exc, "low_open", True)
-    if value is None or low is None or high is None:
-        match = _RANGE.search(str(exc))
-        if match is None:
-            return _lengths_in_mm(str(exc)) if unit == "mm" else str(exc)
-        try:
-            value, low, high = (float(match[key]) for key in ("value", "low", "high"))
-        except ValueError:
-            return str(exc)
-        low_open = match["left"] == "("
+    if value is None or low is None or high is None:  # (not a range error: its message, lengths in mm)
+        return _lengths_in_mm(str(exc)) if unit == "mm" else str(exc)
     suffix = f" {unit}" if unit and unit != "SI" else ""
     left = "(" if low_open else "["
     shown = _number(float(value) / scale) if isinstance(value, (int, float)) else repr(value)

@@ -377,21 +377,30 @@ def test_compare_report_reads_as_text():
     assert "None" not in report and "0000000" not in report and "issue" not in report
 
 
-def test_parameter_message_from_the_errors_attributes_or_its_text():
-    """Range errors are restated in the command line's units, whether the error carries value, low, high and
-    unit or only its message."""
+def test_parameter_messages_in_the_command_lines_units():
+    """Range errors (every one carries value, range and SI unit) are restated in the command line's units;
+    other errors keep their text, with lengths in mm and nothing else converted."""
     from maglev_env.cli import parameter_message
-    from maglev_env.params import ParameterError
+    from maglev_env.params import ParameterError, Vehicle3DOFParams, Vehicle5DOFParams
 
-    stated = ParameterError("h0", "h0 = -0.005 m is out of range; allowed: (0, 0.2] m")
-    stated.value, stated.low, stated.high, stated.low_open, stated.unit = -0.005, 0.0, 0.2, True, "m"
-    assert parameter_message(stated, "--h0") == "--h0 -5 mm is out of range; allowed (0, 200] mm"
-    text_only = ParameterError("zc", "zc = 0.3 is out of range; allowed: [-0.2, 0.2]")
-    assert parameter_message(text_only, "--zc") == "--zc 300 mm is out of range; allowed [-200, 200] mm"
-    mass = ParameterError("mass", "mass = -2.0 kg is out of range; allowed: (0, inf] kg")
-    assert parameter_message(mass, "--mass") == "--mass -2 kg is out of range; allowed > 0 kg"
-    outside = ParameterError("h0", "h0 = 0.1 m is outside the force map of x; allowed: [0.001, 0.08] m")
-    assert parameter_message(outside, "--h0") == "h0 = 100 mm is outside the force map of x; allowed: [1, 80] mm"
+    def error(cls, **kwargs) -> ParameterError:
+        with pytest.raises(ParameterError) as caught:
+            cls(**kwargs)
+        return caught.value
+
+    assert parameter_message(error(Vehicle3DOFParams, h0=-0.005), "--h0") == (
+        "--h0 -5 mm is out of range; allowed (0, 200] mm"
+    )
+    assert parameter_message(error(Vehicle5DOFParams, zc=0.3), "--zc") == (
+        "--zc 300 mm is out of range; allowed [-200, 200] mm"
+    )
+    assert parameter_message(error(Vehicle3DOFParams, mass=-2.0), "--mass") == (
+        "--mass -2 kg is out of range; allowed (0, 100000] kg"
+    )
+    outside = ParameterError("h0", "h0 = 0.1 m is outside the force map of x at 36 m/s; allowed: [0.001, 0.08] m")
+    assert parameter_message(outside, "--h0") == (
+        "h0 = 100 mm is outside the force map of x at 36 m/s; allowed: [1, 80] mm"
+    )
 
 
 def test_simulate_refuses_a_step_rk4_cannot_follow_and_stability_shows_where_the_vehicle_rests():
