@@ -482,11 +482,12 @@ def cmd_map(args: argparse.Namespace) -> int:
             print(f"{kind.replace('_', ' ')}: {name} from {v.min():.6g} to {v.max():.6g}{shown}")
     finite = np.isfinite(smap.spectral_abscissa)
     if finite.any():
+        from maglev_env.diagnostics.stability import ABS_TOL
+
         worst = int(np.nanargmax(smap.spectral_abscissa))
-        print(
-            f"largest Re(s): {smap.spectral_abscissa[worst]:+.4g} 1/s at {name} = {smap.values[worst] / scale:.6g}"
-            f"{shown}"
-        )
+        largest = smap.spectral_abscissa[worst]
+        text = f"0 (neutral: |Re(s)| <= {ABS_TOL:g})" if abs(largest) <= ABS_TOL else f"{largest:+.4g} 1/s"
+        print(f"largest Re(s): {text} at {name} = {smap.values[worst] / scale:.6g}{shown}")
     if args.out:
         print(f"wrote {args.out}")
     return 0

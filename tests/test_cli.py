@@ -416,3 +416,11 @@ def test_simulate_refuses_a_step_rk4_cannot_follow_and_stability_shows_where_the
     document = json.loads(proc.stdout)
     assert document["equilibrium_gap_vertical_mm"][0] == pytest.approx(23.05, abs=0.01)  # sunk from 25 mm
     assert document["equilibrium_gap_lateral_mm"] == [12.7, 12.7]
+
+
+def test_map_states_a_neutral_sweep_without_rounding_noise():
+    argv = ["map", "--model", "3dof", "--h0", "10", "--zeta", "0", "--sweep", "g0=12:13:0.5"]
+    proc = subprocess.run([sys.executable, "-m", "maglev_env.cli", *argv], capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert "largest Re(s): 0 (neutral: |Re(s)| <= 1e-06) at g0 = " in proc.stdout
+    assert "e-1" not in proc.stdout  # (no +7e-15 1/s)
