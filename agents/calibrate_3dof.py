@@ -35,8 +35,8 @@ PRESET_PATH = Path(__file__).resolve().parents[1] / "data" / "presets" / "cai199
 # The free parameters and their search ranges (SI). Everything else is fixed: sigma = 3.5e7 S/m,
 # d = 6.35 mm, v = 36 m/s, the geometry of the paper and the box inertia with factor 1.
 FREE = {
-    "circulation": (0.8, 1.3),  # eta_c, in units of |dF_G/dg| (physics note 4.5)
-    "edge_fraction": (0.0, 0.08),  # eps at g_e (physics note 4.4)
+    "circulation": (0.8, 1.3),  # eta_c, in units of |dF_G/dg| (forces/model.py, term 3)
+    "edge_fraction": (0.0, 0.08),  # eps at g_e (forces/model.py, term 2)
     "edge_gap": (18 * MM, 32 * MM),  # g_e
     "edge_length": (3 * MM, 10 * MM),  # l: not sharper than about half the magnet's height above the sheet
 }

@@ -39,7 +39,7 @@ def cond(model: EDSForceModel, n: int, h_ref=25 * MM, g_ref=12.7 * MM, speed=36.
 
 def test_drag_peak_speed_and_speed_factors_match_physics_note():
     w = 2.0 / (MU0 * SIGMA * THICKNESS)
-    assert w == pytest.approx(7.16, abs=0.01)  # physics note 4.1 table, ~1100 Al, 6.35 mm
+    assert w == pytest.approx(7.16, abs=0.01)  # w = 2 / (mu0 sigma d), ~1100 Al, 6.35 mm
     assert speed_factor("thin_sheet_dipole", 36.0, w) == pytest.approx(0.805, abs=1e-3)
     assert speed_factor("thin_sheet_2d", 36.0, w) == pytest.approx(0.962, abs=1e-3)
     assert speed_factor("thin_sheet_2d", w, w) == pytest.approx(0.5)
@@ -148,7 +148,7 @@ def test_eddy_lag_is_minus_tau_times_stiffness(dipole_conservative):
     c = cond(lagged, 1)
     tau_l = MU0 * SIGMA * THICKNESS / (2 * math.pi / 25.4e-3)
     assert c.lift_lag[0, 0] == pytest.approx(tau_l)
-    assert tau_l == pytest.approx(1.13e-3, abs=0.01e-3)  # physics note 4.6
+    assert tau_l == pytest.approx(1.13e-3, abs=0.01e-3)  # kappa mu0 sigma d / (2 k_L), k_L = 2 pi / (2 x 25.4 mm)
     assert c.guidance_lag[0, 0] == pytest.approx(2 * 2 * tau_l)
     h, g = np.full((1, 1), 10 * MM), np.full((1, 1), 12 * MM)
     hr, gr = np.full((1, 1), 0.02), np.full((1, 1), -0.03)

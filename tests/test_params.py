@@ -12,7 +12,7 @@ from maglev_env.units import MM
 
 @pytest.mark.parametrize(
     ("g0_mm", "w", "h", "a", "b"),
-    # physics note, section 2: W = 152.4 + S - 2 g0, H = 0.9 W, a = H / 2, b = (W - 25.4) / 2 (mm).
+    # the paper, 3-DOF section: W = 152.4 + S - 2 g0, H = 0.9 W, a = H / 2, b = (W - 25.4) / 2 (mm).
     [(10, 208.6, 187.74, 93.87, 91.6), (12.7, 203.2, 182.88, 91.44, 88.9), (25, 178.6, 160.74, 80.37, 76.6)],
 )
 def test_derived_geometry_matches_paper(g0_mm, w, h, a, b):

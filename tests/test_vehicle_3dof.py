@@ -96,7 +96,7 @@ def test_given_mass_finds_the_heave_equilibrium(dipole_conservative):
 
 
 def test_stiffness_matches_the_closed_form_linearisation(dipole_full):
-    """K from the nonlinear model equals physics note 3's K, built from per-magnet force derivatives."""
+    """K from the nonlinear model equals the first-order K built from per-magnet force derivatives."""
     no_lag = EDSForceModel(
         "k",
         dipole_full.static_map,

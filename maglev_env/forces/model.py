@@ -3,19 +3,19 @@
 Per magnet, with local gaps ``h`` (vertical) and ``g`` (lateral), all batch-first ``(N, n_magnets)``:
 
 1. **Static map** F_L(h, g), F_G(g, h) (:mod:`maglev_env.forces.static_map`), either perfect-conductor
-   (scaled by a thin-sheet speed factor S(v), physics note 4.1) or measured at the operating speed.
-2. **Edge decentering** (physics note 4.4): a conservative potential ``U_edge = (E(g) - 1) U(h, g)``,
+   (scaled by a thin-sheet speed factor S(v)) or measured at the operating speed.
+2. **Edge decentering**: a conservative potential ``U_edge = (E(g) - 1) U(h, g)``,
    ``U = int_h^inf F_L dh'``, so the lift falls by the factor E(g) as the magnet moves toward the inner edge
-   of the horizontal leg and a matching lateral force pushes it there. *Departure from the note:* the note's
-   ``E = 1 - eps exp((g - g_e)/l)`` turns the lift negative a few ``l`` past ``g_e`` (at g = 45 mm for the
+   of the horizontal leg and a matching lateral force pushes it there. Why a logistic: the exponential
+   ``E = 1 - eps exp((g - g_e)/l)`` turns the lift negative a few ``l`` past ``g_e`` (at g = 45 mm for
    prototype values), which a nonlinear run reaches; here E is a logistic with the same value ``1 - eps`` at
    ``g_e`` and the same e-folding length ``l`` below it (its tail is ``eps sat / (sat - eps)`` times the
-   note's), saturating at ``1 - edge_saturation`` (``sat``).
-3. **Circulatory cross-stiffness** (physics note 4.5): ``F_G += S_c (h - h_ref)``, ``F_L -= S_c (g - g_ref)``,
+   exponential's), saturating at ``1 - edge_saturation`` (``sat``).
+3. **Circulatory cross-stiffness**: ``F_G += S_c (h - h_ref)``, ``F_L -= S_c (g - g_ref)``,
    ``S_c = eta_c |dF_G/dg|(h_ref, g_ref)`` of the static map alone (speed-scaled, without the edge term),
-   at the design gaps: a curl field, the only way coupled-mode (stiffness) flutter can
-   arise (a potential field has dF_L/dg = dF_G/dh).
-4. **Eddy-current lag** (physics note 4.6): ``tau dF/dt + F = F_qs(q)``, kept to first order in tau*omega
+   at the reference gaps (the design gaps, or the equilibrium's off the reference conditions): a curl
+   field, the only way coupled-mode (stiffness) flutter can arise (a potential field has dF_L/dg = dF_G/dh).
+4. **Eddy-current lag**: ``tau dF/dt + F = F_qs(q)``, kept to first order in tau*omega
    as ``F = F_qs - tau (dF_qs/dh h_dot + dF_qs/dg g_dot)``, i.e. the damping matrix ``C = -tau K``. This
    keeps the state purely mechanical; at the calibrated tau ~ 2 ms and omega ~ 50 rad/s the neglected
    terms are O((tau omega)^2) ~ 1 %. ``tau = kappa mu0 sigma d / (2 k)`` with k = pi / (magnet width) for
@@ -44,7 +44,7 @@ SPEED_FACTORS = ("thin_sheet_dipole", "thin_sheet_2d", "none")
 DRAG_MODELS = ("thin_sheet", "table")
 
 LIFT_WAVELENGTH = 2 * 25.4 * MM
-"""Field wavelength 2 x magnet width behind the lift lag, k_L = 2 pi / wavelength (physics note 4.6)."""
+"""Field wavelength 2 x magnet width behind the lift lag, k_L = 2 pi / wavelength."""
 GUIDANCE_WAVELENGTH = 2 * 50.8 * MM
 """Field wavelength 2 x magnet length behind the guidance lag."""
 
@@ -99,7 +99,7 @@ def _column(values: Array) -> Array:
 
 
 def speed_factor(kind: str, speed: Array, drag_peak_speed: Array) -> Array:
-    """Thin-sheet speed factor S(v) for a drag-peak speed w = 2 / (mu0 sigma d) (physics note 4.1)."""
+    """Thin-sheet speed factor S(v) for a drag-peak speed w = 2 / (mu0 sigma d)."""
     v, w = np.asarray(speed, float), np.asarray(drag_peak_speed, float)
     if kind == "thin_sheet_dipole":
         return 1.0 - w / np.sqrt(v**2 + w**2)

@@ -72,7 +72,7 @@ def image_model(*, terms: MotionTerms | None = None, speed_law: str = "thin_shee
 
 
 def dipole_model(*, terms: MotionTerms | None = None, speed_law: str = "thin_sheet_dipole") -> EDSForceModel:
-    """Point dipole in the L-corner (closed form, physics note 4.3) x thin-sheet speed factor."""
+    """Point dipole in the L-corner (closed form) x thin-sheet speed factor."""
     return EDSForceModel("dipole", _dipole_map(), speed_law=speed_law, terms=terms)
 
 

@@ -277,7 +277,7 @@ class SplineForceMap:
         return self._compiled(h, g, order=0, which=DRAG)[0, 0]
 
     def lift_potential(self, h: Array, g: Array, *, second_order: bool = True) -> LiftPotential:
-        """U(h, g) = int_h^inf F_L(h', g) dh' and its derivatives (for the edge term, physics note 4.4); the
+        """U(h, g) = int_h^inf F_L(h', g) dh' and its derivatives (for the edge term); the
         second derivatives are ``None`` with ``second_order=False``."""
         values = self._compiled(h, g, order=2 if second_order else 1, which=POTENTIAL)[0]
         return LiftPotential(*values, *([None] * (6 - len(values))))  # type: ignore[arg-type]
@@ -375,7 +375,7 @@ def point_dipole_l_corner(
     remanence: float = 1.2,
     magnet_size: tuple[float, float, float] = (50.8 * MM, 25.4 * MM, 6.35 * MM),
 ) -> tuple[Array, Array]:
-    """Lift and guidance of a point dipole in a perfectly conducting L-corner (physics note 4.3).
+    """Lift and guidance of a point dipole in a perfectly conducting L-corner.
 
     The magnet is a vertical dipole ``m = B_r V / mu0`` at its centre, ``z_c = h + t/2`` above the floor
     and ``y_c = g + w/2`` from the wall. Images: floor ``(y_c, -z_c), -m``; wall ``(-y_c, z_c), +m``;

@@ -1,6 +1,6 @@
 """The paper's 3-DOF vehicle (heave, slip, roll) on a double-L guideway (Fig. 1), batched.
 
-Axes and signs (physics note 3): guideway axes y to the right, z up, x along travel; roll phi positive
+Axes and signs: guideway axes y to the right, z up, x along travel; roll phi positive
 from +y toward +z. Magnet 1 is on the left at body position (y, z) = (-b, -a) below the c.g., magnet 2 on
 the right at (+b, -a); each sits in the bottom corner of its own L, the wall beside it. The state is
 ``x = (z, y, phi, z_dot, y_dot, phi_dot)``, deviations from the design position where h1 = h2 = h0 and
@@ -19,9 +19,10 @@ Newton-Euler in the plane (exact, the roll inertia about the c.g. is constant):
     m y_ddot   = F_G1 - F_G2       - c_y y_dot + u_y
     I phi_ddot = sum_i (r_iy F_iz - r_iz F_iy) - c_phi phi_dot + u_phi
 
-Linearised, this gives physics note 3's stiffness matrix *plus* the geometric stiffness of the forces at
-rest: as the body rolls, the arms of the lift (a below the c.g.) and of the guidance (b out) rotate, adding
-``-(2 a F_L + 2 b F_G)`` to K_phiphi. The note's first-order K omits it; the exact kinematics cannot.
+Linearised, this gives the first-order stiffness matrix of the per-magnet force derivatives *plus* the
+geometric stiffness of the forces at rest: as the body rolls, the arms of the lift (a below the c.g.) and of
+the guidance (b out) rotate, adding ``-(2 a F_L + 2 b F_G)`` to K_phiphi. A K built from the force
+derivatives alone omits it; the exact kinematics cannot.
 Drag acts along x and only loads the restrained pitch and yaw, so it does not enter. Structural damping is
 per degree of freedom, ``c_i = 2 zeta sqrt(|K_ii| M_ii)`` with K the magnetic stiffness at the equilibrium
 (the paper's "assumed damping ratios"; its matrix C is not given).
