@@ -277,7 +277,7 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from maglev_env.analysis.response import envelope_amplitudes, linear_prediction, run_response
     from maglev_env.diagnostics.stability import reports_from_matrices
     from maglev_env.physics.equilibrium import find_equilibrium
-    from maglev_env.physics.integrators import RK4_STEP_LIMIT, simulate
+    from maglev_env.physics.integrators import rk4_step_problem, simulate
     from maglev_env.physics.linearize import state_matrix
 
     if not (args.t_end >= MIN_T_END):
@@ -297,13 +297,9 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         x0[0, vehicle.dof_names.index(name)] += value
     if np.any(vehicle.gap_events(x0) > 0):
         raise CliError("--perturb", f"{args.perturb!r} already closes a gap or leaves the force map at t = 0")
-    fastest = float(np.abs(np.linalg.eigvals(state_matrix(vehicle, x_eq)[0])).max())
-    if fastest * args.dt > RK4_STEP_LIMIT:
-        raise CliError(
-            "--dt",
-            f"{args.dt:g} s is too long for RK4 to follow this vehicle: its fastest mode has |s| = {fastest:.4g} 1/s "
-            f"and RK4 is stable only for |s| dt <= {RK4_STEP_LIMIT}; use --dt {RK4_STEP_LIMIT / fastest:.2g} or less",
-        )
+    problem = rk4_step_problem(np.linalg.eigvals(state_matrix(vehicle, x_eq)[0]), args.dt)
+    if problem is not None:
+        raise CliError("--dt", f"{args.dt:g} s is too long for RK4 to follow this vehicle: {problem}")
     try:
         trajectory = simulate(vehicle, x0, args.t_end, args.dt, progress=not args.json and sys.stderr.isatty())
     except ValueError as exc:

@@ -10,21 +10,13 @@ from pathlib import Path
 
 import pytest
 import yaml
+from test_training import SMOKE as TRAINING_SMOKE
 
 from maglev_env.cli import main
 from maglev_env.training.config import ConfigError, TrainConfig
 from maglev_env.training.ppo import TRAINING_RECORD, train, training_settings
 
-SMOKE = {
-    "name": "smoke",
-    "env": {"id": "Maglev3DOF-v0", "kwargs": {}},
-    "num_envs": 4,
-    "total_timesteps": 256,
-    "checkpoint_every": 128,
-    "seed": 3,
-    "ppo": {"n_steps": 32, "batch_size": 64, "n_epochs": 2},
-    "tensorboard": False,
-}
+SMOKE = {**TRAINING_SMOKE, "tensorboard": False}
 
 
 @pytest.fixture(scope="module")

@@ -223,3 +223,23 @@ def test_vector_env_reset_argument_checks():
         env.step(zero)
     env.reset(options={"reset_mask": term | trunc})
     env.step(zero)
+
+
+def test_every_row_block_steps_when_the_core_count_changes_after_binding(monkeypatch):
+    """The task step binds one compiled call per row block; if the process then runs on fewer cores, every
+    block must still step (a block left out would keep its rows frozen)."""
+    import maglev_env._jit as jit
+
+    def run(threads_after_first_step: int | None) -> np.ndarray:
+        env = gym.make_vec("Maglev5DOF-v0", num_envs=80, vectorization_mode="vector_entry_point")
+        env.reset(seed=2)
+        actions = np.full(env.action_space.shape, 0.3, np.float32)
+        env.step(actions)  # (binds the calls: one per core)
+        if threads_after_first_step is not None:
+            monkeypatch.setattr(jit, "threads", lambda: threads_after_first_step)
+        for _ in range(3):
+            env.step(actions)
+        monkeypatch.undo()
+        return env.unwrapped.state
+
+    np.testing.assert_array_equal(run(1), run(None))

@@ -32,7 +32,7 @@ from maglev_env.physics.actuators import lag_coefficients
 from maglev_env.physics.common import ActuatedVehicle, KernelVehicle
 from maglev_env.physics.equilibrium import find_equilibrium
 from maglev_env.physics.guideway import IRREGULARITY_WAVELENGTHS, irregularity_amplitudes
-from maglev_env.physics.integrators import RK4_STEP_LIMIT
+from maglev_env.physics.integrators import rk4_step_problem
 from maglev_env.physics.linearize import stiffness_matrix
 from maglev_env.physics.stepping import PARALLEL_ROWS, Disturbance, StepPhysics, StepScheme, advance_in_place
 from maglev_env.vehicles import vehicle_spec
@@ -109,15 +109,13 @@ def check_step_resolves(reports: Sequence[Any], params: Sequence[CommonParams], 
     """Refuse a physics step the integrator cannot follow: ``ParameterError`` naming the fastest linear mode
     of the operating point (a 0.5 s step, or a vehicle of a milligram with modes at 10^6 1/s)."""
     for row, report in enumerate(reports):
-        fastest = float(np.max(np.abs(report.eigenvalues)))
-        if fastest * config.physics_dt > RK4_STEP_LIMIT:
+        problem = rk4_step_problem(report.eigenvalues, config.physics_dt)
+        if problem is not None:
             mass = params[row].mass
             raise ParameterError(
                 "substeps",
                 f"the physics step control_dt / substeps = {config.physics_dt:.4g} s cannot follow this vehicle: "
-                f"its fastest mode at the equilibrium has |s| = {fastest:.4g} 1/s, and RK4 is stable only for "
-                f"|s| dt <= {RK4_STEP_LIMIT} (dt <= {RK4_STEP_LIMIT / fastest:.3g} s here); raise substeps or "
-                f"lower control_dt, or check the vehicle parameters"
+                f"{problem}; raise substeps or lower control_dt, or check the vehicle parameters"
                 + (f" (mass = {mass:g} kg)" if mass is not None else ""),
             )
 
@@ -300,7 +298,7 @@ class TaskBatch:
         finite = np.isfinite(buffers.action).all(axis=1) | ~active  # (blocks step independently: check first)
         if not finite.all():
             return int(np.flatnonzero(~finite)[0])
-        on_all_cores(lambda a, b: calls[a](), len(calls), 2)
+        on_all_cores(lambda a, b: [calls[i]() for i in range(a, b)], len(calls), 2)  # (every block, however split)
         return -1
 
     def _step_arguments(self, buffers: StepBuffers, active: Array, phases: Array, a: int, b: int) -> tuple:

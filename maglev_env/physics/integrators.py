@@ -30,6 +30,19 @@ RK4_STEP_LIMIT = 2.5
 real axis and 2.83 on the imaginary axis, so a mode faster than this makes the stepped motion blow up
 whatever the vehicle does (the registered envs resolve the vehicles' fastest modes with |s| dt below 0.25)."""
 
+
+def rk4_step_problem(eigenvalues: Array, dt: float) -> str | None:
+    """Why RK4 cannot follow a linear system of these ``eigenvalues`` at step ``dt`` (its fastest mode past
+    :data:`RK4_STEP_LIMIT`), or ``None`` if it can."""
+    fastest = float(np.max(np.abs(eigenvalues)))
+    if fastest * dt <= RK4_STEP_LIMIT:
+        return None
+    return (
+        f"its fastest mode at the equilibrium has |s| = {fastest:.4g} 1/s, and RK4 is stable only for "
+        f"|s| dt <= {RK4_STEP_LIMIT} (dt <= {RK4_STEP_LIMIT / fastest:.3g} s here)"
+    )
+
+
 MAX_STEPS = 10_000_000
 """Longest fixed-step run :func:`simulate` accepts."""
 MAX_RECORDED = 200_000_000
