@@ -444,7 +444,7 @@ def test_the_env_step_is_the_agent_step_observation_reward_noise_and_delay_compo
     env = MaglevEnv(vehicle=vehicle, **kwargs)
     env.reset(seed=4)
     task, config, nq = env.task, env.config, env.vehicle.nq
-    x, force, phases = env.state[np.newaxis], np.zeros((1, task.nu)), env._phases.copy()
+    x, force, phases = env.state[np.newaxis], np.zeros((1, task.nu)), env.episodes.phases.copy()
     rng, steps_done = copy.deepcopy(env.np_random), 0
     line = [env._buffers.delay[0, d].copy() for d in range(config.observation_delay + 1)]
     actions = np.random.default_rng(8).uniform(-1.4, 1.4, (40, task.nu))  # (beyond [-1, 1]: clipped)

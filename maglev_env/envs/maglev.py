@@ -9,15 +9,9 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.error import ResetNeeded
 
-from maglev_env.envs.core import (
-    FAILURES,
-    TaskBatch,
-    check_randomization_bounds,
-    draw_params,
-    split_kwargs,
-    validate_randomization,
-)
-from maglev_env.envs.task import OBSERVATION_BOUND, REWARD_TERMS, step_buffers
+from maglev_env.envs.core import FAILURES, TaskBatch
+from maglev_env.envs.episodes import Episodes, initial_offset  # noqa: F401 (initial_offset: importable from here too)
+from maglev_env.envs.task import OBSERVATION_BOUND, REWARD_TERMS
 
 REWARD_KEYS = tuple(f"reward/{name}" for name in REWARD_TERMS)
 
@@ -39,26 +33,6 @@ def validated_action(action: Any, shape: tuple[int, ...]) -> np.ndarray:
     out = array.astype(np.float64)
     np.maximum(out, -1.0, out=out)
     return np.minimum(out, 1.0, out=out)
-
-
-def initial_offset(rng: np.random.Generator, task: TaskBatch, row: int, options: dict[str, Any] | None) -> np.ndarray:
-    """Offset of one row's initial state from its equilibrium: ``options["state"]`` or a seeded draw."""
-    nx, nq = task.vehicle.nx, task.vehicle.nq
-    options = options or {}
-    unknown = sorted(set(options) - {"state"})
-    if unknown:
-        raise ValueError(f"unknown reset options {unknown}; valid: ['state']")
-    if "state" in options:
-        offset = np.asarray(options["state"], dtype=float)
-        if offset.shape != (nx,) or not np.all(np.isfinite(offset)):
-            raise ValueError(
-                f"options['state'] must be {nx} finite offsets from the equilibrium (SI), got shape {offset.shape}"
-            )
-        return offset
-    offset = np.zeros(nx)
-    draw = np.clip(rng.normal(0.0, 1.0, nq), -2.0, 2.0) * task.config.initial_perturbation
-    offset[:nq] = draw * task.scales.displacement[row]
-    return offset
 
 
 class MaglevEnv(gym.Env):
@@ -133,35 +107,56 @@ class MaglevEnv(gym.Env):
     ) -> None:
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode {render_mode!r} is not supported; valid: {self.metadata['render_modes']}")
-        randomize = kwargs.pop("randomize", None)
-        params, config = split_kwargs(vehicle, kwargs)
-        self.randomize = validate_randomization(vehicle, randomize)
-        self.vehicle_name, self.base_params, self.config, self.preset = vehicle, params, config, preset
-        check_randomization_bounds(vehicle, params, self.randomize, preset)
-        self._resolve(params)
+        self.episodes = Episodes(1, vehicle, preset, kwargs)
+        self.vehicle_name, self.preset = vehicle, preset
+        self.base_params, self.config, self.randomize = (
+            self.episodes.base_params,
+            self.episodes.config,
+            self.episodes.randomize,
+        )
         nq = self.vehicle.nq
         self.action_space = spaces.Box(-1.0, 1.0, (self.task.nu,), np.float32)
         self.observation_space = spaces.Box(-OBSERVATION_BOUND, OBSERVATION_BOUND, (2 * nq,), np.float32)
         self.render_mode = render_mode
-        noisy = config.observation_noise > 0.0
-        self._buffers = step_buffers(self.x_eq, self.task.nu, nq, config.observation_delay, noisy=noisy)
-        self._active = np.ones(1, dtype=bool)
-        self._phases = np.zeros((1, 2, 2, 12))
+        self._buffers = self.episodes.buffers
+        self._rngs: list[np.random.Generator] = []  # (the env's np_random, set at each reset)
         self._renderer = None
         self._was_reset = False
         self._trace: list[tuple[float, np.ndarray, np.ndarray]] = []
+        self._refresh_operating_point()
 
-    def _resolve(self, params: Any) -> None:
-        """Build the task at an operating point (at construction, and per episode when randomised)."""
-        self.params = params
-        self.task = TaskBatch(self.vehicle_name, [params], self.config, self.preset)
-        self.vehicle, self.x_eq, self.scales = self.task.vehicle, self.task.x_eq, self.task.scales
+    def _refresh_operating_point(self) -> None:
+        """The open-loop diagnostics of the (possibly re-drawn) operating point, for ``info``."""
+        task = self.task
         self.open_loop = {
-            "classification": str(self.task.classification[0]),
-            "spectral_abscissa": float(self.task.spectral_abscissa[0]),
+            "classification": str(task.classification[0]),
+            "spectral_abscissa": float(task.spectral_abscissa[0]),
         }
-        if getattr(self, "_renderer", None) is not None:
-            self._renderer.params = params
+        if self._renderer is not None:
+            self._renderer.params = self.params
+
+    @property
+    def task(self) -> TaskBatch:
+        """The resolved task of this env's one row (:class:`~maglev_env.envs.core.TaskBatch`)."""
+        return self.episodes.task
+
+    @property
+    def vehicle(self) -> Any:
+        return self.episodes.task.vehicle
+
+    @property
+    def params(self) -> Any:
+        """This episode's vehicle parameters (the drawn ones when randomised)."""
+        return self.episodes.task.params[0]
+
+    @property
+    def x_eq(self) -> np.ndarray:
+        """The equilibrium ``(1, n_state)``."""
+        return self.episodes.task.x_eq
+
+    @property
+    def scales(self) -> Any:
+        return self.episodes.task.scales
 
     @property
     def _x(self) -> np.ndarray:
@@ -173,14 +168,6 @@ class MaglevEnv(gym.Env):
         """The true physical state ``(n_state,)`` (SI; the equilibrium is ``x_eq[0]``), a copy."""
         return self._buffers.x[0].copy()
 
-    def _draw_noise(self) -> np.ndarray:
-        """This step's sensor noise, drawn from the env's generator into the buffer ``(1, 2 nq)`` (which is
-        ``(0, 2 nq)``, and left alone, without noise)."""
-        noise = self._buffers.noise
-        if len(noise):
-            noise[:] = self.np_random.normal(0.0, self.config.observation_noise, noise.shape)
-        return noise
-
     def _info(self, failure: str | None = None, terms: list[float] | None = None) -> dict[str, Any]:
         """``terms``: the reward's terms in :data:`~maglev_env.envs.task.REWARD_TERMS` order."""
         time = int(self._buffers.steps_done[0]) * self.config.physics_dt
@@ -191,26 +178,15 @@ class MaglevEnv(gym.Env):
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
-        if self.randomize:
-            self._resolve(draw_params(self.np_random, self.base_params, self.randomize))
-        x = self.x_eq + initial_offset(self.np_random, self.task, 0, options)[np.newaxis]
-        if self.vehicle.gap_events(x)[0] > 0:
-            raise ValueError("the initial state closes a gap or leaves the force map; use a smaller offset")
-        buffers = self._buffers
-        buffers.x[:] = x
+        self._rngs = [self.np_random]
+        self.episodes.reset_rows(np.zeros(1, dtype=int), self._rngs, options)
         self._was_reset = True
-        self._phases[0] = self.task.draw_irregularity(self.np_random)
-        buffers.force[:] = 0.0
-        buffers.steps_done[:] = 0
-        observed = self.task.observe(x)
-        buffers.delay[:] = observed[:, np.newaxis]
-        noise = self._draw_noise()
-        if len(noise):
-            buffers.delay[:, -1] = np.clip(observed + noise, -OBSERVATION_BOUND, OBSERVATION_BOUND)
+        if self.randomize:
+            self._refresh_operating_point()
         self._trace = []
         self._record()
         point = {k: float(v[0]) if v.ndim == 1 else v[0] for k, v in self.task.operating_points(self.randomize).items()}
-        return buffers.delay[0, 0].copy(), {**self._info(), **point}
+        return self._buffers.delay[0, 0].copy(), {**self._info(), **point}
 
     def _record(self) -> None:
         """Keep the recent motion for rendering (only when rendering)."""
@@ -257,12 +233,10 @@ class MaglevEnv(gym.Env):
         array = np.asarray(action)
         if array.shape != self.action_space.shape or array.dtype.kind not in "fiu":
             validated_action(array, self.action_space.shape)  # (raises the ValueError that says what is wrong)
-        buffers = self._buffers
-        buffers.action[0] = array
-        self._draw_noise()
-        if self.task.step(buffers, self._active, self._phases) >= 0:
+        if self.episodes.step(array[np.newaxis], self._rngs) >= 0:
             validated_action(array, self.action_space.shape)  # (a NaN: nothing was stepped)
         self._record()
+        buffers = self._buffers
         terms = buffers.terms[:, 0].tolist()
         code = int(buffers.failure[0])
         info = self._info(FAILURES[code] if code else None, terms)

@@ -16,16 +16,10 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from maglev_env.envs.core import (
-    FAILURES,
-    TaskBatch,
-    check_randomization_bounds,
-    draw_params,
-    split_kwargs,
-    validate_randomization,
-)
-from maglev_env.envs.maglev import initial_offset, validated_action
-from maglev_env.envs.task import OBSERVATION_BOUND, REWARD_TERMS, step_buffers
+from maglev_env.envs.core import FAILURES
+from maglev_env.envs.episodes import Episodes
+from maglev_env.envs.maglev import validated_action
+from maglev_env.envs.task import OBSERVATION_BOUND, REWARD_TERMS
 
 FAILURE_NAMES = np.array([None, *FAILURES[1:]], dtype=object)
 """``info["failure"]`` by failure code (None: the episode goes on)."""
@@ -57,13 +51,10 @@ class MaglevVectorEnv(VectorEnv):
             raise ValueError(f"render_mode {render_mode!r} is not supported yet; valid: None")
         self.autoreset_mode = AutoresetMode(autoreset_mode)
         self.metadata = {**self.metadata, "autoreset_mode": self.autoreset_mode}
-        randomize = kwargs.pop("randomize", None)
-        params, config = split_kwargs(vehicle, kwargs)
-        self.randomize, self.base_params = validate_randomization(vehicle, randomize), params
-        check_randomization_bounds(vehicle, params, self.randomize, preset)
         self.num_envs = int(num_envs)
-        self.config, self.max_episode_steps = config, max_episode_steps
-        self.task = TaskBatch(vehicle, [params] * self.num_envs, config, preset)
+        self.episodes = Episodes(self.num_envs, vehicle, preset, kwargs)
+        self.config, self.max_episode_steps = self.episodes.config, max_episode_steps
+        self.randomize, self.base_params = self.episodes.randomize, self.episodes.base_params
         nq = self.task.vehicle.nq
         self.single_action_space = spaces.Box(-1.0, 1.0, (self.task.nu,), np.float32)
         self.single_observation_space = spaces.Box(-OBSERVATION_BOUND, OBSERVATION_BOUND, (2 * nq,), np.float32)
@@ -71,15 +62,17 @@ class MaglevVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.render_mode = render_mode
         self._rngs = [seeding.np_random()[0] for _ in range(self.num_envs)]
-        noisy = config.observation_noise > 0.0
-        self._buffers = step_buffers(self.task.x_eq, self.task.nu, nq, config.observation_delay, noisy=noisy)
-        self._stepping = np.ones(self.num_envs, dtype=bool)
+        self._buffers = self.episodes.buffers
         self._elapsed = np.zeros(self.num_envs, dtype=int)
         self._needs_reset = np.zeros(self.num_envs, dtype=bool)
         self._never_reset = np.ones(self.num_envs, dtype=bool)
         self._all_reset = False
         self._last_observation = np.zeros((self.num_envs, 2 * nq), np.float32)
-        self._phases = np.zeros((self.num_envs, 2, 2, 12))
+
+    @property
+    def task(self):
+        """The resolved task of every row (:class:`~maglev_env.envs.core.TaskBatch`)."""
+        return self.episodes.task
 
     @property
     def _x(self) -> np.ndarray:
@@ -93,36 +86,9 @@ class MaglevVectorEnv(VectorEnv):
 
     # -- helpers -------------------------------------------------------------------------------------------
     def _reset_rows(self, rows: np.ndarray, options: dict[str, Any] | None) -> None:
-        if self.randomize and len(rows):
-            drawn = [draw_params(self._rngs[i], self.base_params, self.randomize) for i in rows]
-            self.task.replace_rows(rows, drawn)
-        x = self._x.copy()
-        for i in rows:
-            x[i] = self.task.x_eq[i] + initial_offset(self._rngs[i], self.task, i, options)
-            self._phases[i] = self.task.draw_irregularity(self._rngs[i])
-        if np.any(self.task.vehicle.gap_events(x)[rows] > 0):  # (the whole batch: cheaper than a sub-batch)
-            raise ValueError("the initial state closes a gap or leaves the force map; use a smaller offset")
-        buffers = self._buffers
-        buffers.x[rows] = x[rows]
-        buffers.force[rows] = 0.0
-        buffers.steps_done[rows] = 0
+        self.episodes.reset_rows(rows, self._rngs, options)
         self._elapsed[rows] = 0
         self._needs_reset[rows] = False
-        observed = self.task.observe(buffers.x)[rows]
-        buffers.delay[rows] = observed[:, np.newaxis]
-        if self.config.observation_noise > 0.0:
-            noise = self._draw_noise(rows)
-            buffers.delay[rows, -1] = np.clip(observed + noise, -OBSERVATION_BOUND, OBSERVATION_BOUND)
-
-    def _draw_noise(self, rows: np.ndarray) -> np.ndarray:
-        """Sensor noise ``(len(rows), 2 nq)``, each row's from its own generator as the single env draws it."""
-        size = (1, self._buffers.observation.shape[1])
-        sigma = self.config.observation_noise
-        return (
-            np.concatenate([self._rngs[i].normal(0.0, sigma, size) for i in rows])
-            if len(rows)
-            else np.zeros((0, size[1]))
-        )
 
     def _infos(self, failure: np.ndarray, terms: dict[str, np.ndarray] | None, rows: np.ndarray) -> dict[str, Any]:
         """Infos with the keys of the single env's info, masked (``_key``) to ``rows``."""
@@ -209,13 +175,8 @@ class MaglevVectorEnv(VectorEnv):
         n, buffers = self.num_envs, self._buffers
         resetting = self._needs_reset.copy() if self.autoreset_mode == AutoresetMode.NEXT_STEP else np.zeros(n, bool)
         waiting = bool(resetting.any())  # (usually no row waits for its reset)
-        buffers.action[:] = actions
-        np.logical_not(resetting, out=self._stepping)  # (the same arrays every step: the bound call stays)
-        if len(buffers.noise):
-            buffers.noise[:] = 0.0
-            stepping_rows = np.flatnonzero(self._stepping)
-            buffers.noise[stepping_rows] = self._draw_noise(stepping_rows)
-        if self.task.step(buffers, self._stepping, self._phases) >= 0:
+        np.logical_not(resetting, out=self.episodes.stepping)  # (the same array every step: the bound call stays)
+        if self.episodes.step(actions, self._rngs) >= 0:
             validated_action(actions, self.action_space.shape)  # (a NaN: nothing was stepped)
         failure = buffers.failure.copy()
         self._elapsed[~resetting] += 1

@@ -1,0 +1,124 @@
+"""The episode logic, written once: N episodes of one task, their resets and their agent steps.
+
+:class:`~maglev_env.envs.maglev.MaglevEnv` is one row of an :class:`Episodes`, the vector env
+(:class:`~maglev_env.envs.vector.MaglevVectorEnv`) N rows; both only translate between this object and the
+Gymnasium API (seeding, info dicts, autoreset). Every random draw of a row comes from that row's generator, in
+the same order for either front-end: the randomised parameters, the initial offset, the guideway profile,
+then the sensor noise of every step.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from maglev_env.envs.core import (
+    TaskBatch,
+    check_randomization_bounds,
+    draw_params,
+    split_kwargs,
+    validate_randomization,
+)
+from maglev_env.envs.task import OBSERVATION_BOUND, StepBuffers, step_buffers
+from maglev_env.forces.base import Array
+
+RESET_OPTIONS = ("state",)
+"""Keys a reset's ``options`` may hold (besides the vector env's ``reset_mask``)."""
+
+
+def initial_offset(rng: np.random.Generator, task: TaskBatch, row: int, options: dict[str, Any] | None) -> Array:
+    """Offset of one row's initial state from its equilibrium: ``options["state"]`` or a seeded draw."""
+    nx, nq = task.vehicle.nx, task.vehicle.nq
+    options = options or {}
+    unknown = sorted(set(options) - set(RESET_OPTIONS))
+    if unknown:
+        raise ValueError(f"unknown reset options {unknown}; valid: {list(RESET_OPTIONS)}")
+    if "state" in options:
+        offset = np.asarray(options["state"], dtype=float)
+        if offset.shape != (nx,) or not np.all(np.isfinite(offset)):
+            raise ValueError(
+                f"options['state'] must be {nx} finite offsets from the equilibrium (SI), got shape {offset.shape}"
+            )
+        return offset
+    offset = np.zeros(nx)
+    draw = np.clip(rng.normal(0.0, 1.0, nq), -2.0, 2.0) * task.config.initial_perturbation
+    offset[:nq] = draw * task.scales.displacement[row]
+    return offset
+
+
+class Episodes:
+    """N episodes of one vehicle and task (the environments' keyword arguments, checked), in the buffers of
+    the compiled agent step (:class:`~maglev_env.envs.task.StepBuffers`)."""
+
+    def __init__(self, n: int, vehicle: str, preset: str | None, kwargs: dict[str, Any]) -> None:
+        kwargs = dict(kwargs)
+        randomize = kwargs.pop("randomize", None)
+        params, config = split_kwargs(vehicle, kwargs)
+        self.randomize = validate_randomization(vehicle, randomize)
+        check_randomization_bounds(vehicle, params, self.randomize, preset)
+        self.vehicle_name, self.preset, self.base_params, self.config, self.n = vehicle, preset, params, config, n
+        self.task = TaskBatch(vehicle, [params] * n, config, preset)
+        nq = self.task.vehicle.nq
+        self.buffers: StepBuffers = step_buffers(
+            self.task.x_eq, self.task.nu, nq, config.observation_delay, noisy=config.observation_noise > 0.0
+        )
+        self.phases = np.zeros((n, 2, 2, 12))
+        """Each row's guideway profile (random phases; zero on a flat guideway)."""
+        self.stepping = np.ones(n, dtype=bool)
+        """The rows the next :meth:`step` advances (the same array every step: the compiled call stays bound)."""
+
+    @property
+    def observation(self) -> Array:
+        """``(N, 2 nq)`` float32: what the agents see now (after noise and delay), a view."""
+        return self.buffers.delay[:, 0]
+
+    def reset_rows(self, rows: Array, rngs: Sequence[np.random.Generator], options: dict[str, Any] | None) -> None:
+        """Start new episodes in ``rows``, drawing from ``rngs[row]``: parameters (when randomised), initial
+        offset, guideway profile, sensor noise. ``ValueError`` if an initial state closes a gap or leaves the
+        force map (nothing changed then but the drawn operating points)."""
+        rows = np.asarray(rows, dtype=int)
+        task, buffers = self.task, self.buffers
+        if self.randomize and rows.size:
+            task.replace_rows(rows, [draw_params(rngs[i], self.base_params, self.randomize) for i in rows])
+        x = buffers.x.copy()
+        phases = self.phases.copy()
+        for i in rows:
+            x[i] = task.x_eq[i] + initial_offset(rngs[i], task, i, options)
+            phases[i] = task.draw_irregularity(rngs[i])
+        if np.any(task.vehicle.gap_events(x)[rows] > 0):  # (the whole batch: cheaper than a sub-batch)
+            raise ValueError("the initial state closes a gap or leaves the force map; use a smaller offset")
+        self.phases[rows] = phases[rows]
+        buffers.x[rows] = x[rows]
+        buffers.force[rows] = 0.0
+        buffers.steps_done[rows] = 0
+        observed = task.observe(buffers.x)[rows]  # (the observation kernel reads row n of every array)
+        buffers.delay[rows] = observed[:, np.newaxis]
+        if len(buffers.noise):
+            noisy = observed + self.draw_noise(rows, rngs)
+            buffers.delay[rows, -1] = np.clip(noisy, -OBSERVATION_BOUND, OBSERVATION_BOUND)
+
+    def draw_noise(self, rows: Array, rngs: Sequence[np.random.Generator]) -> Array:
+        """Sensor noise ``(len(rows), 2 nq)``, each row's from its own generator."""
+        width = self.buffers.observation.shape[1]
+        sigma = self.config.observation_noise
+        if len(rows) == 0:
+            return np.zeros((0, width))
+        return np.concatenate([rngs[i].normal(0.0, sigma, (1, width)) for i in rows])
+
+    def step(self, actions: Array, rngs: Sequence[np.random.Generator]) -> int:
+        """One agent step of the :attr:`stepping` rows, with ``actions (N, nu)`` (checked by the caller for
+        shape and dtype): this step's sensor noise drawn, then one compiled call
+        (:meth:`~maglev_env.envs.core.TaskBatch.step`). Returns -1, or the first stepping row whose action is not
+        finite (then nothing was stepped and no noise drawn). Results in :attr:`buffers`."""
+        buffers = self.buffers
+        buffers.action[:] = actions
+        if len(buffers.noise):
+            finite = np.isfinite(buffers.action).all(axis=1) | ~self.stepping
+            if not finite.all():
+                return int(np.flatnonzero(~finite)[0])
+            rows = np.flatnonzero(self.stepping)
+            buffers.noise[:] = 0.0
+            buffers.noise[rows] = self.draw_noise(rows, rngs)
+        return self.task.step(buffers, self.stepping, self.phases)
