@@ -22,6 +22,27 @@ ENV_IDS = {
         "zeta": 0.05,
         "substeps": 11,
     },
+    # Speed ramps (maglev_env.envs.ramp): the passive vehicle starts stable and crosses into instability.
+    "Maglev3DOFRamp-v0": {
+        "vehicle": "3dof",
+        "h0": 0.025,
+        "g0": 0.0127,
+        "zeta": 0.01,
+        "substeps": 9,
+        "ramp_start_speed": 18.0,
+        "ramp_end_speed": 30.0,
+    },
+    "Maglev5DOFRamp-v0": {
+        "vehicle": "5dof",
+        "z0": 0.010,
+        "y0": 0.010,
+        "zc": 0.003175,
+        "zeta": 0.05,
+        "substeps": 5,
+        "ramp_start_speed": 16.0,
+        "ramp_end_speed": 6.0,
+        "clearance": 0.003,
+    },
 }
 """Registered ids: the paper's operating points as configurations of one class (README, Environments).
 ``substeps`` per id: the fewest RK4 steps per agent step whose seeded episodes stay within 1e-4

@@ -24,7 +24,7 @@ from maglev_env.state import display_unit, is_rotation
 from maglev_env.units import DEG, MM
 from maglev_env.vehicles import VEHICLES
 
-BASELINE_NAMES = ("zero", "passive-damping", "lqr")
+BASELINE_NAMES = ("zero", "passive-damping", "lqr", "lqr-held")
 """The baselines ``--policy`` takes by name (:data:`maglev_env.baselines.BASELINES`; a test keeps them equal:
 importing the baselines here would load scipy for ``maglev --help``)."""
 
@@ -608,6 +608,11 @@ def evaluation_text(summary: dict[str, Any]) -> str:
         f"settling: {format_settling(summary['settling_time_s'], summary['settled_fraction'], episodes)}"
         f"   control energy {format_number(summary['control_energy'])} s per episode",
     ]
+    if summary.get("mean_episode_cost") is not None:
+        lines.append(
+            f"constraint cost: {format_number(summary['mean_episode_cost'], 4)} per episode"
+            f"   steps in violation {format_percent(summary['violation_fraction'])}"
+        )
     for dof, rms in summary["rms"].items():
         unit = summary["units"][dof]
         peak = format_number(summary["peak"][dof], 4)

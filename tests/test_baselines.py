@@ -11,9 +11,11 @@ import maglev_env
 from maglev_env.baselines import BASELINES, LQRController, ZeroController
 
 ENV_IDS = sorted(maglev_env.ENV_IDS)
+CONSTANT_SPEED_IDS = sorted(i for i, kw in maglev_env.ENV_IDS.items() if "ramp_end_speed" not in kw)
+"""The ids at one operating point (a ramp id starts stable: its own tests are in test_ramp.py)."""
 
 
-@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("env_id", CONSTANT_SPEED_IDS)
 def test_lqr_closed_loop_is_stable_where_the_passive_vehicle_is_not(env_id):
     env = gym.make(env_id)
     controller = LQRController(env)
@@ -38,7 +40,7 @@ def test_lqr_cost_identity_on_the_linearised_plant():
     assert sol.y[-1, -1] == pytest.approx(o0 @ design.p @ o0, rel=1e-6)
 
 
-@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("env_id", CONSTANT_SPEED_IDS)
 def test_lqr_suppresses_what_the_passive_vehicle_does_not(env_id):
     """Over a 5 s episode LQR brings the motion to rest; the passive vehicle leaves its envelope (divergence)
     or keeps flutter at a limit cycle."""

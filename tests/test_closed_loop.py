@@ -12,9 +12,11 @@ from maglev_env.diagnostics import linearize
 from maglev_env.evaluation.closed_loop import closed_loop, discrete_plant, gain_margin, policy_jacobian
 
 ENV_IDS = sorted(maglev_env.ENV_IDS)
+CONSTANT_SPEED_IDS = sorted(i for i, kw in maglev_env.ENV_IDS.items() if "ramp_end_speed" not in kw)
+"""The ids at one operating point (a ramp id starts stable: its own tests are in test_ramp.py)."""
 
 
-@pytest.mark.parametrize("env_id", ENV_IDS)
+@pytest.mark.parametrize("env_id", CONSTANT_SPEED_IDS)
 def test_sampled_open_loop_has_the_continuous_eigenvalues_and_the_actuator_poles(env_id):
     """ln(eig(Phi)) / dt of the RK4 map over one agent step is RK4's image of eig(A) of the rhs, plus -1/tau per
     actuator: the Jacobian of one RK4 substep at the equilibrium is R(A dt), R(z) = 1 + z + z^2/2 + z^3/6 + z^4/24

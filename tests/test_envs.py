@@ -15,6 +15,8 @@ from maglev_env.diagnostics import analyse
 from maglev_env.envs import MaglevEnv
 
 ENV_IDS = sorted(maglev_env.ENV_IDS)
+CONSTANT_SPEED_IDS = sorted(i for i, kw in maglev_env.ENV_IDS.items() if "ramp_end_speed" not in kw)
+"""The ids at one operating point (a ramp id starts stable: its own tests are in test_ramp.py)."""
 
 
 @pytest.fixture(params=ENV_IDS)
@@ -87,7 +89,9 @@ def test_info_carries_the_open_loop_diagnostics_and_reward_terms(env_id):
     env = gym.make(env_id)
     _, info = env.reset(seed=0)
     report = analyse(env.unwrapped.vehicle)[0]
-    assert info["classification"] == report.classification != "stable"
+    # Every constant-speed id is an unstable operating point; a ramp id starts stable (and ends unstable).
+    assert info["classification"] == report.classification
+    assert (report.classification == "stable") == env.unwrapped.config.ramp
     assert info["spectral_abscissa"] == pytest.approx(report.spectral_abscissa)
     _, reward, _, _, info = env.step(np.zeros(env.action_space.shape, np.float32))
     terms = [info[k] for k in ("reward/displacement", "reward/velocity", "reward/control", "reward/failure")]
@@ -141,6 +145,7 @@ def test_reset_state_option_sets_the_offset_exactly():
     assert np.count_nonzero(obs) == 1
 
 
+@pytest.mark.parametrize("env_id", CONSTANT_SPEED_IDS)
 def test_uncontrolled_rollout_grows_at_the_eigenvalue_rate(env_id):
     """Passive vehicle from a tiny offset: the observation norm grows at max Re(s) of the operating point."""
     env = gym.make(env_id, envelope=1.0).unwrapped

@@ -40,7 +40,9 @@ def test_native_vector_env_equals_sync_vector_env(env_id, mode):
         for a, b in zip(out_n[:4], out_s[:4], strict=True):
             np.testing.assert_array_equal(a, b)
         info_n, info_s = out_n[4], out_s[4]
-        for key in ("time", "failure", "classification", "spectral_abscissa", "reward/control"):
+        keys = ["time", "failure", "classification", "spectral_abscissa", "reward/control", "cost", "cost/vertical"]
+        keys += ["speed", "equilibrium_gap_vertical"] if "ramp_end_speed" in maglev_env.ENV_IDS[env_id] else []
+        for key in keys:
             if key not in info_s:  # no sub-env reported it this step (all were resetting)
                 assert not info_n[f"_{key}"].any(), key
                 continue

@@ -6,6 +6,7 @@ import dataclasses
 import math
 from typing import Any
 
+import numpy as np
 from scipy.optimize import brentq
 
 from maglev_env.diagnostics.stability import analyse
@@ -44,17 +45,36 @@ def required_damping_for_env(env: Any, decay_rate: float = 0.0) -> float:
     return required_damping_ratio(task.params[0], task.vehicle.force_model, decay_rate=decay_rate)
 
 
+RAMP_DESIGN_POINTS = 21
+"""Speeds along a ramp at which the ``passive-damping`` design is checked (evenly spaced in time)."""
+
+
+def operating_points_along(env: Any) -> list[Any]:
+    """The parameters a passive design must hold at: the env's nominal ones, or on a speed ramp those at
+    :data:`RAMP_DESIGN_POINTS` speeds along its profile (its start and end among them)."""
+    schedule = env.episodes.schedule
+    if schedule is None:
+        return [env.base_params]
+    steps = np.unique(np.linspace(0, schedule.last, RAMP_DESIGN_POINTS).round().astype(int))
+    return [dataclasses.replace(env.base_params, speed=float(schedule.speeds[k])) for k in steps]
+
+
 def passive_damping_kwargs(env: Any, decay_rate: float = DESIGN_DECAY_RATE) -> tuple[float, dict[str, Any]]:
     """The ``passive-damping`` baseline: ``(required zeta, env kwargs)`` of the same environment with its
     structural damping raised to that zeta and no active force (the policy is :class:`ZeroController`).
 
+    On a speed ramp the zeta is the largest any speed of the profile needs (:func:`operating_points_along`).
     A randomised zeta range is shifted by the same amount (its top clipped at the largest accepted damping).
     Where no damping suffices (a divergence) the vehicle gets that largest damping, 2: it still diverges,
     though so slowly that it may stay inside the envelope for an episode (the comparison shows how far).
     """
     unwrapped = env.unwrapped
     nominal = unwrapped.base_params.zeta
-    required = required_damping_ratio(unwrapped.base_params, unwrapped.task.vehicle.force_model, decay_rate=decay_rate)
+    required, model = 0.0, unwrapped.task.vehicle.force_model
+    for params in operating_points_along(unwrapped):
+        required = max(required, required_damping_ratio(params, model, decay_rate=decay_rate))
+        if math.isinf(required):
+            break
     target = min(required, MAX_DAMPING_RATIO)
     kwargs: dict[str, Any] = {"zeta": target}
     if "zeta" in unwrapped.randomize:

@@ -71,21 +71,32 @@ def task_of(env: Any) -> Any:
     return task
 
 
+def episodes_of(env: Any) -> Any:
+    """The :class:`~maglev_env.envs.episodes.Episodes` behind an environment (as :func:`task_of` finds it), or
+    ``None``."""
+    while hasattr(env, "venv"):
+        env = env.venv
+    return getattr(getattr(env, "unwrapped", env), "episodes", None)
+
+
 class LQRController:
     """``a = clip(-K o, -1, 1)``: LQR on the linearised plant, saturated at the actuator limits.
 
     Gain-scheduled: the gain of each sub-environment is designed for its current operating point, read from
-    the environment at every ``predict`` (under domain randomisation each episode draws a new one; designs are
-    cached by operating point). ``design`` is the nominal (first row's) design at construction.
+    the environment at every ``predict`` (under domain randomisation each episode draws a new one; on a speed
+    ramp the one of the coming step's speed; designs are cached by operating point). ``held=True`` keeps the
+    design of the episode's start instead (on a ramp: the start speed's, all the way). ``design`` is the
+    nominal (first row's) design at construction.
     """
 
     MAX_CACHED = 4096
 
-    def __init__(self, env: Any, control_weight: float | None = None) -> None:
-        self.env, self.control_weight = env, control_weight
+    def __init__(self, env: Any, control_weight: float | None = None, *, held: bool = False) -> None:
+        self.env, self.control_weight, self.held = env, control_weight, held
         self._cache: dict[Any, LQRDesign] = {}
         self._scheduled_for: tuple | None = None
         self._gains = np.zeros((0, 0, 0))
+        self._ramp_gains: Array | None = None
         self.design = self.design_for(task_of(env), 0)
 
     def design_for(self, task: Any, row: int) -> LQRDesign:
@@ -99,6 +110,14 @@ class LQRController:
 
     def gains(self) -> Array:
         """``(N, n_u, n_obs)``: the gain of every sub-environment at its current operating point."""
+        episodes = episodes_of(self.env)
+        if not self.held and episodes is not None and episodes.schedule is not None:
+            schedule = episodes.schedule
+            if self._ramp_gains is None:  # (every step of the profile, designed once)
+                table = schedule.table
+                self._ramp_gains = np.stack([self.design_for(table, k).k for k in range(table.n)])
+            coming = episodes.buffers.steps_done // episodes.config.substeps  # (the next step's speed)
+            return self._ramp_gains[np.minimum(coming, schedule.last)]
         task = task_of(self.env)
         if task.params is not self._scheduled_for:
             self._gains = np.stack([self.design_for(task, row).k for row in range(task.n)])

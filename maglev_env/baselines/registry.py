@@ -6,6 +6,7 @@ Adding a baseline is its module (a controller with SB3's ``predict``) and one en
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -41,6 +42,9 @@ BASELINES: dict[str, Baseline] = {
         "passive-damping", ZeroController, PolicyStyle("passive damping", "tab:orange", "s"), passive_damping_kwargs
     ),
     "lqr": Baseline("lqr", LQRController, PolicyStyle("LQR", "tab:blue", "o")),
+    "lqr-held": Baseline(
+        "lqr-held", functools.partial(LQRController, held=True), PolicyStyle("LQR held at the start", "tab:purple", "v")
+    ),
 }
 """Baselines by name."""
 PPO = PolicyStyle("PPO", "tab:green", "^")

@@ -175,9 +175,25 @@ class TaskBatch:
             self.force_scale = config.max_force_fraction * weight * arms
         self.nu = self.system.nu
         self.n = n
+        self._check_clearance()
         self._set_magnet_positions()
         self.irregularity_amplitudes = irregularity_amplitudes(config.irregularity)
         self._refresh_step_data()
+
+    def _check_clearance(self) -> None:
+        """Refuse a clearance that the vehicle's design gaps do not keep (every step would cost)."""
+        if self.config.clearance is None:
+            return
+        design = self.vehicle.kernel_vehicle.design_gaps
+        for kind, name in enumerate(("vertical", "lateral")):
+            smallest = float(design[:, kind].min())
+            if self.config.clearance >= smallest:
+                raise ParameterError(
+                    "clearance",
+                    f"clearance = {self.config.clearance * 1e3:g} mm is not below the {name} design gap "
+                    f"({smallest * 1e3:g} mm): the vehicle at rest would already be inside the margin; "
+                    f"allowed (0, {smallest * 1e3:g}) mm",
+                )
 
     def __getstate__(self) -> dict[str, Any]:
         """Without the bound compiled call (it holds a compiled entry point, which does not pickle or copy);
@@ -187,10 +203,23 @@ class TaskBatch:
         return state
 
     def _refresh_step_data(self) -> None:
-        """The compiled task step's constants, rebuilt whenever rows change."""
+        """The compiled task step's constants, rebuilt whenever rows change: the task's own copies of the
+        vehicle's kernel arrays (which a speed ramp updates per row: :meth:`kernel_arrays`) and the task arrays
+        (their ``x_eq`` is :attr:`x_eq` itself)."""
+        self._kernel_vehicle = KernelVehicle(
+            *(np.array(a, dtype=float, order="C") for a in self.vehicle.kernel_vehicle)
+        )
+        self._kernel_conditions = np.array(self.vehicle.kernel_conditions, dtype=float, order="C")
+        self.x_eq = np.ascontiguousarray(self.x_eq, dtype=float)
         self._task_arrays = self.task_arrays()
         self._bound_step: tuple | None = None
         self._flat_phases = np.empty((self.n, 2, 2, 0))  # a flat guideway: a profile of no components
+
+    def kernel_arrays(self) -> tuple[KernelVehicle, Array]:
+        """The vehicle data and force conditions ``(N, 8)`` the compiled step reads, one row per env (copies of
+        the vehicle's: a speed ramp sets each row to its current operating point,
+        :class:`~maglev_env.envs.ramp.SpeedSchedule`)."""
+        return self._kernel_vehicle, self._kernel_conditions
 
     def operating_points(self, randomized: Sequence[str] = ()) -> dict[str, Array]:
         """What ``info`` carries at a reset, one row per env: ``mass`` (kg), the equilibrium gaps of every
@@ -270,7 +299,17 @@ class TaskBatch:
             np.ascontiguousarray(self.force_scale, dtype=float),
             np.array([c.weight_displacement, c.weight_velocity, c.weight_control, c.failure_penalty]),
             np.array([OBSERVATION_BOUND, c.envelope]),
+            self.clearance,
         )
+
+    @property
+    def clearance(self) -> Array:
+        """``(N, 2)`` the constraint cost's vertical and lateral clearance (m): ``config.clearance``, or three
+        quarters of each design gap."""
+        design = self.vehicle.kernel_vehicle.design_gaps
+        if self.config.clearance is None:
+            return np.ascontiguousarray(0.75 * design)
+        return np.full((self.n, 2), float(self.config.clearance))
 
     def step(self, buffers: StepBuffers, active: Array, phases: Array) -> int:
         """One agent step of the ``active`` rows of an episode batch, in one compiled call per block of rows
@@ -321,9 +360,9 @@ class TaskBatch:
             self.magnet_side,
         )
         physics = StepPhysics(
-            KernelVehicle(*(v[a:b] for v in vehicle.kernel_vehicle)),
+            KernelVehicle(*(v[a:b] for v in self._kernel_vehicle)),
             vehicle.kernel_model(),
-            vehicle.kernel_conditions[a:b],
+            self._kernel_conditions[a:b],
             vehicle.gap_limits,
             disturbance,
         )

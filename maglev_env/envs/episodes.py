@@ -9,6 +9,7 @@ then the sensor noise of every step.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Sequence
 from typing import Any
 
@@ -21,8 +22,10 @@ from maglev_env.envs.core import (
     split_kwargs,
     validate_randomization,
 )
+from maglev_env.envs.ramp import SpeedSchedule
 from maglev_env.envs.task import OBSERVATION_BOUND, StepBuffers, step_buffers
 from maglev_env.forces.base import Array
+from maglev_env.params import ParameterError
 
 RESET_OPTIONS = ("state",)
 """Keys a reset's ``options`` may hold (besides the vector env's ``reset_mask``)."""
@@ -58,6 +61,11 @@ class Episodes:
         params, config = split_kwargs(vehicle, kwargs)
         self.randomize = validate_randomization(vehicle, randomize)
         check_randomization_bounds(vehicle, params, self.randomize, preset)
+        self.schedule: SpeedSchedule | None = None
+        """The speed ramp's operating points (``None`` at a constant speed)."""
+        if config.ramp:
+            params = self._ramp_params(kwargs, params, config)
+            self.schedule = SpeedSchedule(vehicle, params, config, preset)
         self.vehicle_name, self.preset, self.base_params, self.config, self.n = vehicle, preset, params, config, n
         self.task = TaskBatch(vehicle, [params] * n, config, preset)
         nq = self.task.vehicle.nq
@@ -68,6 +76,24 @@ class Episodes:
         """Each row's guideway profile (random phases; zero on a flat guideway)."""
         self.stepping = np.ones(n, dtype=bool)
         """The rows the next :meth:`step` advances (the same array every step: the compiled call stays bound)."""
+        self.ramp_step = np.zeros(n, dtype=np.int64)
+        """On a ramp: the agent step of the profile each row took last (its speed ``v(t_k)``)."""
+
+    def _ramp_params(self, kwargs: dict[str, Any], params: Any, config: Any) -> Any:
+        """The vehicle at the ramp's start speed; ``ParameterError`` for what a ramp cannot honour."""
+        if "speed" in kwargs:
+            raise ParameterError(
+                "speed",
+                f"speed = {kwargs['speed']!r} m/s conflicts with the speed ramp: its speed is ramp_start_speed "
+                f"({config.ramp_start_speed!r} m/s) at the start; give ramp_start_speed instead",
+            )
+        if self.randomize:
+            raise ParameterError(
+                "randomize",
+                f"randomize ({sorted(self.randomize)}) is not available on a speed ramp (its operating points are "
+                "solved once, when the env is made); use a constant-speed id to randomise",
+            )
+        return dataclasses.replace(params, speed=float(config.ramp_start_speed))
 
     @property
     def observation(self) -> Array:
@@ -82,6 +108,8 @@ class Episodes:
         task, buffers = self.task, self.buffers
         if self.randomize and rows.size:
             task.replace_rows(rows, [draw_params(rngs[i], self.base_params, self.randomize) for i in rows])
+        if self.schedule is not None:
+            self.schedule.start(task, rows)
         x = buffers.x.copy()
         phases = self.phases.copy()
         for i in rows:
@@ -121,4 +149,16 @@ class Episodes:
             rows = np.flatnonzero(self.stepping)
             buffers.noise[:] = 0.0
             buffers.noise[rows] = self.draw_noise(rows, rngs)
+        if self.schedule is not None:
+            self.ramp_step = buffers.steps_done // self.config.substeps
+            self.schedule.place(self.task, slice(None), self.ramp_step)
         return self.task.step(buffers, self.stepping, self.phases)
+
+    def ramp_info(self, reset: bool = False) -> dict[str, Array]:
+        """On a speed ramp, the operating point every row is at now (``speed``, equilibrium gaps, open-loop
+        ``spectral_abscissa`` and ``classification``: :meth:`~maglev_env.envs.ramp.SpeedSchedule.operating_point`),
+        after the last step or (``reset``) at the start; empty at a constant speed."""
+        if self.schedule is None:
+            return {}
+        index = np.full(self.n, -1) if reset else self.ramp_step
+        return self.schedule.operating_point(index)

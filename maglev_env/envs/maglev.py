@@ -11,9 +11,10 @@ from gymnasium.error import ResetNeeded
 
 from maglev_env.envs.core import FAILURES, TaskBatch
 from maglev_env.envs.episodes import Episodes, initial_offset  # noqa: F401 (initial_offset: importable from here too)
-from maglev_env.envs.task import OBSERVATION_BOUND, REWARD_TERMS
+from maglev_env.envs.task import COST_TERMS, OBSERVATION_BOUND, REWARD_TERMS
 
 REWARD_KEYS = tuple(f"reward/{name}" for name in REWARD_TERMS)
+COST_KEYS = tuple(f"cost/{name}" for name in COST_TERMS)
 
 
 def validated_action(action: Any, shape: tuple[int, ...]) -> np.ndarray:
@@ -33,6 +34,17 @@ def validated_action(action: Any, shape: tuple[int, ...]) -> np.ndarray:
     out = array.astype(np.float64)
     np.maximum(out, -1.0, out=out)
     return np.minimum(out, 1.0, out=out)
+
+
+def _first_row(values: dict[str, np.ndarray]) -> dict[str, Any]:
+    """Row 0 of batched info values: a Python float or str for one value per row, else the row's array."""
+    out: dict[str, Any] = {}
+    for key, value in values.items():
+        if value.ndim > 1:
+            out[key] = value[0]
+        else:
+            out[key] = str(value[0]) if value.dtype == object else float(value[0])
+    return out
 
 
 class MaglevEnv(gym.Env):
@@ -168,12 +180,18 @@ class MaglevEnv(gym.Env):
         """The true physical state ``(n_state,)`` (SI; the equilibrium is ``x_eq[0]``), a copy."""
         return self._buffers.x[0].copy()
 
-    def _info(self, failure: str | None = None, terms: list[float] | None = None) -> dict[str, Any]:
-        """``terms``: the reward's terms in :data:`~maglev_env.envs.task.REWARD_TERMS` order."""
+    def _info(
+        self, failure: str | None = None, terms: list[float] | None = None, costs: list[float] | None = None
+    ) -> dict[str, Any]:
+        """``terms``: the reward's terms in :data:`~maglev_env.envs.task.REWARD_TERMS` order; ``costs``: the
+        constraint cost's (:data:`~maglev_env.envs.task.COST_TERMS`)."""
         time = int(self._buffers.steps_done[0]) * self.config.physics_dt
         info: dict[str, Any] = {"time": time, "failure": failure, **self.open_loop}
         if terms is not None:
             info.update(zip(REWARD_KEYS, terms, strict=True))
+        if costs is not None:
+            info["cost"] = costs[0] + costs[1]
+            info.update(zip(COST_KEYS, costs, strict=True))
         return info
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
@@ -185,8 +203,8 @@ class MaglevEnv(gym.Env):
             self._refresh_operating_point()
         self._trace = []
         self._record()
-        point = {k: float(v[0]) if v.ndim == 1 else v[0] for k, v in self.task.operating_points(self.randomize).items()}
-        return self._buffers.delay[0, 0].copy(), {**self._info(), **point}
+        point = {**self.task.operating_points(self.randomize), **self.episodes.ramp_info(reset=True)}
+        return self._buffers.delay[0, 0].copy(), {**self._info(), **_first_row(point)}
 
     def _record(self) -> None:
         """Keep the recent motion for rendering (only when rendering)."""
@@ -239,5 +257,7 @@ class MaglevEnv(gym.Env):
         buffers = self._buffers
         terms = buffers.terms[:, 0].tolist()
         code = int(buffers.failure[0])
-        info = self._info(FAILURES[code] if code else None, terms)
+        info = self._info(FAILURES[code] if code else None, terms, buffers.costs[:, 0].tolist())
+        if self.episodes.schedule is not None:
+            info.update(_first_row(self.episodes.ramp_info()))
         return buffers.delay[0, 0].copy(), terms[0] + terms[1] + terms[2] + terms[3], code > 0, False, info

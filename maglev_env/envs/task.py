@@ -23,9 +23,10 @@ from maglev_env.physics.guideway import (  # noqa: F401 (moved to physics/guidew
     irregularity_amplitudes,
     irregularity_offsets,
 )
-from maglev_env.physics.stepping import StepPhysics, StepScheme, step_row, step_work
+from maglev_env.physics.stepping import StepPhysics, StepScheme, state_gaps_row, step_row, step_work
 
 ACTION_MODES = ("per_magnet", "generalized")
+RAMP_SHAPES = ("linear", "smooth")
 OBSERVATION_BOUND = 10.0
 """Observations are clipped to [-10, 10]; episodes end long before (``envelope`` <= 1)."""
 
@@ -66,6 +67,20 @@ class TaskConfig:
     """Standard deviation of Gaussian sensor noise on the observations (scaled units)."""
     observation_delay: int = 0
     """Sensor latency in agent steps."""
+    clearance: float | None = None
+    """The margin every gap should keep (m): a step's constraint cost (``info["cost"]``) is how far the gaps
+    are inside it, :data:`COST_TERMS`. ``None``: three quarters of the design gap of each kind (h0 and g0,
+    or z0 and y0), so the cost starts when a gap has closed by a quarter."""
+    ramp_start_speed: float | None = None
+    """Speed (m/s) at the start of a speed ramp (the vehicle's ``speed`` then; see :mod:`maglev_env.envs.ramp`).
+    ``None`` with ``ramp_end_speed`` ``None``: a constant speed, no ramp."""
+    ramp_end_speed: float | None = None
+    """Speed (m/s) the ramp reaches after ``ramp_duration`` and holds afterwards."""
+    ramp_duration: float = 5.0
+    """Time (s) the ramp takes (the registered ramp ids: one 500-step episode)."""
+    ramp_shape: str = "linear"
+    """``linear`` (constant acceleration) or ``smooth`` (smoothstep ``3 s^2 - 2 s^3`` of the elapsed fraction s:
+    the acceleration starts and ends at zero)."""
     irregularity: float = 0.0
     """RMS deviation (m) of the guideway surfaces (each floor and wall) from flat: a seeded random profile
     of sinusoids with wavelengths 1-30 m and amplitudes proportional to the wavelength (a 1/k^2 spectrum),
@@ -91,6 +106,26 @@ class TaskConfig:
             )
         _check("observation_noise", self.observation_noise, 0.0, 10.0, low_open=False)
         _check("irregularity", self.irregularity, 0.0, 0.01, low_open=False)
+        if self.clearance is not None:
+            _check("clearance", self.clearance, 0.0, 0.2, unit="m")
+        if (self.ramp_start_speed is None) != (self.ramp_end_speed is None):
+            raise ParameterError(
+                "ramp_end_speed",
+                "a speed ramp needs both ramp_start_speed and ramp_end_speed (m/s); give both, or neither for a "
+                "constant speed",
+            )
+        if self.ramp:
+            _check("ramp_start_speed", self.ramp_start_speed, 0.0, 200.0, unit="m/s")
+            _check("ramp_end_speed", self.ramp_end_speed, 0.0, 200.0, unit="m/s")
+            _check("ramp_duration", self.ramp_duration, 0.0, 3600.0, unit="s")
+            if self.ramp_shape not in RAMP_SHAPES:
+                raise ParameterError("ramp_shape", f"ramp_shape {self.ramp_shape!r} is not one of {list(RAMP_SHAPES)}")
+            if self.irregularity > 0.0:
+                raise ParameterError(
+                    "irregularity",
+                    "a rough guideway (irregularity > 0) is not modelled on a speed ramp (its profile is passed "
+                    "at a constant speed); use irregularity=0 with a ramp",
+                )
         if (
             isinstance(self.observation_delay, bool)
             or not isinstance(self.observation_delay, (int, np.integer))
@@ -99,6 +134,11 @@ class TaskConfig:
             raise ParameterError(
                 "observation_delay", f"observation_delay must be an integer in [0, 100], got {self.observation_delay!r}"
             )
+
+    @property
+    def ramp(self) -> bool:
+        """Whether the speed follows a ramp within the episode."""
+        return self.ramp_end_speed is not None
 
     @property
     def physics_dt(self) -> float:
@@ -177,6 +217,13 @@ REWARD_TERMS = ("displacement", "velocity", "control", "failure")
 action, and ``-failure_penalty`` at a terminating failure."""
 
 
+COST_TERMS = ("vertical", "lateral")
+"""The constraint cost's terms (``info["cost/<term>"]``, rows of :attr:`StepBuffers.costs`): for the vertical
+gaps h_j and the lateral gaps g_j of the magnets after the step, with the clearance c of their kind,
+``sum_j max(0, (c - h_j) / c)`` and ``sum_j max(0, (c - g_j) / c)``: 0 while every gap keeps its margin, 1 per
+gap closed to contact. ``info["cost"]`` is their sum."""
+
+
 class TaskArrays(NamedTuple):
     """What the task step needs of a batch besides its physics, one row per env (:func:`task_step_kernel`)."""
 
@@ -192,6 +239,8 @@ class TaskArrays(NamedTuple):
     """``(4,)``: w_d, w_v, w_u and the failure penalty."""
     bounds: Array
     """``(2,)``: :data:`OBSERVATION_BOUND` and the envelope."""
+    clearance: Array
+    """``(N, 2)`` the vertical and lateral clearance (m) of the constraint cost (:data:`COST_TERMS`)."""
 
 
 class StepBuffers(NamedTuple):
@@ -217,6 +266,8 @@ class StepBuffers(NamedTuple):
     """``(N, 2 nq)`` float32 true observations of the new states (before noise and delay)."""
     terms: Array
     """``(4, N)`` reward terms (:data:`REWARD_TERMS`)."""
+    costs: Array
+    """``(2, N)`` constraint cost terms (:data:`COST_TERMS`)."""
     failure: Array
     """``(N,)`` int64 failure codes (``maglev_env.envs.core.FAILURES``)."""
     done: Array
@@ -236,6 +287,7 @@ def step_buffers(x: Array, nu: int, nq: int, delay: int, noisy: bool) -> StepBuf
         np.zeros((n, nu)),
         np.zeros((n, 2 * nq), dtype=np.float32),
         np.zeros((4, n)),
+        np.zeros((2, n)),
         np.zeros(n, dtype=np.int64),
         np.zeros(n, dtype=np.int64),
     )
@@ -247,15 +299,16 @@ def task_step_kernel(
 ) -> int:
     """One agent step of every ``active`` row, in one compiled call: clip the actions, scale them to
     commands, step the physics (:func:`~maglev_env.physics.stepping.step_row`: substeps with the actuator lag
-    and the guideway profile), observe (float32, clipped), judge the envelope (failure 4), the reward terms
-    (:data:`REWARD_TERMS`), then add the sensor noise and push the observation through the delay line.
+    and the guideway profile), the constraint cost (:data:`COST_TERMS`), observe (float32, clipped), judge the
+    envelope (failure 4), the reward terms (:data:`REWARD_TERMS`), then add the sensor noise and push the
+    observation through the delay line.
 
     Inactive rows are left alone (terms zero). Returns -1, or the first active row whose action is not
     finite (then nothing is stepped)."""
     nq, dt, vehicle = scheme.nq, scheme.dt, physics.vehicle
     x, force, steps_done, delay = buffers.x, buffers.force, buffers.steps_done, buffers.delay
     action, noise, command, observation = buffers.action, buffers.noise, buffers.command, buffers.observation
-    terms, failure, done = buffers.terms, buffers.failure, buffers.done
+    terms, costs, failure, done = buffers.terms, buffers.costs, buffers.failure, buffers.done
     n_rows, nu = action.shape
     for n in range(n_rows):
         if active[n]:
@@ -274,6 +327,7 @@ def task_step_kernel(
         if not active[n]:
             for t in range(4):
                 terms[t, n] = 0.0
+            costs[0, n] = costs[1, n] = 0.0
             continue
         effort = 0.0
         for i in range(nu):
@@ -283,6 +337,14 @@ def task_step_kernel(
         time[n] = steps_done[n] * dt
         step_row(scheme, physics, n, x, force, command, time, failure, done, scratch, work)
         steps_done[n] += done[n]
+        # The constraint cost: how far the gaps of the new state are inside their clearance.
+        state_gaps_row(scheme.kind, x[n], vehicle, n, scratch)
+        gaps = scratch.gaps
+        for kind in range(2):
+            margin, cost = task.clearance[n, kind], 0.0
+            for m in range(n_magnets):
+                cost += max(0.0, (margin - gaps[kind, m]) / margin)
+            costs[kind, n] = cost
         # Observation and envelope, as _observe_kernel; the reward on the float32 observation.
         peak = displacement = velocity = 0.0
         for i in range(2 * nq):

@@ -19,7 +19,7 @@ from gymnasium.vector.utils import batch_space
 from maglev_env.envs.core import FAILURES
 from maglev_env.envs.episodes import Episodes
 from maglev_env.envs.maglev import validated_action
-from maglev_env.envs.task import OBSERVATION_BOUND, REWARD_TERMS
+from maglev_env.envs.task import COST_TERMS, OBSERVATION_BOUND, REWARD_TERMS
 
 FAILURE_NAMES = np.array([None, *FAILURES[1:]], dtype=object)
 """``info["failure"]`` by failure code (None: the episode goes on)."""
@@ -90,7 +90,13 @@ class MaglevVectorEnv(VectorEnv):
         self._elapsed[rows] = 0
         self._needs_reset[rows] = False
 
-    def _infos(self, failure: np.ndarray, terms: dict[str, np.ndarray] | None, rows: np.ndarray) -> dict[str, Any]:
+    def _infos(
+        self,
+        failure: np.ndarray,
+        terms: dict[str, np.ndarray] | None,
+        rows: np.ndarray,
+        costs: np.ndarray | None = None,
+    ) -> dict[str, Any]:
         """Infos with the keys of the single env's info, masked (``_key``) to ``rows``."""
         infos: dict[str, Any] = {
             "time": self._buffers.steps_done * self.config.physics_dt,
@@ -100,6 +106,12 @@ class MaglevVectorEnv(VectorEnv):
         }
         for name, value in (terms or {}).items():
             infos[f"reward/{name}"] = value.copy()
+        if terms is not None:  # (a step's info: on a ramp, the operating point now)
+            infos.update({key: value.copy() for key, value in self.episodes.ramp_info().items()})
+        if costs is not None:
+            infos["cost"] = costs[0] + costs[1]
+            for name, value in zip(COST_TERMS, costs, strict=True):
+                infos[f"cost/{name}"] = value.copy()
         for key in list(infos):
             infos[f"_{key}"] = rows.copy()
         return infos
@@ -108,7 +120,8 @@ class MaglevVectorEnv(VectorEnv):
         """The infos of a reset of ``rows`` (a mask): the step's keys and the operating point (mass,
         equilibrium gaps, drawn parameters: :meth:`~maglev_env.envs.core.TaskBatch.operating_points`)."""
         infos = self._infos(np.zeros(self.num_envs, dtype=int), None, rows)
-        for key, value in self.task.operating_points(self.randomize).items():
+        point = {**self.task.operating_points(self.randomize), **self.episodes.ramp_info(reset=True)}
+        for key, value in point.items():
             infos[key], infos[f"_{key}"] = value, rows.copy()
         return infos
 
@@ -183,10 +196,11 @@ class MaglevVectorEnv(VectorEnv):
         terms = buffers.terms.copy()
         reward = terms[0] + terms[1] + terms[2] + terms[3]
         terms = dict(zip(REWARD_TERMS, terms, strict=True))
+        costs = buffers.costs.copy()
         terminated = failure > 0
         truncated = ~resetting & (self._elapsed >= self.max_episode_steps if self.max_episode_steps else False)
         done = terminated | truncated
-        infos = self._infos(failure, terms, ~resetting)
+        infos = self._infos(failure, terms, ~resetting, costs)
         observation = buffers.delay[:, 0].copy()
         if waiting:
             rows = np.flatnonzero(resetting)
@@ -195,7 +209,7 @@ class MaglevVectorEnv(VectorEnv):
             self._overwrite(infos, self._reset_infos(resetting), rows)
         if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
             rows = np.flatnonzero(done)
-            final = self._infos(failure, terms, done)
+            final = self._infos(failure, terms, done, costs)
             infos["final_obs"] = np.array([observation[i].copy() if done[i] else None for i in range(n)], dtype=object)
             infos["_final_obs"] = done.copy()
             infos["final_info"], infos["_final_info"] = final, done.copy()

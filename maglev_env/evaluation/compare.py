@@ -21,6 +21,7 @@ import maglev_env
 from maglev_env.baselines import POLICIES
 from maglev_env.evaluation.closed_loop import ClosedLoop, closed_loop
 from maglev_env.evaluation.rollout import Evaluation, PolicyHandle, evaluate, resolve_policy
+from maglev_env.forces.base import Array
 from maglev_env.io import git_revision, to_json, write_text_atomic
 from maglev_env.state import display_unit
 from maglev_env.training.config import CompareConfig, ConfigError, dump_config
@@ -115,6 +116,9 @@ def compare(config: CompareConfig, out: str | Path, *, progress: bool = True) ->
             "policies": results,
             "targets": targets(results, evaluations),
         }
+        profile = next(iter(evaluations.values())).profile
+        if profile is not None:
+            document["scenarios"][scenario]["speed_profile"] = {key: value.tolist() for key, value in profile.items()}
         _plot_histories(evaluations, config.history_episode, out / f"histories_{scenario}.png", scenario)
         _plot_metrics(results, out / f"metrics_{scenario}.png", scenario)
     if loops:
@@ -169,7 +173,9 @@ def report_markdown(document: dict[str, Any]) -> str:
         "RMS and peak motion are over every step of every episode (mm or degrees); `rms (scaled)` is the RMS of "
         "the displacements in observation units (1 = the static gap closed). Settling: every scaled displacement "
         "within 1 % of the gap it closes from then on (mean over the episodes that settle). Control energy: the "
-        "integral of the squared normalised commands (s), mean per episode.",
+        "integral of the squared normalised commands (s), mean per episode. Cost: the constraint cost (how far "
+        "the gaps are inside their clearance, `info['cost']`) summed over an episode, mean over episodes; steps "
+        "in violation: the fraction of all steps with a positive cost.",
         "",
     ]
     for scenario, block in document["scenarios"].items():
@@ -182,7 +188,7 @@ def report_markdown(document: dict[str, Any]) -> str:
         lines += [f"Environment arguments: `{json.dumps(block['env_kwargs'])}`", ""]
         header = ["controller", "failure rate", "mean return", "rms (scaled)"]
         header += [f"rms {d} ({units[d]})" for d in dofs]
-        header += ["settling (s)", "settled", "control energy (s)"]
+        header += ["settling (s)", "settled", "control energy (s)", "cost per episode", "steps in violation"]
         lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
         for name, r in policies.items():
             label = LABELS.get(name, name)
@@ -197,12 +203,25 @@ def report_markdown(document: dict[str, Any]) -> str:
             row += [format_number(r["rms"][d]) for d in dofs]
             settling = "never" if r["settling_time_s"] is None else format_number(r["settling_time_s"])
             row += [settling, format_percent(r["settled_fraction"]), format_number(r["control_energy"])]
+            row += [format_number(r.get("mean_episode_cost")), format_percent(r.get("violation_fraction"))]
             lines.append("| " + " | ".join(row) + " |")
         lines.append("")
         loops = {n: r["closed_loop"] for n, r in policies.items() if isinstance(r.get("closed_loop"), dict)}
+        profile = block.get("speed_profile")
+        if profile is not None:
+            speed, abscissa, time = (np.array(profile[k]) for k in ("speed", "spectral_abscissa", "time"))
+            unstable = np.flatnonzero(abscissa > 0.0)
+            crossing = f"from t = {format_number(time[unstable[0]])} s" if unstable.size else "never"
+            lines += [
+                f"Speed ramp: {format_number(speed[0])} to {format_number(speed[-1])} m/s in "
+                f"{format_number(time[-1])} s; the passive vehicle's open-loop abscissa goes from "
+                f"{format_number(abscissa[0])} to {format_number(abscissa[-1])} 1/s (unstable {crossing}).",
+                "",
+            ]
+        where = "the ramp's start speed" if profile is not None else "the nominal operating point"
         if loops:
             lines += [
-                "Closed loop at the nominal operating point (sampled at the agent rate, actuator lag included; "
+                f"Closed loop at {where} (sampled at the agent rate, actuator lag included; "
                 "PPO linearised by autograd): spectral abscissa (1/s), the least damped mode, and the range of "
                 "gain factors on the policy's Jacobian that keep it stable.",
                 "",
@@ -260,7 +279,11 @@ def _plot_histories(evaluations: dict[str, Evaluation], episode: int, path: Path
     first = next(iter(evaluations.values()))
     episode = min(episode, first.episodes - 1)
     dofs = first.dof_names
-    fig, axes = plt.subplots(len(dofs), 1, figsize=(8, 1.9 * len(dofs)), sharex=True)
+    panels = len(dofs) + (first.profile is not None)
+    fig, axes = plt.subplots(panels, 1, figsize=(8, 1.9 * panels), sharex=True)
+    if first.profile is not None:
+        _plot_profile(axes[0], first.profile)
+        axes = axes[1:]
     for name, ev in evaluations.items():
         t = np.arange(ev.displacement.shape[1]) * ev.control_dt
         for k, (ax, dof) in enumerate(zip(axes, dofs, strict=True)):
@@ -275,6 +298,20 @@ def _plot_histories(evaluations: dict[str, Evaluation], episode: int, path: Path
     fig.suptitle(f"{first.env_id}, scenario {scenario}: episode seed {first.seed + episode}", y=0.998)
     fig.tight_layout(rect=(0, 0, 1, 0.955))
     _save(fig, path)
+
+
+def _plot_profile(ax: Any, profile: dict[str, Array]) -> None:
+    """A speed ramp's speed (m/s) and the passive vehicle's open-loop abscissa (1/s) along it, unstable shaded."""
+    t, speed, abscissa = profile["time"], profile["speed"], profile["spectral_abscissa"]
+    ax.plot(t, speed, color="k", lw=1.0)
+    ax.set_ylabel("speed (m/s)")
+    ax.grid(alpha=0.3)
+    right = ax.twinx()
+    right.plot(t, abscissa, color="tab:red", lw=1.0)
+    right.axhline(0.0, color="tab:red", lw=0.6, ls=":")
+    right.fill_between(t, 0.0, abscissa, where=abscissa > 0.0, color="tab:red", alpha=0.15, label="open loop unstable")
+    right.set_ylabel("open-loop max Re(s) (1/s)", color="tab:red")
+    right.legend(fontsize=7, loc="upper left")
 
 
 def _plot_metrics(results: dict[str, dict[str, Any]], path: Path, scenario: str) -> None:

@@ -98,6 +98,10 @@ class Evaluation:
     actions: Array
     """``(E, T, nu)`` normalised commands, NaN after an episode ended."""
     design: dict[str, Any] = field(default_factory=dict)
+    costs: Array | None = None
+    """``(E, T)`` the constraint cost of every step (``info["cost"]``), NaN after an episode ended."""
+    profile: dict[str, Array] | None = None
+    """On a speed ramp: ``time`` (s), ``speed`` (m/s) and the open-loop ``spectral_abscissa`` (1/s) along it."""
 
     @property
     def episodes(self) -> int:
@@ -117,11 +121,22 @@ class Evaluation:
                 out[e] = (outside[-1] + 1) * self.control_dt
         return out
 
+    def cost_summary(self) -> dict[str, Any]:
+        """``mean_episode_cost``: the mean over episodes of the summed constraint cost; ``violation_fraction``:
+        the fraction of all steps taken whose cost is positive (a gap inside its clearance). Null without costs."""
+        if self.costs is None:
+            return {"mean_episode_cost": None, "violation_fraction": None}
+        taken = np.isfinite(self.costs)
+        return {
+            "mean_episode_cost": float(np.mean(np.nansum(self.costs, axis=1))),
+            "violation_fraction": float(np.mean(self.costs[taken] > 0.0)) if taken.any() else 0.0,
+        }
+
     def summary(self) -> dict[str, Any]:
         """The ``--json`` document: ``episodes``, ``mean_return``, ``failure_rate``, ``rms`` and ``peak`` per dof
         (mm or degrees, over every step of every episode), ``settling_time_s`` (mean over the episodes that
         settle; ``null`` if none does), ``control_energy`` (mean over episodes of the integral of the squared
-        normalised commands, s), and details."""
+        normalised commands, s), the constraint cost (:meth:`cost_summary`), and details."""
         rms, peak = {}, {}
         for k, dof in enumerate(self.dof_names):
             scale, _ = display_unit(dof)
@@ -151,6 +166,7 @@ class Evaluation:
             "settling_time_s": float(np.mean(settling[settled])) if settled.any() else None,
             "settled_fraction": float(np.mean(settled)),
             "control_energy": float(np.mean(energy)),
+            **self.cost_summary(),
             "design": self.design,
             "version": maglev_env.__version__,
         }
@@ -180,6 +196,7 @@ def evaluate(
     displacement = np.full((episodes, steps + 1, nq), np.nan)
     scaled = np.full_like(displacement, np.nan)
     actions = np.full((episodes, steps, env.single_action_space.shape[0]), np.nan)
+    costs = np.full((episodes, steps), np.nan)
     returns, lengths = np.zeros(episodes), np.zeros(episodes, dtype=int)
     failures: list[str | None] = [None] * episodes
     live = np.ones(episodes, dtype=bool)
@@ -198,6 +215,7 @@ def evaluate(
         actions[live, k] = np.clip(action[live], -1.0, 1.0)
         obs, reward, terminated, truncated, info = env.step(action)
         returns[live] += reward[live]
+        costs[live, k] = info["cost"][live]
         lengths[live] += 1
         record(k + 1)
         ended = live & (terminated | truncated)
@@ -222,7 +240,22 @@ def evaluate(
         scaled,
         actions,
         handle.design,
+        costs,
+        ramp_profile(env),
     )
+
+
+def ramp_profile(env: Any) -> dict[str, Array] | None:
+    """The speed ramp of an env (its :class:`~maglev_env.envs.ramp.SpeedSchedule`) as time (s), speed (m/s) and
+    open-loop spectral abscissa (1/s) at every agent step of the profile; ``None`` at a constant speed."""
+    schedule = env.episodes.schedule
+    if schedule is None:
+        return None
+    return {
+        "time": np.arange(schedule.speeds.size) * env.config.control_dt,
+        "speed": schedule.speeds.copy(),
+        "spectral_abscissa": schedule.table.spectral_abscissa.copy(),
+    }
 
 
 class _NoBar:

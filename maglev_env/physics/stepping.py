@@ -60,12 +60,18 @@ def rhs_row(
 
 
 @row_kernel
-def event_row(kind: int, x: Array, vehicle: tuple, k: int, limits: Array, scratch: tuple) -> int:
-    """:func:`~maglev_env.physics.common.gap_event` of one state."""
+def state_gaps_row(kind: int, x: Array, vehicle: tuple, k: int, scratch: tuple) -> None:
+    """The gaps of one state (vehicle row ``k``) into ``scratch.gaps`` ``(4, n_magnets)``: h, g (m), then rates."""
     if kind == THREE_DOF:
         vehicle_3dof.state_gaps_row(x, vehicle, k, scratch)
     else:
         vehicle_5dof.state_gaps_row(x, vehicle, k, scratch)
+
+
+@row_kernel
+def event_row(kind: int, x: Array, vehicle: tuple, k: int, limits: Array, scratch: tuple) -> int:
+    """:func:`~maglev_env.physics.common.gap_event` of one state."""
+    state_gaps_row(kind, x, vehicle, k, scratch)
     gaps = scratch.gaps
     return gap_event(gaps[0], gaps[1], limits)
 
