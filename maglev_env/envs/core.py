@@ -204,22 +204,22 @@ class TaskBatch:
 
     def _refresh_step_data(self) -> None:
         """The compiled task step's constants, rebuilt whenever rows change: the task's own copies of the
-        vehicle's kernel arrays (which a speed ramp updates per row: :meth:`kernel_arrays`) and the task arrays
-        (their ``x_eq`` is :attr:`x_eq` itself)."""
+        vehicle's kernel arrays and of the equilibria (which a speed ramp updates per row: :meth:`kernel_arrays`)
+        and the task arrays."""
         self._kernel_vehicle = KernelVehicle(
             *(np.array(a, dtype=float, order="C") for a in self.vehicle.kernel_vehicle)
         )
         self._kernel_conditions = np.array(self.vehicle.kernel_conditions, dtype=float, order="C")
-        self.x_eq = np.ascontiguousarray(self.x_eq, dtype=float)
         self._task_arrays = self.task_arrays()
         self._bound_step: tuple | None = None
         self._flat_phases = np.empty((self.n, 2, 2, 0))  # a flat guideway: a profile of no components
 
-    def kernel_arrays(self) -> tuple[KernelVehicle, Array]:
-        """The vehicle data and force conditions ``(N, 8)`` the compiled step reads, one row per env (copies of
-        the vehicle's: a speed ramp sets each row to its current operating point,
-        :class:`~maglev_env.envs.ramp.SpeedSchedule`)."""
-        return self._kernel_vehicle, self._kernel_conditions
+    def kernel_arrays(self) -> tuple[KernelVehicle, Array, Array]:
+        """The vehicle data, the force conditions ``(N, 8)`` and the equilibria ``(N, nx)`` (the observations'
+        origin) the compiled step reads, one row per env: copies of :attr:`vehicle`'s and :attr:`x_eq`, which a
+        speed ramp sets to each row's current operating point (:class:`~maglev_env.envs.ramp.SpeedSchedule`);
+        :attr:`vehicle` and :attr:`x_eq` stay those of the start."""
+        return self._kernel_vehicle, self._kernel_conditions, self._task_arrays.x_eq
 
     def operating_points(self, randomized: Sequence[str] = ()) -> dict[str, Array]:
         """What ``info`` carries at a reset, one row per env: ``mass`` (kg), the equilibrium gaps of every
@@ -293,7 +293,7 @@ class TaskBatch:
         """This batch's task constants in the layout of the compiled task step."""
         c = self.config
         return TaskArrays(
-            np.ascontiguousarray(self.x_eq, dtype=float),
+            np.array(self.x_eq, dtype=float, order="C"),
             np.ascontiguousarray(self.scales.displacement, dtype=float),
             np.ascontiguousarray(self.scales.velocity, dtype=float),
             np.ascontiguousarray(self.force_scale, dtype=float),

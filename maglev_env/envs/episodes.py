@@ -96,6 +96,12 @@ class Episodes:
         return dataclasses.replace(params, speed=float(config.ramp_start_speed))
 
     @property
+    def equilibrium(self) -> Array:
+        """``(N, nx)`` the equilibria the rows are observed about now (on a speed ramp, the current speed's;
+        else the task's ``x_eq``), a view."""
+        return self.task.kernel_arrays()[2]
+
+    @property
     def observation(self) -> Array:
         """``(N, 2 nq)`` float32: what the agents see now (after noise and delay), a view."""
         return self.buffers.delay[:, 0]

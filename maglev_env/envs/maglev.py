@@ -163,7 +163,7 @@ class MaglevEnv(gym.Env):
 
     @property
     def x_eq(self) -> np.ndarray:
-        """The equilibrium ``(1, n_state)``."""
+        """The equilibrium ``(1, n_state)`` (on a speed ramp the start's: now, ``episodes.equilibrium``)."""
         return self.episodes.task.x_eq
 
     @property
@@ -211,7 +211,7 @@ class MaglevEnv(gym.Env):
         if self.render_mode is None:
             return
         nq = self.vehicle.nq
-        q = self._x[0, :nq] - self.x_eq[0, :nq]
+        q = self._x[0, :nq] - self.episodes.equilibrium[0, :nq]
         time = int(self._buffers.steps_done[0]) * self.config.physics_dt
         self._trace.append((time, q, q / self.scales.displacement[0]))
         horizon = 2.0 / self.config.control_dt

@@ -45,9 +45,8 @@ class SpeedSchedule:
         self.table = TaskBatch(
             vehicle, [dataclasses.replace(params, speed=float(v)) for v in self.speeds], config, preset
         )
-        table_kernel = self.table.kernel_arrays()
-        self._damping = table_kernel[0].damping
-        self._conditions = table_kernel[1]
+        vehicle, conditions, _ = self.table.kernel_arrays()
+        self._damping, self._conditions = vehicle.damping, conditions
         self.last = len(self.speeds) - 1
 
     def place(self, task: TaskBatch, rows: Array, index: Array) -> None:
@@ -56,17 +55,17 @@ class SpeedSchedule:
         is the one at the step's end (``index + 1``)."""
         physics = np.minimum(index, self.last)
         observed = np.minimum(index + 1, self.last)
-        vehicle, conditions = task.kernel_arrays()
+        vehicle, conditions, equilibrium = task.kernel_arrays()
         vehicle.damping[rows] = self._damping[physics]
         conditions[rows] = self._conditions[physics]
-        task.x_eq[rows] = self.table.x_eq[observed]
+        equilibrium[rows] = self.table.x_eq[observed]
 
     def start(self, task: TaskBatch, rows: Array) -> None:
         """Set ``rows`` to the profile's start (a reset): physics and equilibrium at ``v(0)``."""
-        vehicle, conditions = task.kernel_arrays()
+        vehicle, conditions, equilibrium = task.kernel_arrays()
         vehicle.damping[rows] = self._damping[0]
         conditions[rows] = self._conditions[0]
-        task.x_eq[rows] = self.table.x_eq[0]
+        equilibrium[rows] = self.table.x_eq[0]
 
     def operating_point(self, index: Array) -> dict[str, Array]:
         """What ``info`` reports after agent step ``index`` (at its end, ``index + 1``): ``speed`` (m/s), the

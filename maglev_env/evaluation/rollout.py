@@ -18,6 +18,7 @@ import numpy as np
 import maglev_env
 from maglev_env.baselines import BASELINES
 from maglev_env.envs.core import RESERVED_ENV_KEYS
+from maglev_env.envs.task import observe
 from maglev_env.forces.base import Array
 from maglev_env.state import display_unit
 
@@ -202,9 +203,9 @@ def evaluate(
     live = np.ones(episodes, dtype=bool)
 
     def record(k: int) -> None:
-        x = env.state
-        displacement[live, k] = (x - env.task.x_eq)[live, :nq]
-        scaled[live, k] = env.task.observe(x)[live, :nq]
+        x, x_eq = env.state, env.episodes.equilibrium  # (on a speed ramp, the current speed's equilibrium)
+        displacement[live, k] = (x - x_eq)[live, :nq]
+        scaled[live, k] = observe(x, x_eq, env.task.scales)[live, :nq]
 
     obs, _ = env.reset(seed=int(seed))
     record(0)
