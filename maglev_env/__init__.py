@@ -38,7 +38,7 @@ ENV_IDS = {
         "y0": 0.010,
         "zc": 0.003175,
         "zeta": 0.05,
-        "substeps": 5,
+        "substeps": 3,
         "ramp_start_speed": 16.0,
         "ramp_end_speed": 6.0,
         "clearance": 0.003,
