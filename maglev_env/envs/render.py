@@ -118,6 +118,12 @@ class Renderer:
             plt.close(fig)
             self._window = None
 
+    @property
+    def pixels_per_metre(self) -> float:
+        """The views' scale (frame pixels per metre of the drawing; displacements and gaps are drawn
+        ``EXAGGERATION`` times larger), at the current ``params``."""
+        return self._prepared()[0].scale / SUPERSAMPLE
+
     def _geometry(self) -> tuple[float, float, float, float]:
         """(half span of the magnets b, depth of the magnets below the c.g., vertical gap, lateral gap), m."""
         p = self.params
@@ -135,15 +141,17 @@ class Renderer:
         length = getattr(p, "vehicle_length", p.width)
         floor_z = -depth - mt / 2 - e * h0
         wall_y = b + mw / 2 + e * g0
+        # The legs are lengthened by the exaggeration of the gaps: their ends stay where they are beside the magnet.
+        floor_end, wall_top = wall_y - leg - (e - 1) * g0, floor_z + leg + (e - 1) * h0
         guideway = tuple(
             np.array(
                 [
                     [s * wall_y, floor_z],
-                    [s * (wall_y - leg), floor_z],
-                    [s * (wall_y - leg), floor_z - sheet],
+                    [s * floor_end, floor_z],
+                    [s * floor_end, floor_z - sheet],
                     [s * (wall_y + sheet), floor_z - sheet],
-                    [s * (wall_y + sheet), floor_z + leg],
-                    [s * wall_y, floor_z + leg],
+                    [s * (wall_y + sheet), wall_top],
+                    [s * wall_y, wall_top],
                 ]
             )
             for s in (-1.0, 1.0)
@@ -317,7 +325,9 @@ class Renderer:
         offset = np.array([e * slip, up * e * heave])
         edge = SUPERSAMPLE
         self._polygon(draw, layout.body @ front + offset, layout.front_origin, layout.scale, fill=BODY)
-        self._polygon(draw, layout.body @ front + offset, layout.front_origin, layout.scale, outline=BODY_EDGE, width=edge)
+        self._polygon(
+            draw, layout.body @ front + offset, layout.front_origin, layout.scale, outline=BODY_EDGE, width=edge
+        )
         for magnet in layout.magnets:
             self._polygon(draw, magnet @ front + offset, layout.front_origin, layout.scale, fill=MAGNET)
         pitch = q[3] if len(q) > 3 else 0.0  # nose up
@@ -379,7 +389,9 @@ class Renderer:
         end = max(time, HISTORY_SECONDS)
         start = end - HISTORY_SECONDS
         chart_x0, chart_x1 = PANELS["chart"]
-        self._text(draw, ((chart_x0 + chart_x1) / 2, 14), f"scaled displacement, t = {time:.2f} s", "title", anchor="mm")
+        self._text(
+            draw, ((chart_x0 + chart_x1) / 2, 14), f"scaled displacement, t = {time:.2f} s", "title", anchor="mm"
+        )
         first_tick = np.ceil(start / 0.5 - 1e-9) * 0.5
         for tick in np.arange(first_tick, end + 1e-9, 0.5):
             x = x0 + (x1 - x0) * (tick - start) / HISTORY_SECONDS
@@ -392,7 +404,8 @@ class Renderer:
         for i in range(scaled.shape[1]):
             ys = k * self._chart_y(scaled[shown, i])
             points = np.column_stack([xs, ys]).tolist()
-            draw.line([tuple(p) for p in points], fill=TRACE_COLOURS[i % len(TRACE_COLOURS)], width=k, joint="curve")
+            colour = TRACE_COLOURS[i % len(TRACE_COLOURS)]
+            draw.line([tuple(p) for p in points], fill=colour, width=round(1.5 * k), joint="curve")
 
     def _show(self, rgb: np.ndarray) -> None:
         """The frame in a matplotlib window, updated in place."""
