@@ -9,7 +9,7 @@ import pytest
 
 pytest.importorskip("PIL")
 
-from maglev_env.envs.render import (  # noqa: E402
+from maglev_env.envs.render import (
     EXAGGERATION,
     FAILURE_TEXT,
     FRAME_SHAPE,
@@ -19,8 +19,8 @@ from maglev_env.envs.render import (  # noqa: E402
     TRACE_COLOURS,
     Renderer,
 )
-from maglev_env.params import Vehicle3DOFParams  # noqa: E402
-from maglev_env.state import DOF_3DOF  # noqa: E402
+from maglev_env.params import Vehicle3DOFParams
+from maglev_env.state import DOF_3DOF
 
 IDS = {"3dof": "Maglev3DOF-v0", "5dof": "Maglev5DOF-v0"}
 TOLERANCE_PX = 2.0
@@ -67,7 +67,7 @@ def _drawn_vertical_gaps(frame: np.ndarray, panel: str, n: int) -> list[float]:
     magnet, guideway = _red(view), _grey(view)
     gaps = []
     for cluster in _clusters(np.flatnonzero(magnet.any(axis=0)), n):
-        column = int(round(cluster.mean()))
+        column = round(cluster.mean())
         bottom = np.flatnonzero(magnet[:, column]).max()
         floor = bottom + 1 + np.argmax(guideway[bottom + 1 :, column])
         gaps.append(float(floor - bottom - 1))
@@ -81,7 +81,7 @@ def _drawn_lateral_gaps(frame: np.ndarray) -> list[float]:
     magnet, guideway = _red(view), _grey(view)
     gaps = []
     for cluster, outward in zip(_clusters(np.flatnonzero(magnet.any(axis=0)), 2), (-1, 1), strict=True):
-        row = int(round(np.flatnonzero(magnet[:, cluster].any(axis=1)).mean()))
+        row = round(np.flatnonzero(magnet[:, cluster].any(axis=1)).mean())
         red = cluster[magnet[row, cluster]]
         if outward < 0:
             face = red.min()

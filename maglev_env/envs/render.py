@@ -321,22 +321,15 @@ class Renderer:
         heave, slip, roll = q[0], q[1], q[2]
         # 3-DOF: heave up, roll from +y toward +z; 5-DOF (aerospace axes): heave down, roll right side down.
         up = 1.0 if self.vehicle == "3dof" else -1.0
-        front = _rotation(up * e * roll).T
-        offset = np.array([e * slip, up * e * heave])
-        edge = SUPERSAMPLE
-        self._polygon(draw, layout.body @ front + offset, layout.front_origin, layout.scale, fill=BODY)
-        self._polygon(
-            draw, layout.body @ front + offset, layout.front_origin, layout.scale, outline=BODY_EDGE, width=edge
-        )
-        for magnet in layout.magnets:
-            self._polygon(draw, magnet @ front + offset, layout.front_origin, layout.scale, fill=MAGNET)
         pitch = q[3] if len(q) > 3 else 0.0  # nose up
-        side = _rotation(e * pitch).T
-        lift = np.array([0.0, up * e * heave])
-        self._polygon(draw, layout.hull @ side + lift, layout.side_origin, layout.scale, fill=BODY)
-        self._polygon(draw, layout.hull @ side + lift, layout.side_origin, layout.scale, outline=BODY_EDGE, width=edge)
-        for magnet in layout.side_magnets:
-            self._polygon(draw, magnet @ side + lift, layout.side_origin, layout.scale, fill=MAGNET)
+        front = (layout.front_origin, up * e * roll, (e * slip, up * e * heave), layout.body, layout.magnets)
+        side = (layout.side_origin, e * pitch, (0.0, up * e * heave), layout.hull, layout.side_magnets)
+        for origin, angle, offset, body, magnets in (front, side):
+            turn = _rotation(angle).T
+            moved = body @ turn + offset
+            self._polygon(draw, moved, origin, layout.scale, fill=BODY, outline=BODY_EDGE, width=SUPERSAMPLE)
+            for magnet in magnets:
+                self._polygon(draw, magnet @ turn + offset, origin, layout.scale, fill=MAGNET)
 
     def _draw_gauges(self, draw: ImageDraw.ImageDraw, layout: _Layout, gaps: Array | None, forces: Array | None):
         """Gap bars (full length: twice the design gap; the black mark: the design gap), then the actuators:
