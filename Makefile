@@ -34,11 +34,11 @@ lint: install
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 
-tables: install  ## re-make data/image_l_corner.csv with magpylib (minutes)
+tables: install  ## re-make maglev_env/data/image_l_corner.csv with magpylib (minutes)
 	$(BIN)/python -m pip install --quiet -e ".[tables]"
 	$(BIN)/python data/scripts/make_image_force_table.py
 
-calibrate: install  ## re-fit data/presets/cai1995_3dof.json against the paper's 3-DOF claims
+calibrate: install  ## re-fit maglev_env/data/presets/cai1995_3dof.json against the paper's 3-DOF claims
 	$(BIN)/python agents/calibrate_3dof.py
 
 clean:

@@ -1,11 +1,11 @@
 """Calibrate the 3-DOF force preset against the paper's claims (a1-a4) and write it as a data file.
 
 Argonne's measured force coefficients are not public, so the package's force model is a surrogate: the
-magpylib L-corner image map (``data/image_l_corner.csv``) with a thin-sheet speed factor, edge decentering
+magpylib L-corner image map (``maglev_env/data/image_l_corner.csv``) with a thin-sheet speed factor, edge decentering
 and a circulatory cross-stiffness (``maglev_env/forces/model.py``). This script chooses the few free
 parameters with scipy's differential evolution, minimising the total shortfall of the normalised claim
 margins below a target (a hinge loss) over the eigen-analysis claims, then checks every claim (including
-the nonlinear RK4 ones) and writes ``data/presets/cai1995_3dof.json`` with the values, the margins and the
+the nonlinear RK4 ones) and writes ``maglev_env/data/presets/cai1995_3dof.json`` with the values, the margins and the
 provenance. ``--recheck`` keeps the parameters and only re-records the claims (after a change to the code).
 
 Read top to bottom; run with ``make calibrate`` or ``python agents/calibrate_3dof.py [--quick | --recheck]``.
@@ -30,7 +30,7 @@ from maglev_env.forces import MotionTerms, make_force_model
 from maglev_env.io import git_revision
 from maglev_env.units import MM
 
-PRESET_PATH = Path(__file__).resolve().parents[1] / "data" / "presets" / "cai1995_3dof.json"
+PRESET_PATH = Path(__file__).resolve().parents[1] / "maglev_env" / "data" / "presets" / "cai1995_3dof.json"
 
 # The free parameters and their search ranges (SI). Everything else is fixed: sigma = 3.5e7 S/m,
 # d = 6.35 mm, v = 36 m/s, the geometry of the paper and the box inertia with factor 1.

@@ -8,7 +8,7 @@ the b3 failures are structural (README, "Known gaps"), so a fit would only move 
 
 This script checks every 5-DOF claim with that preset, then cross-checks the two presets (3-DOF claims with
 the 5-DOF preset and 5-DOF claims with the 3-DOF preset) and records everything in
-``data/presets/cai1995_5dof.json``. Run: ``python agents/calibrate_5dof.py`` (about a minute and a half).
+``maglev_env/data/presets/cai1995_5dof.json``. Run: ``python agents/calibrate_5dof.py`` (about a minute and a half).
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ from maglev_env.analysis import claims_3dof, claims_5dof
 from maglev_env.forces import MotionTerms, load_preset, make_force_model
 from maglev_env.io import git_revision
 
-PRESET_PATH = Path(__file__).resolve().parents[1] / "data" / "presets" / "cai1995_5dof.json"
+PRESET_PATH = Path(__file__).resolve().parents[1] / "maglev_env" / "data" / "presets" / "cai1995_5dof.json"
 TERMS = MotionTerms(lift_lag_factor=1.0, guidance_lag_factor=1.0)
 
 

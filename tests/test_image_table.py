@@ -1,4 +1,4 @@
-"""Independent checks of data/image_l_corner.csv (perfect-conductor L-corner image forces).
+"""Independent checks of maglev_env/data/image_l_corner.csv (perfect-conductor L-corner image forces).
 
 The table comes from data/scripts/make_image_force_table.py (magpylib getFT, meshed magnet,
 Richardson-extrapolated). These tests only read the CSV and compare it with
@@ -23,7 +23,7 @@ import pytest
 from numpy.typing import NDArray
 from scipy.interpolate import RectBivariateSpline
 
-CSV_PATH = Path(__file__).resolve().parents[1] / "data" / "image_l_corner.csv"
+CSV_PATH = Path(__file__).resolve().parents[1] / "maglev_env" / "data" / "image_l_corner.csv"
 HEADER = "h_m,g_m,lift_N,guidance_N"
 
 DIM = np.array([0.0508, 0.0254, 0.00635])  # x, y, z, m

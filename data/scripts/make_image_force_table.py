@@ -43,7 +43,7 @@ two minutes on two cores.
 
 Usage (from the repository root, with the project venv active)::
 
-    python data/scripts/make_image_force_table.py            # writes data/image_l_corner.csv
+    python data/scripts/make_image_force_table.py            # writes maglev_env/data/image_l_corner.csv
     python data/scripts/make_image_force_table.py --out other.csv
 """
 
@@ -79,7 +79,7 @@ FLOOR_WALL_MESH = (32, 16, 8)  # with (64, 32, 16)
 CORNER_MESH = (6, 6, 3)  # with (12, 12, 6)
 MAX_OBSERVERS = 1_500_000  # field evaluation points per getFT call (memory bound)
 
-DEFAULT_OUT = Path(__file__).resolve().parents[1] / "image_l_corner.csv"
+DEFAULT_OUT = Path(__file__).resolve().parents[2] / "maglev_env" / "data" / "image_l_corner.csv"
 HEADER = "h_m,g_m,lift_N,guidance_N"
 
 

@@ -16,7 +16,11 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from PIL import Image, ImageDraw, ImageFont, features
+
+try:
+    from PIL import Image, ImageDraw, ImageFont, features
+except ImportError as error:  # pragma: no cover - an install without the plot extra
+    raise ImportError("rendering needs Pillow: pip install 'maglev-env[plot]'") from error
 
 from maglev_env.envs.core import FAILURES
 from maglev_env.forces.base import Array

@@ -1,7 +1,7 @@
 """Force models by name, and presets (data files) that configure them.
 
 ``FORCE_MODELS`` maps a model name to a factory; an unknown name raises ``ValueError`` listing the valid
-ones. A *preset* is a JSON file in ``data/presets/`` naming a model and its parameters, with the provenance
+ones. A *preset* is a JSON file in ``maglev_env/data/presets/`` naming a model and its parameters, with the provenance
 and calibration that produced it; :func:`load_preset` reads one by name or path.
 """
 
@@ -25,14 +25,14 @@ from maglev_env.forces.static_map import ForceTable, SplineForceMap, point_dipol
 from maglev_env.units import MM
 
 IMAGE_TABLE = "image_l_corner.csv"
-"""The magpylib L-corner image table in ``data/`` (made by ``data/scripts/make_image_force_table.py``)."""
+"""The magpylib L-corner image table in ``maglev_env/data/`` (made by ``data/scripts/make_image_force_table.py``)."""
 DIPOLE_GRID_H = np.arange(1.0, 80.0 + 1e-9, 0.5) * MM
 DIPOLE_GRID_G = np.arange(1.0, 60.0 + 1e-9, 0.5) * MM
 
 
 def data_file(name: str) -> Path:
-    """Path of a file shipped in ``data/`` (shipped in the wheel as ``maglev_env/_data`` through a symlink)."""
-    path = Path(str(resources.files("maglev_env").joinpath("_data", name)))
+    """Path of a file shipped in the package's ``data/`` folder (``maglev_env/data``, in the wheel too)."""
+    path = Path(str(resources.files("maglev_env").joinpath("data", name)))
     if not path.is_file():
         raise ValueError(f"data file {name!r} is not installed (looked in {path.parent})")
     return path
@@ -85,7 +85,7 @@ def tabulated_model(
 ) -> EDSForceModel:
     """A force map read from a CSV (``h_m, g_m, lift_N, guidance_N[, drag_N]``), e.g. measured data.
 
-    A relative ``table`` path is looked up in the working directory first, then in ``data/``. By default the
+    A relative ``table`` path is looked up in the working directory first, then in ``maglev_env/data/``. By default the
     table is taken as measured at the operating speed (``speed_law="none"``) and its ``drag_N`` column, if
     any, is used for drag.
     """
@@ -127,8 +127,8 @@ PRESET_KEYS = {"name", "description", "model", "options", "terms", "provenance",
 
 
 def preset_names() -> list[str]:
-    """Names of the presets shipped in ``data/presets/``."""
-    folder = resources.files("maglev_env").joinpath("_data", "presets")
+    """Names of the presets shipped in ``maglev_env/data/presets/``."""
+    folder = resources.files("maglev_env").joinpath("data", "presets")
     return sorted(p.name[: -len(".json")] for p in folder.iterdir() if p.name.endswith(".json"))
 
 

@@ -1,6 +1,6 @@
 """Static force maps F_L(h, g), F_G(g, h) on a rectilinear (h, g) grid, as bicubic splines.
 
-One code path serves every static map: the magpylib L-corner image table shipped in ``data/``, a user's
+One code path serves every static map: the magpylib L-corner image table shipped in ``maglev_env/data/``, a user's
 measured table (the paper's "experimentally measured magnetic lift and guidance forces"), and the
 closed-form point dipole (tabulated on the same grid, so tests can check the spline machinery against an
 exact function). Interpolation and derivatives are scipy's ``RectBivariateSpline``, whose cell polynomials
