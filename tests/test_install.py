@@ -43,10 +43,23 @@ def wheel(clone, tmp_path_factory) -> Path:
 
 
 @pytest.fixture(scope="module")
-def site(wheel, tmp_path_factory) -> Path:
+def site(clone, tmp_path_factory) -> Path:
+    """``pip install .`` in the clone, into a folder of its own."""
     target = tmp_path_factory.mktemp("site")
     subprocess.run(
-        [sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(target), str(wheel)],
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "install",
+            "--no-deps",
+            "--no-build-isolation",
+            "-q",
+            "--target",
+            str(target),
+            ".",
+        ],
+        cwd=clone,
         check=True,
         capture_output=True,
     )
