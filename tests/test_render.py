@@ -271,3 +271,15 @@ def test_generalised_forces_get_one_bar_per_degree_of_freedom():
     x0, x1 = PANELS["gauges"]
     assert not np.array_equal(per_dof[:, x0:x1], per_magnet[:, x0:x1])
     np.testing.assert_array_equal(per_dof[:, :x0], per_magnet[:, :x0])
+
+
+def test_each_view_stays_in_its_panel_and_a_state_that_is_not_finite_is_not_drawn():
+    renderer = _renderer()
+    views = slice(0, PANELS["side"][1])
+    rest = _draw(renderer)
+    far = _draw(renderer, q=(0.2, 0.3, 0.5))  # (far beyond any gap: the vehicle leaves the guideway)
+    assert not np.array_equal(far[:, views], rest[:, views])
+    np.testing.assert_array_equal(far[:, PANELS["gauges"][0] :], rest[:, PANELS["gauges"][0] :])
+    lost = _draw(renderer, q=(np.nan, 0.0, 0.0), values=(np.nan, np.nan, np.nan), failure="non-finite state")
+    body = (np.abs(lost[:, views].astype(int) - (178, 207, 231)).sum(axis=2) < 30).any()
+    assert not body and not _red(lost[24:, views]).any() and _grey(lost[:, views]).any()

@@ -52,7 +52,7 @@ FAILURE_TEXT = {
     "non-finite state": "the state stopped being finite",
     "envelope": "a displacement left the envelope",
 }
-"""What each ``info["failure"]`` value means, for the banner."""
+"""What each ``info["failure"]`` value means, for the banner (another value of ``FAILURES`` is shown by name)."""
 MAGNET_LABELS = {"3dof": ("L", "R"), "5dof": ("FL", "FR", "RL", "RR")}
 """Magnets in the order of the vehicle's gaps and of the per-magnet actions."""
 
@@ -84,6 +84,7 @@ class _Layout:
     scale: float
     """Pixels per metre (both views)."""
     front_origin: tuple[float, float]
+    """Where the c.g. at rest is drawn, from the panel's top left corner."""
     side_origin: tuple[float, float]
     guideway: tuple[Array, ...]
     """Front view: the two L sections (y, z)."""
@@ -171,11 +172,12 @@ class Renderer:
         usable = FRAME_SHAPE[0] - TITLE_HEIGHT - 16
         scale = k * min((f1 - f0 - 16) / (2 * (wall_y + sheet)), (s1 - s0 - 24) / length, usable / (top - bottom))
         z_mid = k * (TITLE_HEIGHT + 8 + usable / 2) + scale * (top + bottom) / 2
-        floor = _box(-(s1 - s0) / scale, (s1 - s0) / scale, floor_z - sheet, floor_z)
+        half_panel = k * (s1 - s0) / 2 / scale
+        floor = _box(-half_panel, half_panel, floor_z - sheet, floor_z)
         return _Layout(
             scale,
-            (k * (f0 + f1) / 2, z_mid),
-            (k * (s0 + s1) / 2, z_mid),
+            (k * (f1 - f0) / 2, z_mid),
+            (k * (s1 - s0) / 2, z_mid),
             guideway,
             floor,
             body,
@@ -201,6 +203,11 @@ class Renderer:
         pixels = np.column_stack([origin[0] + scale * points[:, 0], origin[1] - scale * points[:, 1]])
         draw.polygon([tuple(p) for p in pixels.tolist()], **kw)
 
+    @staticmethod
+    def _in_panel(panel: str, origin: tuple[float, float]) -> tuple[float, float]:
+        """A panel's origin in the whole picture."""
+        return origin[0] + SUPERSAMPLE * PANELS[panel][0], origin[1]
+
     def _chart_box(self) -> tuple[int, int, int, int]:
         x0, x1 = PANELS["chart"]
         return x0 + 36, TITLE_HEIGHT + 22, x1 - 12, FRAME_SHAPE[0] - 34
@@ -220,9 +227,10 @@ class Renderer:
         height, width, _ = FRAME_SHAPE
         image = Image.new("RGB", (width * k, height * k), WHITE)
         draw = ImageDraw.Draw(image)
+        front, side = self._in_panel("front", layout.front_origin), self._in_panel("side", layout.side_origin)
         for section in layout.guideway:
-            self._polygon(draw, section, layout.front_origin, layout.scale, fill=GUIDEWAY)
-        self._polygon(draw, layout.floor, layout.side_origin, layout.scale, fill=GUIDEWAY)
+            self._polygon(draw, section, front, layout.scale, fill=GUIDEWAY)
+        self._polygon(draw, layout.floor, side, layout.scale, fill=GUIDEWAY)
         titles = {"front": f"front (motion, gaps x{EXAGGERATION:g})", "side": "side", "gauges": "gaps and actuators"}
         for name, text in titles.items():
             x0, x1 = PANELS[name]
@@ -276,7 +284,7 @@ class Renderer:
                 f"forces must have shape {shapes[0]} (lift, then guidance of each magnet) or {shapes[1]} (one "
                 f"generalised force per degree of freedom), as fractions of full scale; got {np.shape(forces)}"
             )
-        if failure is not None and failure not in FAILURE_TEXT:
+        if failure is not None and failure not in FAILURES[1:]:
             raise ValueError(f"failure {failure!r} is not one of {list(FAILURES[1:])} (or None)")
 
     def frame(
@@ -304,12 +312,12 @@ class Renderer:
         layout, background = self._prepared()
         image = background.copy()
         draw = ImageDraw.Draw(image)
-        self._draw_vehicle(draw, layout, np.asarray(q, dtype=float))
+        self._draw_vehicle(image, layout, np.asarray(q, dtype=float))
         self._draw_gauges(draw, layout, gaps, forces)
         self._draw_chart(draw, np.asarray(history_t, dtype=float), np.asarray(scaled_history, dtype=float), time)
         if failure is not None:
             self._rect(draw, 0, 0, FRAME_SHAPE[1], BANNER_HEIGHT, fill=(190, 20, 20))
-            text = f"FAILED at t = {time:.2f} s: {FAILURE_TEXT[failure]}"
+            text = f"FAILED at t = {time:.2f} s: {FAILURE_TEXT.get(failure, failure)}"
             self._text(draw, (FRAME_SHAPE[1] / 2, BANNER_HEIGHT / 2), text, "banner", fill=WHITE, anchor="mm")
         if SUPERSAMPLE > 1:
             image = image.reduce(SUPERSAMPLE)
@@ -319,21 +327,28 @@ class Renderer:
             return None
         return rgb
 
-    def _draw_vehicle(self, draw: ImageDraw.ImageDraw, layout: _Layout, q: Array) -> None:
-        """Body and magnets moved by the exaggerated heave and slip, turned by roll (front) and pitch (side)."""
-        e = EXAGGERATION
+    def _draw_vehicle(self, image: Image.Image, layout: _Layout, q: Array) -> None:
+        """Body and magnets moved by the exaggerated heave and slip, turned by roll (front) and pitch (side), each
+        view clipped to its panel. A state that is not finite is not drawn (the banner says so)."""
+        if not np.all(np.isfinite(q)):
+            return
+        e, k = EXAGGERATION, SUPERSAMPLE
         heave, slip, roll = q[0], q[1], q[2]
         # 3-DOF: heave up, roll from +y toward +z; 5-DOF (aerospace axes): heave down, roll right side down.
         up = 1.0 if self.vehicle == "3dof" else -1.0
         pitch = q[3] if len(q) > 3 else 0.0  # nose up
-        front = (layout.front_origin, up * e * roll, (e * slip, up * e * heave), layout.body, layout.magnets)
-        side = (layout.side_origin, e * pitch, (0.0, up * e * heave), layout.hull, layout.side_magnets)
-        for origin, angle, offset, body, magnets in (front, side):
+        front = ("front", layout.front_origin, up * e * roll, (e * slip, up * e * heave), layout.body, layout.magnets)
+        side = ("side", layout.side_origin, e * pitch, (0.0, up * e * heave), layout.hull, layout.side_magnets)
+        for panel, origin, angle, offset, body, magnets in (front, side):
+            x0, x1 = PANELS[panel]
+            box = (k * x0, 0, k * x1, image.height)
+            view = image.crop(box)
+            draw = ImageDraw.Draw(view)
             turn = _rotation(angle).T
-            moved = body @ turn + offset
-            self._polygon(draw, moved, origin, layout.scale, fill=BODY, outline=BODY_EDGE, width=SUPERSAMPLE)
+            self._polygon(draw, body @ turn + offset, origin, layout.scale, fill=BODY, outline=BODY_EDGE, width=k)
             for magnet in magnets:
                 self._polygon(draw, magnet @ turn + offset, origin, layout.scale, fill=MAGNET)
+            image.paste(view, box)
 
     def _draw_gauges(self, draw: ImageDraw.ImageDraw, layout: _Layout, gaps: Array | None, forces: Array | None):
         """Gap bars (full length: twice the design gap; the black mark: the design gap), then the actuators:
@@ -400,9 +415,11 @@ class Renderer:
         xs = k * (x0 + (x1 - x0) * (t[shown] - start) / HISTORY_SECONDS)
         for i in range(scaled.shape[1]):
             ys = k * self._chart_y(scaled[shown, i])
-            points = np.column_stack([xs, ys]).tolist()
-            colour = TRACE_COLOURS[i % len(TRACE_COLOURS)]
-            draw.line([tuple(p) for p in points], fill=colour, width=round(1.5 * k), joint="curve")
+            finite = np.isfinite(ys)  # (a state that stopped being finite ends its trace)
+            points = np.column_stack([xs[finite], ys[finite]]).tolist()
+            if len(points) > 1:
+                colour = TRACE_COLOURS[i % len(TRACE_COLOURS)]
+                draw.line([tuple(p) for p in points], fill=colour, width=round(1.5 * k), joint="curve")
 
     def _show(self, rgb: np.ndarray) -> None:
         """The frame in a matplotlib window, updated in place."""
