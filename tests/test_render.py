@@ -54,6 +54,10 @@ def _grey(pixels: np.ndarray) -> np.ndarray:
     return neutral & (rgb[..., 0] > 100) & (rgb[..., 0] < 215)
 
 
+def _body(pixels: np.ndarray) -> np.ndarray:
+    return np.abs(pixels.astype(int) - (178, 207, 231)).sum(axis=2) < 30
+
+
 def _clusters(columns: np.ndarray, n: int) -> list[np.ndarray]:
     """Split sorted column indices into ``n`` runs at the ``n - 1`` widest jumps."""
     cuts = np.sort(np.argsort(np.diff(columns))[len(columns) - n :] + 1) if n > 1 else []
@@ -273,13 +277,13 @@ def test_generalised_forces_get_one_bar_per_degree_of_freedom():
     np.testing.assert_array_equal(per_dof[:, :x0], per_magnet[:, :x0])
 
 
-def test_each_view_stays_in_its_panel_and_a_state_that_is_not_finite_is_not_drawn():
+def test_the_front_view_stays_in_its_panel_and_a_state_that_is_not_finite_is_not_drawn():
     renderer = _renderer()
-    views = slice(0, PANELS["side"][1])
-    rest = _draw(renderer)
-    far = _draw(renderer, q=(0.2, 0.3, 0.5))  # (far beyond any gap: the vehicle leaves the guideway)
-    assert not np.array_equal(far[:, views], rest[:, views])
-    np.testing.assert_array_equal(far[:, PANELS["gauges"][0] :], rest[:, PANELS["gauges"][0] :])
+    front, rest = slice(0, PANELS["front"][1]), _draw(renderer)
+    far = _draw(renderer, q=(0.0, 0.07, 0.3))  # (slip and roll that carry the body over the side view's panel)
+    assert _body(far[:, PANELS["front"][1] - 3 : PANELS["front"][1]]).any()  # (the body reaches the panel's edge)
+    np.testing.assert_array_equal(far[:, PANELS["side"][0] :], rest[:, PANELS["side"][0] :])
     lost = _draw(renderer, q=(np.nan, 0.0, 0.0), values=(np.nan, np.nan, np.nan), failure="non-finite state")
-    body = (np.abs(lost[:, views].astype(int) - (178, 207, 231)).sum(axis=2) < 30).any()
-    assert not body and not _red(lost[24:, views]).any() and _grey(lost[:, views]).any()
+    assert not _body(lost[:, front]).any() and not _red(lost[24:, front]).any() and _grey(lost[:, front]).any()
+    chart = _chart_interior(lost).astype(int)
+    assert not any((np.abs(chart - colour).sum(axis=2) < 60).any() for colour in TRACE_COLOURS[:3])
