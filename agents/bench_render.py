@@ -46,7 +46,8 @@ def _frame_with_indicators(env: Any, failure: str | None) -> Any:
 
 
 def frames_per_second(env_id: str, frames: int, draw: str, renderer_class: Any = None, seed: int = 0) -> float:
-    """Steps (with seeded random actions) and frames per second; ``draw``: "none", "render" or "indicators"."""
+    """Agent steps per second, each with a seeded random action and ``draw``: "none", "render" (``env.render()``)
+    or "indicators" (a frame with the indicator keywords)."""
     env = gym.make(env_id, render_mode="rgb_array")
     base = env.unwrapped
     if renderer_class is not None:
