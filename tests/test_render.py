@@ -287,3 +287,31 @@ def test_the_front_view_stays_in_its_panel_and_a_state_that_is_not_finite_is_not
     assert not _body(lost[:, front]).any() and not _red(lost[24:, front]).any() and _grey(lost[:, front]).any()
     chart = _chart_interior(lost).astype(int)
     assert not any((np.abs(chart - colour).sum(axis=2) < 60).any() for colour in TRACE_COLOURS[:3])
+
+
+def test_the_env_draws_its_failure_and_its_actuators():
+    """``env.render`` passes the episode's failure (a red banner until the next reset) and the actuator forces
+    (a frame with commands differs from one without, at the same state)."""
+    import gymnasium as gym
+
+    from maglev_env.envs.render import BANNER_HEIGHT
+
+    env = gym.make("Maglev5DOF-v0", render_mode="rgb_array")
+    env.reset(seed=0)
+    red = np.array([190, 20, 20])
+
+    def banner(frame: np.ndarray) -> bool:
+        return bool((frame[2, 2] == red).all() and (frame[BANNER_HEIGHT - 3, -3] == red).all())
+
+    assert not banner(env.render())
+    terminated = False
+    while not terminated:
+        _, _, terminated, truncated, info = env.step(np.zeros(8, np.float32))
+        assert not truncated
+    assert info["failure"] is not None and banner(env.render())
+    env.reset(seed=0)
+    assert not banner(env.render())
+    still = env.render()
+    unwrapped = env.unwrapped
+    unwrapped._buffers.force[0] = 0.5 * unwrapped.task.force_scale[0]  # (the same state, other forces)
+    assert (env.render() != still).any()

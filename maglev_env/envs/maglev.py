@@ -92,8 +92,9 @@ class MaglevEnv(gym.Env):
 
     ## Rendering
     ``render_mode="rgb_array"``: a ``(320, 960, 3)`` uint8 frame with front and side views of the vehicle in
-    its guideway (motion and gaps exaggerated 4x) and the last 2 s of scaled motion; ``"human"``: the same
-    in a matplotlib window. Needs the ``plot`` extra.
+    its guideway (motion and gaps exaggerated 4x), each magnet's gaps and actuator forces as bars, the last
+    2 s of scaled motion and a banner when the episode failed; ``"human"``: the same frames in a matplotlib
+    window. Needs the ``plot`` extra.
 
     ## Arguments
     ``vehicle`` (``"3dof"`` or ``"5dof"``), ``preset`` (force preset name or path), any field of
@@ -134,6 +135,7 @@ class MaglevEnv(gym.Env):
         self._rngs: list[np.random.Generator] = []  # (the env's np_random, set at each reset)
         self._renderer = None
         self._was_reset = False
+        self._failure: str | None = None  # (the last step's info["failure"], for the renderer's banner)
         self._trace: list[tuple[float, np.ndarray, np.ndarray]] = []
         self._refresh_operating_point()
 
@@ -199,6 +201,7 @@ class MaglevEnv(gym.Env):
         self._rngs = [self.np_random]
         self.episodes.reset_rows(np.zeros(1, dtype=int), self._rngs, options)
         self._was_reset = True
+        self._failure = None
         if self.randomize:
             self._refresh_operating_point()
         self._trace = []
@@ -229,8 +232,16 @@ class MaglevEnv(gym.Env):
         if not self._trace:
             self._record()
         t = np.array([r[0] for r in self._trace])
+        h, g, _, _ = self.vehicle.gaps(self._x)
         return self._renderer.frame(
-            self._trace[-1][1], t, np.array([r[1] for r in self._trace]), np.array([r[2] for r in self._trace]), t[-1]
+            self._trace[-1][1],
+            t,
+            np.array([r[1] for r in self._trace]),
+            np.array([r[2] for r in self._trace]),
+            t[-1],
+            gaps=np.vstack([h[0], g[0]]),
+            forces=self._buffers.force[0] / self.task.force_scale[0],
+            failure=self._failure,
         )
 
     def close(self) -> None:
@@ -257,7 +268,8 @@ class MaglevEnv(gym.Env):
         buffers = self._buffers
         terms = buffers.terms[:, 0].tolist()
         code = int(buffers.failure[0])
-        info = self._info(FAILURES[code] if code else None, terms, buffers.costs[:, 0].tolist())
+        self._failure = FAILURES[code] if code else None
+        info = self._info(self._failure, terms, buffers.costs[:, 0].tolist())
         if self.episodes.schedule is not None:
             info.update(_first_row(self.episodes.ramp_info()))
         return buffers.delay[0, 0].copy(), terms[0] + terms[1] + terms[2] + terms[3], code > 0, False, info
