@@ -1,0 +1,33 @@
+"""Every example runs as shipped (its short default) and prints what it promises."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+EXPECTED = {
+    "quickstart.py": ["open loop flutter", "LQR: 500 steps, failure None"],
+    "closed_loop_eigenvalues.py": ["closed loop largest Re(s) -", "stable: True"],
+    "domain_randomisation.py": ["zero: failure rate 100%", "lqr: failure rate 0%"],
+    "custom_force_table.py": ["force model tabulated:", "h0 =  40.0 mm: divergence"],
+}
+
+
+def test_every_example_is_covered():
+    assert sorted(p.name for p in EXAMPLES.glob("*.py")) == sorted(EXPECTED)
+
+
+@pytest.mark.parametrize("name", sorted(EXPECTED))
+def test_example_runs(name, tmp_path):
+    arguments = ["--out", str(tmp_path / "table.csv")] if name == "custom_force_table.py" else []
+    result = subprocess.run(
+        [sys.executable, str(EXAMPLES / name), *arguments], capture_output=True, text=True, timeout=600, cwd=tmp_path
+    )
+    assert result.returncode == 0, result.stderr
+    for fragment in EXPECTED[name]:
+        assert fragment in result.stdout, (fragment, result.stdout)
