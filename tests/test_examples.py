@@ -15,7 +15,10 @@ EXPECTED = {
     "closed_loop_eigenvalues.py": ["closed loop largest Re(s) -", "stable: True"],
     "domain_randomisation.py": ["zero: failure rate 100%", "lqr: failure rate 0%"],
     "custom_force_table.py": ["force model tabulated:", "h0 =  40.0 mm: divergence"],
+    "cleanrl_ppo.py": ["trained 16384 steps", "passive on the same episodes:   failure rate 100%"],
 }
+ARGUMENTS = {"cleanrl_ppo.py": ["--total-timesteps", "16384", "--num-envs", "16", "--eval-episodes", "4"]}
+"""Shorter than the examples' defaults where those take more than seconds."""
 
 
 def test_every_example_is_covered():
@@ -24,7 +27,7 @@ def test_every_example_is_covered():
 
 @pytest.mark.parametrize("name", sorted(EXPECTED))
 def test_example_runs(name, tmp_path):
-    arguments = ["--out", str(tmp_path / "table.csv")] if name == "custom_force_table.py" else []
+    arguments = ["--out", str(tmp_path / "table.csv")] if name == "custom_force_table.py" else ARGUMENTS.get(name, [])
     result = subprocess.run(
         [sys.executable, str(EXAMPLES / name), *arguments], capture_output=True, text=True, timeout=600, cwd=tmp_path
     )
