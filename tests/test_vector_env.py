@@ -52,6 +52,9 @@ def test_native_vector_env_equals_sync_vector_env(env_id, mode):
         done = out_n[2] | out_n[3]
         ends += int(done.sum())
         if mode == AutoresetMode.SAME_STEP and done.any():
+            for key in ("_final_obs", "_final_info"):  # (which rows' final_obs and final_info are theirs)
+                np.testing.assert_array_equal(out_n[4][key], out_s[4][key], err_msg=key)
+            np.testing.assert_array_equal(out_n[4]["final_info"]["cost"][done], out_s[4]["final_info"]["cost"][done])
             for i in np.flatnonzero(done):
                 np.testing.assert_array_equal(out_n[4]["final_obs"][i], out_s[4]["final_obs"][i])
                 assert out_n[4]["final_info"]["failure"][i] == out_s[4]["final_info"]["failure"][i]

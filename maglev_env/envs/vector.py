@@ -210,12 +210,13 @@ class MaglevVectorEnv(VectorEnv):
         if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
             rows = np.flatnonzero(done)
             final = self._infos(failure, terms, done, costs)
-            infos["final_obs"] = np.array([observation[i].copy() if done[i] else None for i in range(n)], dtype=object)
-            infos["_final_obs"] = done.copy()
-            infos["final_info"], infos["_final_info"] = final, done.copy()
+            final_obs = np.array([observation[i].copy() if done[i] else None for i in range(n)], dtype=object)
             self._reset_rows(rows, None)
             observation[rows] = buffers.delay[rows, 0]
             self._overwrite(infos, self._reset_infos(done), rows)
+            # (after the overwrite, which would unmask the keys a reset's info lacks: these are the ended rows')
+            infos["final_obs"], infos["_final_obs"] = final_obs, done.copy()
+            infos["final_info"], infos["_final_info"] = final, done.copy()
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
             self._needs_reset = done
         elif self.autoreset_mode == AutoresetMode.DISABLED:
