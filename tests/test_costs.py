@@ -119,3 +119,23 @@ def test_evaluation_summarises_the_costs_it_saw():
     assert summary["mean_episode_cost"] == pytest.approx(np.nansum(costs) / 3, rel=1e-12)
     assert summary["violation_fraction"] == np.count_nonzero(taken > 0) / taken.size
     assert 0.0 < summary["violation_fraction"] < 1.0
+
+
+@pytest.mark.parametrize("mode", list(gym.vector.AutoresetMode))
+def test_safety_vector_step_costs_the_last_step_of_an_episode_in_every_autoreset_mode(mode):
+    """The step that ends an episode (contact: the costliest) costs what the single env says, also when the row
+    is reset within that step (SAME_STEP: its info is the reset's, the last step's is in final_info)."""
+    n = 2
+    vector = SafetyVectorStep(gym.make_vec("Maglev5DOF-v0", num_envs=n, autoreset_mode=mode))
+    singles = [gym.make("Maglev5DOF-v0") for _ in range(n)]
+    vector.reset(seed=5)
+    for i, env in enumerate(singles):
+        env.reset(seed=5 + i)
+    for _ in range(500):
+        _, rewards, costs, terminated, truncated, _ = vector.step(np.zeros((n, 8), np.float32))
+        singles_out = [env.step(np.zeros(8, np.float32)) for env in singles]
+        np.testing.assert_array_equal(rewards, [out[1] for out in singles_out])
+        np.testing.assert_array_equal(costs, [out[4]["cost"] for out in singles_out])
+        if (terminated | truncated).any():
+            break
+    assert terminated.any() and costs[terminated].min() > 0.0  # (the case tests something)

@@ -43,7 +43,9 @@ class SafetyStep(gym.Wrapper):
 
 class SafetyVectorStep(VectorWrapper):
     """A maglev vector env whose ``step`` returns ``(obs, rewards, costs, terminated, truncated, infos)``; a row
-    that was reset in this step (``NEXT_STEP`` autoreset) costs 0, as it earns 0 reward."""
+    that was reset in this step (``NEXT_STEP`` autoreset) costs 0, as it earns 0 reward. A row whose episode
+    ended in this step under ``SAME_STEP`` autoreset costs its last step (from ``infos["final_info"]``: its
+    ``infos`` are already the reset's), as its reward is the last step's."""
 
     def __init__(self, env: Any) -> None:
         _cost_env(env)
@@ -52,4 +54,7 @@ class SafetyVectorStep(VectorWrapper):
     def step(self, actions: Any) -> tuple[Any, Any, np.ndarray, Any, Any, dict[str, Any]]:  # type: ignore[override]
         obs, rewards, terminated, truncated, infos = self.env.step(actions)
         costs = np.where(infos["_cost"], infos["cost"], 0.0)
+        if "final_info" in infos:
+            final = infos["final_info"]
+            costs = np.where(infos["_final_info"] & final["_cost"], final["cost"], costs)
         return obs, rewards, costs, terminated, truncated, infos
