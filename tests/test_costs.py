@@ -139,3 +139,22 @@ def test_safety_vector_step_costs_the_last_step_of_an_episode_in_every_autoreset
         if (terminated | truncated).any():
             break
     assert terminated.any() and costs[terminated].min() > 0.0  # (the case tests something)
+
+
+@pytest.mark.parametrize(
+    ("env_id", "kwargs"),
+    [
+        ("Maglev5DOF-v0", {"speed": 6.0, "zeta": 0.05}),  # (the vehicle sinks to 3.58 mm at 6 m/s)
+        ("Maglev5DOFRamp-v0", {}),  # (braking to 6 m/s: the same equilibrium at the profile's end)
+    ],
+)
+def test_a_clearance_the_equilibrium_gaps_do_not_keep_is_refused(env_id, kwargs):
+    """4 mm is below the 10 mm design gaps, but not below the gaps the vehicle rests at (3.58 mm at 6 m/s, from
+    the equilibrium solved independently at that speed): every step would cost even at rest."""
+    resting = gym.make("Maglev5DOF-v0", speed=6.0, zeta=0.05).unwrapped.task.equilibrium_gaps[0, 0].min()
+    assert 0.003 < resting < 0.004
+    with pytest.raises(ParameterError, match=r"vertical gap at the equilibrium \(3\.579\d* mm at 6 m/s\)"):
+        gym.make(env_id, clearance=0.004, **kwargs)
+    env = gym.make(env_id, clearance=0.003, **kwargs).unwrapped  # (below it: accepted, no cost at rest)
+    env.reset(seed=0, options={"state": np.zeros(env.vehicle.nx)})
+    assert env.step(np.zeros(8, np.float32))[4]["cost"] == 0.0

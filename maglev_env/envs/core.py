@@ -181,10 +181,13 @@ class TaskBatch:
         self._refresh_step_data()
 
     def _check_clearance(self) -> None:
-        """Refuse a clearance that the vehicle's design gaps do not keep (every step would cost)."""
+        """Refuse a clearance that the vehicle's design gaps, or the gaps it rests at (its equilibrium, which
+        moves with the speed: on a speed ramp, every step of the profile is a row), do not keep (every step
+        would cost)."""
         if self.config.clearance is None:
             return
         design = self.vehicle.kernel_vehicle.design_gaps
+        resting = self.equilibrium_gaps.min(axis=2)  # (N, 2): the smallest gap of each kind at the equilibrium
         for kind, name in enumerate(("vertical", "lateral")):
             smallest = float(design[:, kind].min())
             if self.config.clearance >= smallest:
@@ -193,6 +196,15 @@ class TaskBatch:
                     f"clearance = {self.config.clearance * 1e3:g} mm is not below the {name} design gap "
                     f"({smallest * 1e3:g} mm): the vehicle at rest would already be inside the margin; "
                     f"allowed (0, {smallest * 1e3:g}) mm",
+                )
+            row = int(np.argmin(resting[:, kind]))
+            lowest = float(resting[row, kind])
+            if self.config.clearance >= lowest:
+                raise ParameterError(
+                    "clearance",
+                    f"clearance = {self.config.clearance * 1e3:g} mm is not below the {name} gap at the "
+                    f"equilibrium ({lowest * 1e3:g} mm at {self.params[row].speed:g} m/s): the vehicle at rest "
+                    f"would already be inside the margin; allowed (0, {lowest * 1e3:g}) mm",
                 )
 
     def __getstate__(self) -> dict[str, Any]:
