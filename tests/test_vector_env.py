@@ -90,25 +90,24 @@ def test_vector_env_rejects_bad_input():
         gym.make_vec("Maglev3DOF-v0", num_envs=0)
 
 
-def test_sb3_adapter_matches_dummy_vec_env():
+@pytest.mark.parametrize("env_id", ["Maglev3DOF-v0", "Maglev5DOFRamp-v0"])  # (a ramp: per-magnet gaps every step)
+def test_sb3_adapter_matches_dummy_vec_env(env_id):
     pytest.importorskip("stable_baselines3")
     from stable_baselines3.common.vec_env import DummyVecEnv
 
     from maglev_env.envs.sb3 import SB3VecEnv
 
     native = SB3VecEnv(
-        gym.make_vec(
-            "Maglev3DOF-v0", num_envs=N, max_episode_steps=15, autoreset_mode=AutoresetMode.SAME_STEP, **KWARGS
-        )
+        gym.make_vec(env_id, num_envs=N, max_episode_steps=15, autoreset_mode=AutoresetMode.SAME_STEP, **KWARGS)
     )
-    dummy = DummyVecEnv([lambda: gym.make("Maglev3DOF-v0", max_episode_steps=15, **KWARGS) for _ in range(N)])
+    dummy = DummyVecEnv([lambda: gym.make(env_id, max_episode_steps=15, **KWARGS) for _ in range(N)])
     native.seed(4)
     dummy.seed(4)
     np.testing.assert_array_equal(native.reset(), dummy.reset())
     rng = np.random.default_rng(2)
     ends = 0
     for _ in range(40):
-        actions = rng.uniform(-1, 1, (N, 4)).astype(np.float32)
+        actions = rng.uniform(-1, 1, (N, *native.action_space.shape)).astype(np.float32)
         obs_a, rew_a, done_a, info_a = native.step(actions)
         obs_b, rew_b, done_b, info_b = dummy.step(actions)
         np.testing.assert_array_equal(obs_a, obs_b)
@@ -117,11 +116,13 @@ def test_sb3_adapter_matches_dummy_vec_env():
         for a, b in zip(info_a, info_b, strict=True):
             assert a.keys() == b.keys()
             for key in a.keys() - {"terminal_observation"}:
-                assert a[key] == b[key], key
-                assert type(a[key]) is type(b[key]), key  # the single env's types, not numpy scalars
+                np.testing.assert_equal(a[key], b[key], err_msg=key)
+                assert type(a[key]) is type(b[key]), key  # the single env's types, not numpy scalars or lists
             if "terminal_observation" in b:
                 np.testing.assert_array_equal(a["terminal_observation"], b["terminal_observation"])
         np.testing.assert_equal(native.reset_infos, dummy.reset_infos)
+        for a, b in zip(native.reset_infos, dummy.reset_infos, strict=True):
+            assert {k: type(v) for k, v in a.items()} == {k: type(v) for k, v in b.items()}
         ends += int(done_a.sum())
     assert ends >= 3
 

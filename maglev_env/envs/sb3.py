@@ -48,9 +48,11 @@ class SB3VecEnv(VecEnv):
 
     def _unbatch(self, info: dict[str, Any], rows: np.ndarray) -> list[dict[str, Any]]:
         """Per-env dicts of a vector info (keys present where their ``_key`` mask is set), with the single
-        env's value types (``tolist``: Python floats and strings, as ``DummyVecEnv`` gives them)."""
+        env's value types, as ``DummyVecEnv`` gives them: Python floats and strings (``tolist``) for one value
+        per env, a numpy array of its row for more (the magnets' equilibrium gaps)."""
         keys = [k for k in info if not k.startswith("_") and k not in ("final_obs", "final_info")]
-        columns = [np.asarray(info[k]).tolist() for k in keys]
+        arrays = [np.asarray(info[k]) for k in keys]
+        columns = [list(a.copy()) if a.ndim > 1 else a.tolist() for a in arrays]
         masks = np.array([info.get(f"_{k}", rows) for k in keys], dtype=bool).reshape(len(keys), self.num_envs)
         if keys and masks.all():  # (the usual step: every key for every env)
             return [dict(zip(keys, values, strict=True)) for values in zip(*columns, strict=True)]
