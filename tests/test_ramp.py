@@ -183,3 +183,14 @@ def test_passive_damping_on_a_ramp_holds_along_the_whole_profile():
 
     assert analyse(build_vehicle_3dof(end.replace(zeta=required + 1e-3), model))[0].classification == "stable"
     assert kwargs == {"zeta": required}
+
+
+@pytest.mark.parametrize("kwargs", [{"ramp_duration": 2.0}, {"ramp_shape": "smooth"}])
+def test_ramp_settings_without_a_ramp_are_refused(kwargs):
+    """At a constant speed the ramp's duration and shape would change nothing: refused, not ignored (with the
+    ramp's speeds the same setting is taken)."""
+    (name,) = kwargs
+    with pytest.raises(ParameterError, match=f"{name} .*needs ramp_start_speed and ramp_end_speed"):
+        gym.make("Maglev3DOF-v0", **kwargs)
+    env = gym.make("Maglev3DOF-v0", ramp_start_speed=36.0, ramp_end_speed=30.0, **kwargs).unwrapped
+    assert getattr(env.config, name) == kwargs[name]

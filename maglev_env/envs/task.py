@@ -114,6 +114,14 @@ class TaskConfig:
                 "a speed ramp needs both ramp_start_speed and ramp_end_speed (m/s); give both, or neither for a "
                 "constant speed",
             )
+        defaults = {f.name: f.default for f in dataclasses.fields(self)}
+        for name in ("ramp_duration", "ramp_shape"):
+            if not self.ramp and getattr(self, name) != defaults[name]:
+                raise ParameterError(
+                    name,
+                    f"{name} = {getattr(self, name)!r} shapes a speed ramp, which needs ramp_start_speed and "
+                    "ramp_end_speed (m/s) too; at a constant speed leave it out",
+                )
         if self.ramp:
             _check("ramp_start_speed", self.ramp_start_speed, 0.0, 200.0, unit="m/s")
             _check("ramp_end_speed", self.ramp_end_speed, 0.0, 200.0, unit="m/s")
