@@ -229,7 +229,7 @@ COST_TERMS = ("vertical", "lateral")
 """The constraint cost's terms (``info["cost/<term>"]``, rows of :attr:`StepBuffers.costs`): for the vertical
 gaps h_j and the lateral gaps g_j of the magnets after the step, with the clearance c of their kind,
 ``sum_j max(0, (c - h_j) / c)`` and ``sum_j max(0, (c - g_j) / c)``: 0 while every gap keeps its margin, 1 per
-gap closed to contact. ``info["cost"]`` is their sum."""
+gap closed to zero (the episode ends before, at the force map's smallest gap). ``info["cost"]`` is their sum."""
 
 
 class TaskArrays(NamedTuple):
