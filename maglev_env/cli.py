@@ -247,9 +247,9 @@ MIN_T_END = 2.0
 """Shortest ``simulate --t-end`` (s): the first and the last second's peaks need two seconds."""
 
 
-def _title(args: argparse.Namespace, preset: str, extra: str = "", swept: str | None = None) -> str:
+def _title(args: argparse.Namespace, preset: str, extra: str = "", swept: str | Sequence[str] | None = None) -> str:
     """A figure title with the operating point: model, gaps, speed, zeta, preset (and ``extra``); a ``swept``
-    parameter is named as swept instead of its fixed value."""
+    parameter (or several) is named as swept instead of its fixed value."""
     held = _operating_point(args, swept)
     gaps = [f"{k[:-3]} = {v:g} mm" for k, v in held.items() if k.endswith("_mm")]
     others = [
@@ -258,16 +258,18 @@ def _title(args: argparse.Namespace, preset: str, extra: str = "", swept: str | 
     ]
     mass = [] if args.mass is None else [f"m = {args.mass:g} kg"]
     parts = [*gaps, *(p for p in others if p), *mass, f"preset {preset}"]
-    text = f"{args.model}: " + ", ".join(parts) + (f"; {swept} swept" if swept else "")
+    named = swept if isinstance(swept, str) or swept is None else ", ".join(swept)
+    text = f"{args.model}: " + ", ".join(parts) + (f"; {named} swept" if named else "")
     return f"{text}\n{extra}" if extra else text
 
 
-def _operating_point(args: argparse.Namespace, swept: str | None = None) -> dict[str, float]:
-    """The operating point as the JSON documents give it (gaps in mm), without a ``swept`` parameter."""
-    point = {f"{k}_mm": v for k, v in _gaps_mm(args).items() if k != swept}
-    if swept != "zeta":
+def _operating_point(args: argparse.Namespace, swept: str | Sequence[str] | None = None) -> dict[str, float]:
+    """The operating point as the JSON documents give it (gaps in mm), without the ``swept`` parameters."""
+    omitted = {swept} if isinstance(swept, str) else set(swept or ())
+    point = {f"{k}_mm": v for k, v in _gaps_mm(args).items() if k not in omitted}
+    if "zeta" not in omitted:
         point["zeta"] = args.zeta
-    if swept != "speed":
+    if "speed" not in omitted:
         point["speed_m_s"] = args.speed
     return point
 
@@ -432,25 +434,29 @@ def parse_sweep(text: str) -> tuple[str, np.ndarray]:
 
 def cmd_map(args: argparse.Namespace) -> int:
     from maglev_env.analysis.plots import parameter_unit, plot_stability_map
-    from maglev_env.diagnostics.sweeps import stability_map
+    from maglev_env.diagnostics.sweeps import analyse_grid
 
-    name, values = parse_sweep(args.sweep)
+    axes = _map_axes(args)
+    scale = _scale(args)
     _writable_file(args.out, "--out")
+    if args.out is not None and len(axes) > 2:
+        raise CliError("--out", f"a plot shows one or two swept parameters, this map sweeps {len(axes)}")
     base = _params(args)
     model = _force_model(args)
-    try:
-        smap = stability_map(base, name, values, model)
-    except ParameterError as exc:
-        if exc.field == name:
-            raise CliError("--sweep", parameter_message(exc, f"{name} =")) from exc
-        raise _parameter_error(exc, args) from exc
-    except ValueError as exc:
-        raise CliError("--sweep", str(exc)) from exc
-    scale, unit = parameter_unit(name)
+    if args.policy is not None:
+        return _closed_loop_map(args, axes, base, model, scale)
+    if args.design_at is not None or args.env is not None:
+        raise CliError("--design-at" if args.design_at is not None else "--env", "needs --policy (a closed-loop map)")
+    smap = _swept(lambda: analyse_grid(base, axes, model, scale=scale), axes, args)
+    if len(axes) > 1:
+        return _grid_map_report(args, axes, smap, model, None)
+    (name,) = axes
+    values = axes[name]
+    scale_unit, unit = parameter_unit(name)
     document = {
         "model": args.model,
         "sweep": name,
-        "values": (smap.values / scale).tolist(),
+        "values": (smap.values / scale_unit).tolist(),
         "unit": unit or "-",
         "classification": [str(c) for c in smap.classification],
         "spectral_abscissa": smap.spectral_abscissa.tolist(),
@@ -474,7 +480,7 @@ def cmd_map(args: argparse.Namespace) -> int:
     for kind in ("flutter", "divergence", "no_equilibrium"):
         mask = kinds == kind
         if mask.any():
-            v = smap.values[mask] / scale
+            v = smap.values[mask] / scale_unit
             print(f"{kind.replace('_', ' ')}: {name} from {v.min():.6g} to {v.max():.6g}{shown}")
     finite = np.isfinite(smap.spectral_abscissa)
     if finite.any():
@@ -483,10 +489,212 @@ def cmd_map(args: argparse.Namespace) -> int:
         worst = int(np.nanargmax(smap.spectral_abscissa))
         largest = smap.spectral_abscissa[worst]
         text = f"0 (neutral: |Re(s)| <= {ABS_TOL:g})" if abs(largest) <= ABS_TOL else f"{largest:+.4g} 1/s"
-        print(f"largest Re(s): {text} at {name} = {smap.values[worst] / scale:.6g}{shown}")
+        print(f"largest Re(s): {text} at {name} = {smap.values[worst] / scale_unit:.6g}{shown}")
     if args.out:
         print(f"wrote {args.out}")
     return 0
+
+
+MAX_MAP_POINTS = 10_000_000
+"""Most operating points of one ``maglev map`` (the product of its sweeps)."""
+
+
+def _map_axes(args: argparse.Namespace) -> dict[str, np.ndarray]:
+    """The swept parameters (``--sweep``, once per parameter) and their SI values."""
+    axes: dict[str, np.ndarray] = {}
+    for text in args.sweep:
+        name, values = parse_sweep(text)
+        if name in axes:
+            raise CliError("--sweep", f"{name} is swept twice; give each parameter one --sweep")
+        axes[name] = values
+    total = int(np.prod([v.size for v in axes.values()]))
+    if total > MAX_MAP_POINTS:
+        raise CliError("--sweep", f"the grid has {total} points, too many (at most {MAX_MAP_POINTS})")
+    return axes
+
+
+def _swept(run: Any, axes: dict[str, np.ndarray], args: argparse.Namespace) -> Any:
+    """``run()`` (a map), its parameter errors reported on ``--sweep`` or on the flag they concern."""
+    from maglev_env.scale import BackendError
+
+    try:
+        return run()
+    except BackendError as exc:
+        raise CliError("--backend", str(exc)) from exc
+    except ParameterError as exc:
+        if exc.field in axes:
+            raise CliError("--sweep", parameter_message(exc, f"{exc.field} =")) from exc
+        raise _parameter_error(exc, args) from exc
+    except ValueError as exc:
+        raise CliError("--sweep", str(exc)) from exc
+
+
+def _scale(args: argparse.Namespace) -> Any:
+    """The :class:`~maglev_env.scale.Scale` of ``--backend``, ``--address``, ``--chunk-size`` and ``--chunks``
+    (``None``: the local backend in one batch, as without these flags)."""
+    from maglev_env.scale import Backend, BackendError, Scale
+
+    if args.backend == "local" and args.address is None and args.chunk_size is None and args.chunks is None:
+        return None
+    try:
+        backend = Backend(args.backend, args.address)
+    except BackendError as exc:
+        raise CliError("--address", str(exc)) from exc
+    if args.chunks is not None:
+        _writable_folder(args.chunks, "--chunks")
+    return Scale(backend, args.chunk_size, args.chunks, progress=not args.json and sys.stderr.isatty())
+
+
+def _add_scale(parser: argparse.ArgumentParser, unit: str) -> None:
+    """``--backend``, ``--address``, ``--chunk-size`` and ``--chunks``."""
+    parser.add_argument(
+        "--backend",
+        choices=("local", "ray"),
+        default="local",
+        help=f"where the {unit}s run: this process (default) or Ray tasks (the ray extra: pip install -e '.[ray]')",
+    )
+    parser.add_argument(
+        "--address", default=None, help="Ray cluster address (e.g. auto or ray://head:10001; default: a local Ray)"
+    )
+    parser.add_argument("--chunk-size", type=_positive_int, default=None, help=f"{unit}s per task (default: tuned)")
+    parser.add_argument(
+        "--chunks",
+        type=Path,
+        default=None,
+        help="keep finished chunks in this folder; the same command run again resumes from them",
+    )
+
+
+def parse_design_at(text: str, args: argparse.Namespace) -> dict[str, float]:
+    """``"h0=25,speed=36"`` (the command line's units) -> ``{"h0": 0.025, "speed": 36.0}`` (SI)."""
+    from maglev_env.analysis.plots import parameter_unit
+
+    out: dict[str, float] = {}
+    for item in text.split(","):
+        name, sep, value = item.partition("=")
+        name = {"v": "speed"}.get(name.strip(), name.strip())
+        try:
+            number = float(value) if sep else math.nan
+        except ValueError:
+            number = math.nan
+        if not math.isfinite(number):
+            raise CliError("--design-at", f"expected NAME=VALUE,... (e.g. h0=25,speed=36), got {item!r}")
+        if name in out:
+            raise CliError("--design-at", f"{name} is given twice in {text!r}")
+        out[name] = number * parameter_unit(name)[0]
+    return out
+
+
+def _closed_loop_map(args: argparse.Namespace, axes: dict[str, np.ndarray], base: Any, model: Any, scale: Any) -> int:
+    """``maglev map --policy``: the open- and closed-loop stability of a controller over the sweep."""
+    import dataclasses
+
+    from maglev_env.diagnostics.sweeps import closed_loop_map, loop_design, task_config_of
+
+    design_at = None if args.design_at is None else parse_design_at(args.design_at, args)
+    if design_at is not None:
+        fields = {f.name for f in dataclasses.fields(base)}
+        unknown = sorted(set(design_at) - fields)
+        if unknown:
+            raise CliError("--design-at", f"unknown parameters {unknown}; valid: {', '.join(sorted(fields))}")
+    try:
+        config = None if args.env is None else task_config_of(args.env, args.model)
+    except ValueError as exc:
+        raise CliError("--env", str(exc)) from exc
+    try:
+        design = loop_design(args.policy, base, model, config=config, design_at=design_at)
+    except ParameterError as exc:
+        flag = "--design-at" if design_at and exc.field in design_at else None
+        raise (CliError(flag, parameter_message(exc, flag)) if flag else _parameter_error(exc, args)) from exc
+    except ValueError as exc:
+        raise CliError("--policy", str(exc)) from exc
+    loop = _swept(lambda: closed_loop_map(base, axes, design, model, scale=scale), axes, args)
+    return _grid_map_report(args, axes, loop.open_loop, model, loop)
+
+
+def _grid_map_report(args: argparse.Namespace, axes: dict[str, np.ndarray], smap: Any, model: Any, loop: Any) -> int:
+    """The JSON and text of a map over several swept parameters, or of a closed-loop map (``loop``)."""
+    from maglev_env.analysis.plots import parameter_unit, plot_stability_regions
+
+    names = list(axes)
+    units = {name: parameter_unit(name) for name in names}
+    points = np.atleast_2d(smap.values.T).T / np.array([units[n][0] for n in names])
+    document = {
+        "model": args.model,
+        "sweep": ",".join(names),
+        "axes": [{"name": n, "unit": units[n][1] or "-", "values": (axes[n] / units[n][0]).tolist()} for n in names],
+        "values": points.tolist() if len(names) > 1 else points[:, 0].tolist(),
+        "unit": ",".join(units[n][1] or "-" for n in names),
+        "classification": [str(c) for c in smap.classification],
+        "spectral_abscissa": smap.to_dict()["spectral_abscissa"],
+        "eigenvalues": smap.to_dict()["eigenvalues"],
+        "preset": model.name,
+        "operating_point": _operating_point(args, names),
+        "version": __version__,
+    }
+    for key, value in smap.to_dict().items():
+        document.setdefault(key, value)
+    title = _title(args, model.name, swept=names)
+    if loop is not None:
+        document.update(loop.to_dict())
+        design = document["design"]
+        if "design_point" in design:
+            design["design_point"] = _in_cli_units(design["design_point"])
+        title += f"\nclosed loop: {_design_text(design)}"
+    if args.out:
+        closed = None if loop is None else loop.closed_loop_abscissa
+        label = "closed loop" if loop is None else f"closed loop ({loop.design.policy})"
+        plot_stability_regions(axes, smap.spectral_abscissa, closed, args.out, title, closed_label=label)
+        document["plot"] = str(args.out)
+    if args.json:
+        _emit(document)
+        return 0
+    kinds = np.asarray(smap.classification)
+    print(title)
+    counts = ", ".join(f"{k}: {int((kinds == k).sum())}" for k in np.unique(kinds))
+    print(f"{len(kinds)} operating points; open loop: {counts}")
+    if loop is not None:
+        stable = loop.closed_loop_stable
+        counted = int(sum(v is not None for v in stable))
+        closed = stable == True  # noqa: E712 (an object array: True, False or None)
+        both = int(np.sum(closed & (kinds != "stable")))
+        print(
+            f"closed loop ({loop.design.policy}): stable at {int(closed.sum())} of {counted} points with an "
+            f"equilibrium; stabilised where the vehicle is not: {both}"
+        )
+        finite = np.isfinite(loop.closed_loop_abscissa)
+        if finite.any():
+            worst = int(np.nanargmax(loop.closed_loop_abscissa))
+            at = zip(names, points[worst], strict=True)
+            where = ", ".join(f"{n} = {v:.6g} {units[n][1]}".rstrip() for n, v in at)
+            print(f"largest closed-loop Re(s): {loop.closed_loop_abscissa[worst]:+.4g} 1/s at {where}")
+    if args.out:
+        print(f"wrote {args.out}")
+    return 0
+
+
+def _design_text(design: dict[str, Any]) -> str:
+    """How a closed-loop map's controller meets the points (its JSON ``design``), for titles and tables."""
+    if design["mode"] == "scheduled":
+        return f"{design['policy']}, designed at every point (scheduled)"
+    if design["mode"] == "held":
+        at = ", ".join(f"{k} = {v:g}" for k, v in design.get("design_point", {}).items()) or "the operating point"
+        added = design.get("added_zeta")
+        extra = f" (zeta + {added:.3g})" if added else ""
+        return f"{design['policy']}{extra}, designed at {at} and held (SI gains)"
+    return f"{design['policy']}, the same policy at every point"
+
+
+def _in_cli_units(point: dict[str, float]) -> dict[str, float]:
+    """SI parameter values keyed as the JSON documents key them: ``h0_mm``, ``speed_m_s``, ``zeta``."""
+    from maglev_env.analysis.plots import parameter_unit
+
+    out = {}
+    for name, value in point.items():
+        scale, unit = parameter_unit(name)
+        suffix = "" if unit in ("", "SI") else "_" + unit.replace("/", "_").replace("^", "")
+        out[name + suffix] = value / scale
+    return out
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
@@ -581,15 +789,27 @@ def cmd_train(args: argparse.Namespace) -> int:
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
-    from maglev_env.evaluation.rollout import evaluate
-
-    evaluation = evaluate(args.policy, args.env, args.episodes, args.seed, progress=not args.json)
+    evaluation = _run_episodes(args, args.episodes)
     summary = evaluation.summary()
     if args.json:
         _emit(summary)
         return 0
     print(evaluation_text(summary))
     return 0
+
+
+def _run_episodes(args: argparse.Namespace, episodes: int, env_kwargs: dict[str, Any] | None = None) -> Any:
+    """``args.policy``'s seeded episodes on ``args.env``, in this process or in chunks on ``--backend``."""
+    from maglev_env.scale import BackendError
+    from maglev_env.scale.episodes import evaluate_chunked
+
+    scale = _scale(args)
+    try:
+        return evaluate_chunked(
+            args.policy, args.env, episodes, args.seed, env_kwargs, scale=scale, progress=not args.json
+        )
+    except BackendError as exc:
+        raise CliError("--backend", str(exc)) from exc
 
 
 def evaluation_text(summary: dict[str, Any]) -> str:
@@ -668,8 +888,23 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("map", help="eigenvalues against a swept parameter (paper Figs. 2-3)")
     _add_operating_point(p)
-    p.add_argument("--sweep", required=True, help=sweep_help())
+    p.add_argument(
+        "--sweep", required=True, action="append", help=sweep_help() + ". Repeat for a grid over several parameters"
+    )
     p.add_argument("--out", type=Path, default=None, help="write the plot to this PNG")
+    p.add_argument(
+        "--policy",
+        default=None,
+        help=f"also the closed loop of this controller: {', '.join(BASELINE_NAMES)}, or PATH/model.zip",
+    )
+    p.add_argument(
+        "--design-at",
+        default=None,
+        help="lqr, passive-damping: design at NAME=VALUE,... (command-line units) and hold it; lqr's default: "
+        "designed at every point; passive-damping's: at the operating point",
+    )
+    p.add_argument("--env", default=None, help="env id whose control period, substeps and lag the loop has")
+    _add_scale(p, "point")
     p.set_defaults(func=cmd_map)
 
     p = sub.add_parser("reproduce", help="regenerate the paper's figures and the claims table")
@@ -696,6 +931,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--episodes", type=_positive_int, default=20, help="number of episodes (default 20)")
     p.add_argument("--seed", type=_non_negative_int, default=0, help="episode i uses seed + i (default 0)")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    _add_scale(p, "episode")
     p.set_defaults(func=cmd_evaluate)
 
     p = sub.add_parser("compare", help="passive vs passive-damping vs LQR vs PPO: report, JSON and plots")

@@ -15,10 +15,15 @@ import numpy as np
 def write_text_atomic(path: str | Path, text: str) -> Path:
     """Write through a temporary file in the same folder and rename it into place: a crash never leaves a
     half-written file, and an existing one stays intact until the new one is complete."""
+    return write_bytes_atomic(path, text.encode())
+
+
+def write_bytes_atomic(path: str | Path, data: bytes) -> Path:
+    """:func:`write_text_atomic` for bytes."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
+    tmp.write_bytes(data)
     os.replace(tmp, path)
     return path
 

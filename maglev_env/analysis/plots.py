@@ -233,3 +233,73 @@ def plot_time_histories(
     out = save_atomic(fig, path)
     plt.close(fig)
     return out
+
+
+def plot_stability_regions(
+    axes: dict[str, Array],
+    open_abscissa: Array,
+    closed_abscissa: Array | None,
+    path: str | Path,
+    title: str = "",
+    *,
+    closed_label: str = "closed loop",
+) -> Path:
+    """Open- and closed-loop stability regions of a map over one or two swept parameters, on the same axes.
+
+    One parameter: both spectral abscissae (1/s, symmetric-log axis) against it, the open loop's stable
+    range shaded grey and the closed loop's blue. Two: the grid (first parameter across, second up) with the
+    open loop's stable region grey, the closed loop's blue (hatched), each outlined.
+    A stable point is one whose abscissa is at most zero; points without an equilibrium are left blank.
+    """
+    plt = _pyplot()
+    from matplotlib.patches import Patch
+
+    from maglev_env.diagnostics.stability import ABS_TOL
+
+    names = list(axes)
+    if len(names) not in (1, 2):
+        raise ValueError(f"a stability-region plot shows one or two swept parameters, got {len(names)}")
+    open_stable = np.where(np.isfinite(open_abscissa), open_abscissa <= ABS_TOL, False)
+    closed = None if closed_abscissa is None else np.where(np.isfinite(closed_abscissa), closed_abscissa < 0.0, False)
+    fig, ax = plt.subplots(figsize=(7.5, 5.0))
+    handles = [Patch(color="0.6", alpha=0.35, label="open loop stable (the vehicle)")]
+    if closed is not None:
+        handles.append(Patch(facecolor="C0", alpha=0.3, hatch="//", label=f"{closed_label} stable"))
+    if len(names) == 1:
+        scale, label = axis_label(names[0])
+        x = np.asarray(axes[names[0]]) / scale
+        ax.fill_between(x, 0, 1, where=open_stable, transform=ax.get_xaxis_transform(), color="0.6", alpha=0.35)
+        ax.plot(x, open_abscissa, color="C3", lw=1.5, label="open loop: max Re(s)")
+        if closed is not None:
+            ax.fill_between(
+                x, 0, 1, where=closed, transform=ax.get_xaxis_transform(), color="C0", alpha=0.2, hatch="//"
+            )
+            ax.plot(x, closed_abscissa, color="C0", lw=1.5, label=f"{closed_label}: max Re(s)")
+        ax.axhline(0.0, color="k", lw=0.8)
+        ax.set_yscale("symlog", linthresh=0.1)
+        ax.set_ylabel("spectral abscissa, max Re(s) (1/s)")
+        ax.set_xlabel(label)
+        handles += ax.get_legend_handles_labels()[0]
+    else:
+        (sx, lx), (sy, ly) = axis_label(names[0]), axis_label(names[1])
+        x, y = np.asarray(axes[names[0]]) / sx, np.asarray(axes[names[1]]) / sy
+        shape = (x.size, y.size)
+
+        def region(mask: Array, colour: str, **style: object) -> None:
+            field = mask.reshape(shape).T.astype(float)
+            ax.contourf(x, y, field, levels=[0.5, 1.5], colors=[colour], **style)
+            if x.size > 1 and y.size > 1 and 0 < mask.sum() < mask.size:
+                ax.contour(x, y, field, levels=[0.5], colors=colour, linewidths=1.2)
+
+        region(open_stable, "0.45", alpha=0.35)
+        if closed is not None:
+            region(closed, "C0", alpha=0.3, hatches=["//"])
+        ax.set_xlabel(lx)
+        ax.set_ylabel(ly)
+    ax.grid(alpha=0.3)
+    ax.legend(handles=handles, fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    ax.set_title(title, fontsize=9)
+    fig.tight_layout()
+    out = save_atomic(fig, path)
+    plt.close(fig)
+    return out

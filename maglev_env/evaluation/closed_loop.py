@@ -14,6 +14,7 @@ actuator poles appear at ``-1/tau``). Sensor noise is left out; an observation d
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -29,21 +30,79 @@ RELATIVE_STEP = 1e-5
 
 def discrete_plant(task: Any, row: int = 0) -> tuple[Array, Array]:
     """``(Phi, Gamma)`` of one agent step of one row, ``z = (x - x_eq, f)``: ``(nx + nu)^2`` and ``(nx + nu, nu)``."""
+    phi, gamma = discrete_plants(task, [row])
+    return phi[0], gamma[0]
+
+
+def discrete_plants(task: Any, rows: Sequence[int]) -> tuple[Array, Array]:
+    """:func:`discrete_plant` of several rows in one batched step: ``(R, nx + nu, nx + nu)``, ``(R, nx + nu, nu)``
+    (each row's differences are its own: the same numbers as one row at a time)."""
+    rows = np.asarray(rows, dtype=int)
     nx, nu = task.vehicle.nx, task.nu
-    scale_x = np.concatenate([task.scales.displacement[row], task.scales.velocity[row]])
-    scales = np.concatenate([scale_x, task.force_scale[row], np.ones(nu)])  # z then a
     n_in = nx + 2 * nu
-    steps = RELATIVE_STEP * scales
-    perturbed = np.concatenate([np.diag(steps), -np.diag(steps)])  # (2 n_in, n_in)
-    batch = task.select([row] * 2 * n_in)
+    scale_x = np.concatenate([task.scales.displacement[rows], task.scales.velocity[rows]], axis=1)
+    scales = np.concatenate([scale_x, task.force_scale[rows], np.ones((rows.size, nu))], axis=1)  # z then a
+    steps = RELATIVE_STEP * scales  # (R, n_in)
+    eye = np.eye(n_in)
+    perturbed = np.concatenate([eye * steps[:, np.newaxis, :], -eye * steps[:, np.newaxis, :]], axis=1)
+    perturbed = perturbed.reshape(-1, n_in)  # (R * 2 n_in, n_in): each row's +steps, then its -steps
+    batch = task.select(np.repeat(rows, 2 * n_in))
     x = batch.x_eq + perturbed[:, :nx]
     force, action = perturbed[:, nx : nx + nu], perturbed[:, nx + nu :]
     x_next, f_next, failure, *_ = batch.advance(x, force, action)
     if failure.any():
         raise RuntimeError("the linearisation step left the equilibrium's neighbourhood; this is a bug")
-    out = np.hstack([x_next - batch.x_eq, f_next])  # (2 n_in, nx + nu)
-    jacobian = ((out[:n_in] - out[n_in:]) / (2.0 * steps[:, np.newaxis])).T  # (nx + nu, n_in)
-    return jacobian[:, : nx + nu], jacobian[:, nx + nu :]
+    out = np.hstack([x_next - batch.x_eq, f_next]).reshape(rows.size, 2, n_in, nx + nu)
+    jacobian = ((out[:, 0] - out[:, 1]) / (2.0 * steps[:, :, np.newaxis])).transpose(0, 2, 1)  # (R, nx + nu, n_in)
+    return jacobian[:, :, : nx + nu], jacobian[:, :, nx + nu :]
+
+
+def observation_matrices(task: Any, rows: Sequence[int]) -> Array:
+    """``T`` of ``o = T (x - x_eq)`` on ``z = (x - x_eq, f)`` for each row: ``(R, nx, nx + nu)``."""
+    rows = np.asarray(rows, dtype=int)
+    scale_x = np.concatenate([task.scales.displacement[rows], task.scales.velocity[rows]], axis=1)
+    observe = np.zeros((rows.size, task.vehicle.nx, task.vehicle.nx + task.nu))
+    observe[:, :, : task.vehicle.nx] = np.eye(task.vehicle.nx) / scale_x[:, np.newaxis, :]
+    return observe
+
+
+def sampled_loop(task: Any, jacobians: Array, rows: Sequence[int]) -> tuple[Array, Array]:
+    """``(Phi, Gamma J T)`` of the sampled closed loop of each row under the policy gains ``J (R, nu, nx)``."""
+    phi, gamma = discrete_plants(task, rows)
+    return phi, gamma @ jacobians @ observation_matrices(task, rows)
+
+
+DEAD_BEAT = 1e-12
+"""Multipliers below this modulus are the dead-beat force states of ideal actuators (no lag): not modes."""
+
+
+def loop_spectrum(multipliers: Array, dt: float) -> tuple[Array, Array]:
+    """Per row of multipliers ``(R, n)``: the closed loop's spectral abscissa ``max Re(ln(mu) / dt)`` (1/s) and
+    spectral radius ``max |mu|``, dead-beat multipliers left out (as :func:`closed_loop` drops them)."""
+    modulus = np.abs(multipliers)
+    with np.errstate(divide="ignore"):
+        growth = np.where(modulus > DEAD_BEAT, np.log(modulus) / dt, -np.inf)
+    return growth.max(axis=1), modulus.max(axis=1)
+
+
+class TaskEnv:
+    """The part of an environment a controller is built from (``task``, action and observation spaces), over
+    any :class:`~maglev_env.envs.core.TaskBatch`: a controller made on it acts on the task's rows."""
+
+    def __init__(self, task: Any) -> None:
+        from gymnasium import spaces
+        from gymnasium.vector.utils import batch_space
+
+        self.task = task
+        nx = task.vehicle.nx
+        self.single_action_space = spaces.Box(-1.0, 1.0, (task.nu,), np.float32)
+        self.single_observation_space = spaces.Box(-np.inf, np.inf, (nx,), np.float32)
+        self.action_space = batch_space(self.single_action_space, task.n)
+        self.observation_space = batch_space(self.single_observation_space, task.n)
+
+    @property
+    def unwrapped(self) -> TaskEnv:
+        return self
 
 
 def policy_jacobian(policy: Any, n_obs: int, *, row: int = 0, step: float = 1e-4) -> tuple[Array, Array]:
@@ -167,20 +226,11 @@ def gain_margin(phi: Array, coupling: Array, *, high: float = 1000.0, low: float
 
 def closed_loop(task: Any, policy: Any, row: int = 0) -> ClosedLoop:
     """Linearise the sampled closed loop of ``policy`` on one row of a task (see the module docstring)."""
-    if task.config.observation_delay:
-        raise ValueError(
-            f"closed_loop does not model an observation delay yet (observation_delay = "
-            f"{task.config.observation_delay}); analyse the configuration without it"
-        )
-    nx, nu = task.vehicle.nx, task.nu
-    phi, gamma = discrete_plant(task, row)
-    scale_x = np.concatenate([task.scales.displacement[row], task.scales.velocity[row]])
-    bias, jacobian = policy_jacobian(policy, nx, row=row)
-    observe = np.hstack([np.diag(1.0 / scale_x), np.zeros((nx, nu))])  # o = T (x - x_eq)
-    coupling = gamma @ jacobian @ observe
+    refuse_delay(task.config)
+    bias, jacobian = policy_jacobian(policy, task.vehicle.nx, row=row)
+    phi, coupling = (m[0] for m in sampled_loop(task, jacobian[np.newaxis], [row]))
     multipliers = np.linalg.eigvals(phi + coupling)
-    # Ideal actuators (no lag) leave dead-beat force states (multiplier 0, s = -inf): not modes; dropped.
-    multipliers = multipliers[np.abs(multipliers) > 1e-12]
+    multipliers = multipliers[np.abs(multipliers) > DEAD_BEAT]  # (the ideal actuators' dead-beat states)
     a = state_matrix(task.vehicle.select([row]), task.x_eq[row : row + 1])
     dt = task.config.control_dt
     return ClosedLoop(
@@ -192,3 +242,12 @@ def closed_loop(task: Any, policy: Any, row: int = 0) -> ClosedLoop:
         gain_margin=gain_margin(phi, coupling),
         control_dt=dt,
     )
+
+
+def refuse_delay(config: Any) -> None:
+    """A ``ValueError`` for a task with an observation delay, which the linearisation does not model."""
+    if config.observation_delay:
+        raise ValueError(
+            f"closed_loop does not model an observation delay yet (observation_delay = "
+            f"{config.observation_delay}); analyse the configuration without it"
+        )

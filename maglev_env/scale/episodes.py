@@ -1,0 +1,79 @@
+"""Seeded episodes in chunks, local or on Ray: ``maglev evaluate --backend`` and ``maglev robustness``.
+
+Episode ``i`` is reset with seed ``seed + i`` whichever chunk runs it (a chunk of episodes ``[a, b)`` is an
+evaluation of ``b - a`` episodes from seed ``seed + a``) and every sub-environment steps alone, so the merged
+records are those of one evaluation of all the episodes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from maglev_env.evaluation.rollout import Evaluation, PolicyHandle, evaluate, load_ppo, resolve_policy
+from maglev_env.scale.backend import Scale, job_key
+
+EPISODE_CHUNK = 64
+"""Episodes per chunk on a backend: one vector env of this many sub-environments per task."""
+
+
+def evaluate_chunked(
+    policy: str | PolicyHandle,
+    env_id: str,
+    episodes: int = 20,
+    seed: int = 0,
+    env_kwargs: dict[str, Any] | None = None,
+    *,
+    scale: Scale | None = None,
+    progress: bool = False,
+) -> Evaluation:
+    """:func:`~maglev_env.evaluation.rollout.evaluate` with the episodes cut into chunks on ``scale``'s backend
+    (``None``: one evaluation in this process). The policy is resolved here once (a damper designed, a model
+    checked); a trained model is loaded again by each worker from its path."""
+    if not isinstance(episodes, (int, np.integer)) or episodes < 1:
+        raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
+    if not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+    handle = policy if isinstance(policy, PolicyHandle) else resolve_policy(policy, env_id, env_kwargs)
+    if scale is None:
+        return evaluate(handle, env_id, episodes, seed, progress=progress)
+    portable = dataclasses.replace(handle, model=None)
+    weights = _model_digest(handle)
+    key = job_key("evaluate", portable.name, portable.env_kwargs, portable.design, weights, env_id, episodes, seed)
+    parts = scale.run(
+        _episode_chunk,
+        (portable, env_id, int(seed)),
+        int(episodes),
+        default_chunk=EPISODE_CHUNK,
+        key=key,
+        description={"job": "evaluate", "policy": handle.name, "env": env_id, "episodes": episodes, "seed": seed},
+        what=f"evaluate {handle.name}",
+    )
+    return merge(parts, seed)
+
+
+def _model_digest(handle: PolicyHandle) -> str:
+    """The SHA-256 of a trained policy's ``model.zip`` (``""`` for a baseline): a job key over the weights."""
+    path = handle.design.get("path") if handle.model is not None else None
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest() if path else ""
+
+
+def _episode_chunk(shared: tuple, bounds: tuple[int, int]) -> Evaluation:
+    handle, env_id, seed = shared
+    if handle.name == "ppo":
+        handle = dataclasses.replace(handle, model=load_ppo(handle.design["path"]))
+    start, stop = bounds
+    return evaluate(handle, env_id, stop - start, seed + start)
+
+
+def merge(parts: list[Evaluation], seed: int) -> Evaluation:
+    """The evaluations of consecutive chunks of episodes as one (from ``seed``)."""
+    first = parts[0]
+    arrays = ("returns", "lengths", "displacement", "scaled", "actions")
+    joined: dict[str, Any] = {name: np.concatenate([getattr(p, name) for p in parts]) for name in arrays}
+    joined["failures"] = [f for p in parts for f in p.failures]
+    return dataclasses.replace(first, seed=int(seed), **joined)
