@@ -12,7 +12,7 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip "setuptools>=77"
 	$(BIN)/python -m pip install --quiet $(TORCH)
-	$(BIN)/python -m pip install --quiet -e ".[plot,train,dev]"
+	$(BIN)/python -m pip install --quiet -e ".[plot,train,dev,ray]"
 	touch $(STAMP)
 
 install: $(STAMP)

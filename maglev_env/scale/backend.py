@@ -237,8 +237,10 @@ class Scale:
         what: str,
     ) -> list[Any]:
         """``function(shared, (start, stop))`` over ``range(n)`` cut into chunks, results in order."""
-        bounds = chunk_bounds(n, self.chunk_size or default_chunk)
-        store = None if self.store is None else ChunkStore(self.store, key, len(bounds), description)
+        size = self.chunk_size or default_chunk
+        bounds = chunk_bounds(n, size)
+        key = job_key(key, size)  # (chunks of another size hold other points)
+        store = None if self.store is None else ChunkStore(self.store, key, len(bounds), {**description, "chunk": size})
         return run_chunks(function, shared, bounds, self.backend, store=store, progress=self.progress, description=what)
 
 
