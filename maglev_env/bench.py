@@ -401,3 +401,112 @@ def table(document: dict[str, Any]) -> str:
     for name, value in document["targets"].items():
         lines.append(f"  {name:<40} {'-' if value is None else f'{value:,.4g}'}")
     return "\n".join(lines)
+
+
+SCALE_OVERHEAD_SHARE = 0.05
+"""The chunk size the scale section recommends keeps the per-task overhead below this share of a chunk's work."""
+
+
+def _noop(shared: Any, bounds: tuple[int, int]) -> int:
+    """A task that does nothing (the per-task overhead of a backend)."""
+    return bounds[0]
+
+
+def _best_of(repeats: int, run: Callable[[], Any]) -> float:
+    """The shortest of ``repeats`` wall times of ``run()`` (s): the first also pays for loading and warming up."""
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        run()
+        times.append(time.perf_counter() - start)
+    return min(times)
+
+
+def scale_benchmark(points: int = 100_000, quick: bool = False, address: str | None = None, log: Any = None) -> dict:
+    """Map throughput in this process and on Ray (local, or the cluster at ``address``) at ``points`` operating
+    points of the 3-DOF vehicle, the per-task overhead of Ray (empty tasks) and the chunk size that keeps it
+    under :data:`SCALE_OVERHEAD_SHARE` of a chunk's work; and a closed-loop map's rate (scheduled LQR)."""
+    from maglev_env.diagnostics.sweeps import LOOP_CHUNK, MAP_CHUNK, analyse_grid, closed_loop_map, loop_design
+    from maglev_env.params import Vehicle3DOFParams
+    from maglev_env.scale import Backend, Scale, chunk_bounds, ensure_ray, run_chunks
+
+    log = log or (lambda text: None)
+    points = 2_000 if quick else points
+    side = round(float(np.sqrt(points)))
+    base = Vehicle3DOFParams(zeta=0.01)
+    axes = {"h0": np.linspace(0.006, 0.04, side), "speed": np.linspace(10.0, 60.0, int(np.ceil(points / side)))}
+    n = side * axes["speed"].size
+    analyse_grid(base, {"h0": axes["h0"][:8]})  # (compiled and cached before anything is timed)
+    log(f"scale: local map of {n} points")
+    local_s = _best_of(2, lambda: analyse_grid(base, axes))
+    per_point = local_s / n
+
+    backend = Backend("ray", address)
+    start = time.perf_counter()
+    ray = ensure_ray(address)
+    connect_s = time.perf_counter() - start
+    workers = int(ray.cluster_resources().get("CPU", 1))
+    tasks = 20 if quick else 200
+    warm = {"h0": axes["h0"][: 4 * workers]}
+    analyse_grid(base, warm, scale=Scale(backend, chunk_size=4))  # (workers started, their kernels loaded)
+    start = time.perf_counter()
+    run_chunks(_noop, None, chunk_bounds(tasks, 1), backend)
+    overhead_s = (time.perf_counter() - start) / tasks * workers  # (per task, on one worker's time line)
+    chosen = int(np.ceil(overhead_s / (SCALE_OVERHEAD_SHARE * per_point)))
+    sizes = sorted({max(chosen, 1), MAP_CHUNK, max(n // (2 * workers), 1)} | ({200} if quick else {500, 20_000}))
+    on_ray = {}
+    for size in sizes:
+        log(f"scale: Ray map of {n} points in chunks of {size}")
+        seconds = _best_of(
+            1 if n >= 50_000 else 2, lambda size=size: analyse_grid(base, axes, scale=Scale(backend, size))
+        )
+        on_ray[str(size)] = {"seconds": seconds, "points_per_s": n / seconds, "over_local": local_s / seconds}
+    loop_points = 200 if quick else 4_000
+    loop_axes = {"h0": np.linspace(0.015, 0.035, 20), "speed": np.linspace(10.0, 60.0, loop_points // 20)}
+    design = loop_design("lqr", base)
+    log(f"scale: closed-loop map (scheduled LQR) of {loop_points} points, local and on Ray")
+    loop_local = _best_of(2, lambda: closed_loop_map(base, loop_axes, design))
+    loop_ray = _best_of(2, lambda: closed_loop_map(base, loop_axes, design, scale=Scale(backend)))
+    return {
+        "machine": machine(),
+        "points": n,
+        "ray_workers": workers,
+        "ray_connect_s": connect_s,
+        "local": {"seconds": local_s, "points_per_s": n / local_s},
+        "ray": on_ray,
+        "task_overhead_s": overhead_s,
+        "chunk_for_overhead_share": {"share": SCALE_OVERHEAD_SHARE, "chunk": chosen, "default": MAP_CHUNK},
+        "closed_loop": {
+            "points": loop_points,
+            "local_points_per_s": loop_points / loop_local,
+            "ray_points_per_s": loop_points / loop_ray,
+            "chunk": LOOP_CHUNK,
+        },
+    }
+
+
+def scale_table(document: dict[str, Any]) -> str:
+    """The scale section as text."""
+    n, local = document["points"], document["local"]
+    lines = [
+        f"map of {n} operating points (3-DOF, equilibrium + linearisation + eigenvalues):",
+        f"  local, one batch          {local['seconds']:>8.2f} s   {local['points_per_s']:>10,.0f} points/s",
+    ]
+    for size, row in document["ray"].items():
+        lines.append(
+            f"  Ray, chunks of {int(size):>6}     {row['seconds']:>8.2f} s   {row['points_per_s']:>10,.0f} points/s"
+            f"   {row['over_local']:.2f}x local"
+        )
+    chunk = document["chunk_for_overhead_share"]
+    lines += [
+        f"Ray: {document['ray_workers']} workers, connect {document['ray_connect_s']:.2f} s, "
+        f"per-task overhead {document['task_overhead_s'] * 1e3:.2f} ms",
+        f"chunk keeping the overhead under {chunk['share']:.0%} of a chunk's work: {chunk['chunk']} points "
+        f"(default {chunk['default']})",
+    ]
+    loop = document["closed_loop"]
+    lines.append(
+        f"closed-loop map (scheduled LQR, {loop['points']} points): local {loop['local_points_per_s']:,.0f} points/s, "
+        f"Ray {loop['ray_points_per_s']:,.0f} points/s (chunks of {loop['chunk']})"
+    )
+    return "\n".join(lines)

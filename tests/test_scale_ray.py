@@ -129,3 +129,12 @@ def test_the_same_evaluation_on_both_backends(capsys):
     local = json.loads(capsys.readouterr().out)
     assert main([*argv, "--backend", "ray", "--chunk-size", "2"]) == 0
     assert json.loads(capsys.readouterr().out) == local
+
+
+def test_the_same_robustness_on_both_backends():
+    from maglev_env.scale.robustness import robustness
+
+    randomize = {"h0": (0.020, 0.032)}
+    local = robustness("zero", "Maglev3DOF-v0", randomize, 6, seed=2)
+    on_ray = robustness("zero", "Maglev3DOF-v0", randomize, 6, seed=2, scale=Scale(Backend("ray"), chunk_size=4))
+    assert json.dumps(on_ray, sort_keys=True) == json.dumps(local, sort_keys=True)

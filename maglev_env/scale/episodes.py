@@ -41,12 +41,11 @@ def evaluate_chunked(
     handle = policy if isinstance(policy, PolicyHandle) else resolve_policy(policy, env_id, env_kwargs)
     if scale is None:
         return evaluate(handle, env_id, episodes, seed, progress=progress)
-    portable = dataclasses.replace(handle, model=None)
-    weights = _model_digest(handle)
-    key = job_key("evaluate", portable.name, portable.env_kwargs, portable.design, weights, env_id, episodes, seed)
+    small, weights = portable(handle)
+    key = job_key("evaluate", small.name, small.env_kwargs, small.design, weights, env_id, episodes, seed)
     parts = scale.run(
         _episode_chunk,
-        (portable, env_id, int(seed)),
+        (small, env_id, int(seed)),
         int(episodes),
         default_chunk=EPISODE_CHUNK,
         key=key,
@@ -62,12 +61,21 @@ def _model_digest(handle: PolicyHandle) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest() if path else ""
 
 
-def _episode_chunk(shared: tuple, bounds: tuple[int, int]) -> Evaluation:
-    handle, env_id, seed = shared
-    if handle.name == "ppo":
+def portable(handle: PolicyHandle) -> tuple[PolicyHandle, str]:
+    """A handle that pickles small (a trained model travels as its path) and the digest of its weights."""
+    return dataclasses.replace(handle, model=None), _model_digest(handle)
+
+
+def episodes_of(handle: PolicyHandle, env_id: str, seed: int, bounds: tuple[int, int]) -> Evaluation:
+    """Episodes ``bounds = [a, b)`` of an evaluation from ``seed`` (a :func:`portable` handle's model loaded)."""
+    if handle.name == "ppo" and handle.model is None:
         handle = dataclasses.replace(handle, model=load_ppo(handle.design["path"]))
     start, stop = bounds
     return evaluate(handle, env_id, stop - start, seed + start)
+
+
+def _episode_chunk(shared: tuple, bounds: tuple[int, int]) -> Evaluation:
+    return episodes_of(*shared, bounds)
 
 
 def merge(parts: list[Evaluation], seed: int) -> Evaluation:
