@@ -1,4 +1,5 @@
-"""The ``maglev`` command line: stability, simulate, map, reproduce, train, evaluate, robustness, compare, bench.
+"""The ``maglev`` command line: stability, simulate, map, reproduce, train, tune, evaluate, robustness, compare,
+bench.
 
 Gaps are in millimetres and angles in degrees here (the paper's units); everything is converted to SI at
 this boundary (:mod:`maglev_env.units`). Bad arguments exit with status 2 and a one-line message naming
@@ -788,6 +789,33 @@ def cmd_train(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_tune(args: argparse.Namespace) -> int:
+    from maglev_env.scale import BackendError
+    from maglev_env.scale.backend import ray_module
+    from maglev_env.training.config import TuneConfig, load_config
+
+    config = load_config(args.config, TuneConfig)
+    _writable_folder(Path(args.out), "--out")
+    try:
+        ray_module()
+        from maglev_env.training.tune import tune_ppo
+
+        document = tune_ppo(config, args.out, address=args.address, verbose=0 if args.json else 1)
+    except BackendError as exc:
+        raise CliError("--address" if args.address else "--config", str(exc)) from exc
+    if args.json:
+        _emit(document)
+        return 0
+    best = document["best"]
+    values = ", ".join(f"{k} = {v}" for k, v in best["values"].items())
+    print(
+        f"{config.name}: {len(document['trials'])} trials finished; best {document['metric']} "
+        f"{best[document['metric']]:.4g} after {best['rounds']} rounds ({values})"
+    )
+    print(f"best configuration: {document['best_config']}  (maglev train --config {document['best_config']})")
+    return 0
+
+
 def cmd_evaluate(args: argparse.Namespace) -> int:
     evaluation = _run_episodes(args, args.episodes)
     summary = evaluation.summary()
@@ -1041,6 +1069,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--overwrite", action="store_true", help="start an existing run folder again")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_train)
+
+    p = sub.add_parser("tune", help="Ray Tune over the PPO config (Optuna search, ASHA, seeds per trial)")
+    p.add_argument("--config", type=Path, required=True, help="e.g. configs/tune/maglev5dof-smoke.yaml")
+    p.add_argument("--out", default="runs/tune", help="parent folder of the tune's folder (default runs/tune/)")
+    p.add_argument("--address", default=None, help="Ray cluster address (e.g. auto; default: a local Ray)")
+    p.add_argument("--json", action="store_true", help="print best.json")
+    p.set_defaults(func=cmd_tune)
 
     p = sub.add_parser("evaluate", help="seeded episodes of one policy, with motion and control metrics")
     p.add_argument("--policy", required=True, help=f"{', '.join(BASELINE_NAMES)}, or PATH/model.zip")

@@ -138,3 +138,52 @@ def test_the_same_robustness_on_both_backends():
     local = robustness("zero", "Maglev3DOF-v0", randomize, 6, seed=2)
     on_ray = robustness("zero", "Maglev3DOF-v0", randomize, 6, seed=2, scale=Scale(Backend("ray"), chunk_size=4))
     assert json.dumps(on_ray, sort_keys=True) == json.dumps(local, sort_keys=True)
+
+
+TUNE = {
+    "name": "smoke",
+    "train": {
+        "name": "smoke",
+        "env": {"id": "Maglev3DOF-v0"},
+        "num_envs": 4,
+        "total_timesteps": 256,
+        "checkpoint_every": 128,
+        "ppo": {"n_steps": 32, "batch_size": 64, "n_epochs": 2, "policy": {"net_arch": [8]}},
+        "tensorboard": False,
+    },
+    "search": {"ppo.learning_rate": {"kind": "loguniform", "low": 1e-4, "high": 1e-2}},
+    "trials": 2,
+    "seeds": [0, 1],
+    "rounds": 2,
+    "eval_episodes": 2,
+}
+
+
+def test_a_smoke_tune_resumes_and_its_best_config_trains(tmp_path, capsys):
+    """Two trials of two seeds: run folders per trial and seed, the best trial's values in best.yaml (a config
+    ``maglev train`` takes as it is); run again, the finished tune is restored, nothing trained again."""
+    from maglev_env.training.config import TrainConfig, TuneConfig, load_config
+    from maglev_env.training.tune import tune_ppo
+
+    config = TuneConfig.model_validate(TUNE)
+    document = tune_ppo(config, tmp_path, verbose=0)
+    root = tmp_path / "smoke"
+    assert len(document["trials"]) == 2 and document["errored"] == 0
+    for trial in document["trials"]:
+        for seed in (0, 1):
+            run = Path(trial["runs"]) / f"seed-{seed}"
+            assert (run / "model.zip").is_file() and (run / "meta.json").is_file()
+            assert load_config(run / "config.yaml", TrainConfig, complete=True).seed == seed
+    best = max(document["trials"], key=lambda t: (t["rounds"], t["mean_return"]))
+    assert document["best"]["values"] == best["values"] and document["best"]["rounds"] == 2
+    trained = load_config(root / "best.yaml", TrainConfig, complete=True)
+    assert trained.ppo.learning_rate == best["values"]["ppo.learning_rate"] and trained.name == "smoke-best"
+    models = {p: p.stat().st_mtime_ns for p in root.glob("trials/*/*/model.zip")}
+    again = tune_ppo(config, tmp_path, verbose=0)
+    assert again["best"] == document["best"] and {p: p.stat().st_mtime_ns for p in models} == models
+    argv = ["train", "--config", str(root / "best.yaml"), "--out", str(tmp_path / "runs"), "--no-progress"]
+    assert main([*argv, "--total-timesteps", "128"]) == 0
+    assert (tmp_path / "runs" / "smoke-best" / "model.zip").is_file()
+    changed = TuneConfig.model_validate({**TUNE, "trials": 3})
+    with pytest.raises(ValueError, match="holds a tune of another configuration"):
+        tune_ppo(changed, tmp_path, verbose=0)

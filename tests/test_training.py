@@ -11,7 +11,7 @@ import pytest
 import yaml
 
 from maglev_env.cli import main
-from maglev_env.training.config import CompareConfig, ConfigError, TrainConfig, load_config
+from maglev_env.training.config import CompareConfig, ConfigError, TrainConfig, TuneConfig, load_config
 from maglev_env.training.ppo import latest_checkpoint, train
 
 REPO = Path(__file__).resolve().parent.parent
@@ -34,8 +34,9 @@ def write(path: Path, data: object) -> Path:
 
 @pytest.mark.parametrize("path", sorted((REPO / "configs").glob("*/*.yaml")), ids=lambda p: p.name)
 def test_every_shipped_config_loads_and_its_environments_build(path):
-    model = TrainConfig if path.parent.name == "ppo" else CompareConfig
+    model = {"ppo": TrainConfig, "tune": TuneConfig}.get(path.parent.name, CompareConfig)
     config = load_config(path, model)
+    config = config.train if model is TuneConfig else config
     gym.make(config.env.id, **config.env.kwargs)
     for spec in getattr(config, "scenarios", {}).values():
         gym.make(config.env.id, **{**config.env.kwargs, **spec.kwargs})

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from maglev_env.envs.core import RESERVED_ENV_KEYS
 
@@ -146,6 +146,112 @@ class CompareConfig(_Strict):
         if unknown or not value:
             raise ValueError(f"policies must be a non-empty list from {sorted(allowed)}, got {value}")
         return value
+
+
+class SearchDimension(_Strict):
+    """One searched hyperparameter: ``uniform`` / ``loguniform`` over ``[low, high]``, ``int`` over the
+    integers ``low..high``, or one of ``values`` (``choice``)."""
+
+    kind: Literal["uniform", "loguniform", "int", "choice"]
+    low: float | None = None
+    high: float | None = None
+    values: list[Any] | None = None
+
+    @model_validator(mode="after")
+    def _consistent(self) -> SearchDimension:
+        if self.kind == "choice":
+            if not self.values or self.low is not None or self.high is not None:
+                raise ValueError("a choice gives a non-empty 'values' list (and no low / high)")
+            return self
+        if self.low is None or self.high is None or self.values is not None or not self.low < self.high:
+            raise ValueError(f"a {self.kind} range gives low < high (and no values)")
+        if self.kind == "loguniform" and self.low <= 0:
+            raise ValueError(f"a loguniform range needs low > 0, got {self.low}")
+        if self.kind == "int" and (self.low != int(self.low) or self.high != int(self.high)):
+            raise ValueError(f"an int range has integer bounds, got {self.low}, {self.high}")
+        return self
+
+    def extremes(self) -> list[Any]:
+        """The values a trial can reach at the edges (each must make a valid training config)."""
+        if self.kind == "choice":
+            return list(self.values or [])
+        low, high = float(self.low), float(self.high)  # type: ignore[arg-type]
+        return [int(low), int(high)] if self.kind == "int" else [low, high]
+
+
+class AshaSpec(_Strict):
+    """ASHA early stopping (Ray Tune's ``ASHAScheduler``), in rounds of training."""
+
+    grace_period: int = Field(1, ge=1)
+    """Rounds every trial trains before it can be stopped."""
+    reduction_factor: float = Field(2.0, gt=1)
+    """Only the best 1 / reduction_factor of the trials at a rung go on to the next."""
+
+
+TUNE_METRICS = {"mean_return": "max", "failure_rate": "min"}
+"""What a tune optimises (of the seeded evaluation after each round, averaged over the seeds) and its sense."""
+
+
+class TuneConfig(_Strict):
+    """``maglev tune --config``: a Ray Tune search (Optuna) over the PPO config of ``maglev train``."""
+
+    name: str = Field("tune", pattern=r"^[A-Za-z0-9_.-]+$")
+    """Folder under ``--out``; the best configuration is trained as ``<name>-best``."""
+    train: TrainConfig = Field(default_factory=TrainConfig)
+    """The configuration every trial starts from (every key of ``maglev train --config``)."""
+    search: dict[str, SearchDimension]
+    """Searched keys of ``train``, dotted (``ppo.learning_rate``, ``ppo.policy.net_arch``)."""
+    trials: int = Field(8, ge=1)
+    seeds: list[int] = Field(default_factory=lambda: [0, 1], min_length=1)
+    """Every trial trains one run per seed and is judged by their mean."""
+    rounds: int = Field(3, ge=1)
+    """Training is cut into this many rounds of ``train.total_timesteps / rounds``; after each, the runs are
+    evaluated and the trial reports (ASHA's time unit)."""
+    eval_episodes: int = Field(8, ge=1)
+    eval_seed: int = Field(10_000, ge=0)
+    metric: Literal["mean_return", "failure_rate"] = "mean_return"
+    asha: AshaSpec = Field(default_factory=AshaSpec)
+    max_concurrent: int = Field(2, ge=1)
+    """Trials at once (each takes one CPU)."""
+    search_seed: int = Field(0, ge=0)
+    """Seed of Optuna's sampler."""
+
+    @field_validator("seeds")
+    @classmethod
+    def _distinct(cls, value: list[int]) -> list[int]:
+        if len(set(value)) != len(value) or min(value) < 0:
+            raise ValueError(f"seeds must be distinct non-negative integers, got {value}")
+        return value
+
+    @model_validator(mode="after")
+    def _searchable(self) -> TuneConfig:
+        base = self.train.model_dump()
+        for key, dimension in self.search.items():
+            if key in ("seed", "name"):
+                raise ValueError(f"search: {key!r} is set by the tune itself (seeds, the trial's folder)")
+            for value in dimension.extremes():
+                try:
+                    TrainConfig.model_validate(set_dotted(base, key, value))
+                except (KeyError, TypeError) as exc:
+                    raise ValueError(f"search: {key!r} is not a key of the training config") from exc
+                except ValidationError as exc:
+                    raise ValueError(f"search: {key!r} = {value!r} is not a valid training setting: {exc}") from None
+        return self
+
+
+def set_dotted(document: dict[str, Any], key: str, value: Any) -> dict[str, Any]:
+    """A copy of ``document`` with ``key`` (dotted: ``ppo.policy.net_arch``) set; ``KeyError`` if it is not one."""
+    head, _, rest = key.partition(".")
+    if head not in document:
+        raise KeyError(key)
+    out = dict(document)
+    if rest:
+        if not isinstance(document[head], dict):
+            raise KeyError(key)
+        out[head] = set_dotted(document[head], rest, value)
+    else:
+        out[head] = value
+    return out
 
 
 def _format_errors(error: ValidationError) -> str:
