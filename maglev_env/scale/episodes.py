@@ -79,9 +79,14 @@ def _episode_chunk(shared: tuple, bounds: tuple[int, int]) -> Evaluation:
 
 
 def merge(parts: list[Evaluation], seed: int) -> Evaluation:
-    """The evaluations of consecutive chunks of episodes as one (from ``seed``)."""
+    """The evaluations of consecutive chunks of episodes as one (from ``seed``): every per-episode record (an
+    array or list with one entry per episode) joined, the rest (policy, design, dt) the first chunk's."""
     first = parts[0]
-    arrays = ("returns", "lengths", "displacement", "scaled", "actions")
-    joined: dict[str, Any] = {name: np.concatenate([getattr(p, name) for p in parts]) for name in arrays}
-    joined["failures"] = [f for p in parts for f in p.failures]
+    joined: dict[str, Any] = {}
+    for field in dataclasses.fields(Evaluation):
+        values = [getattr(p, field.name) for p in parts]
+        if all(isinstance(v, np.ndarray) and v.shape[:1] == (p.episodes,) for v, p in zip(values, parts, strict=True)):
+            joined[field.name] = np.concatenate(values)
+        elif all(isinstance(v, list) and len(v) == p.episodes for v, p in zip(values, parts, strict=True)):
+            joined[field.name] = [item for v in values for item in v]
     return dataclasses.replace(first, seed=int(seed), **joined)
