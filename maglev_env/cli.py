@@ -566,7 +566,7 @@ def _add_scale(parser: argparse.ArgumentParser, unit: str) -> None:
     )
 
 
-def parse_design_at(text: str, args: argparse.Namespace) -> dict[str, float]:
+def parse_design_at(text: str) -> dict[str, float]:
     """``"h0=25,speed=36"`` (the command line's units) -> ``{"h0": 0.025, "speed": 36.0}`` (SI)."""
     from maglev_env.analysis.plots import parameter_unit
 
@@ -592,7 +592,7 @@ def _closed_loop_map(args: argparse.Namespace, axes: dict[str, np.ndarray], base
 
     from maglev_env.diagnostics.sweeps import closed_loop_map, loop_design, task_config_of
 
-    design_at = None if args.design_at is None else parse_design_at(args.design_at, args)
+    design_at = None if args.design_at is None else parse_design_at(args.design_at)
     if design_at is not None:
         fields = {f.name for f in dataclasses.fields(base)}
         unknown = sorted(set(design_at) - fields)
@@ -826,16 +826,14 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _run_episodes(args: argparse.Namespace, episodes: int, env_kwargs: dict[str, Any] | None = None) -> Any:
+def _run_episodes(args: argparse.Namespace, episodes: int) -> Any:
     """``args.policy``'s seeded episodes on ``args.env``, in this process or in chunks on ``--backend``."""
     from maglev_env.scale import BackendError
     from maglev_env.scale.episodes import evaluate_chunked
 
     scale = _scale(args)
     try:
-        return evaluate_chunked(
-            args.policy, args.env, episodes, args.seed, env_kwargs, scale=scale, progress=not args.json
-        )
+        return evaluate_chunked(args.policy, args.env, episodes, args.seed, scale=scale, progress=not args.json)
     except BackendError as exc:
         raise CliError("--backend", str(exc)) from exc
 

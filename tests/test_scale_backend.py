@@ -64,3 +64,21 @@ def test_the_ray_backend_without_ray_names_the_extra(monkeypatch, capsys):
     with pytest.raises(SystemExit):
         main(["map", "--sweep", "h0=10:20:10", "--address", "auto"])
     assert "argument --address: an address ('auto') is for the ray backend only" in capsys.readouterr().err
+
+
+def test_the_scale_benchmark_table_reports_every_figure():
+    from maglev_env.bench import scale_table
+
+    document = {
+        "points": 100,
+        "local": {"seconds": 2.0, "points_per_s": 50.0},
+        "ray": {"10": {"seconds": 1.0, "points_per_s": 100.0, "over_local": 2.0}},
+        "ray_workers": 2,
+        "ray_connect_s": 3.0,
+        "task_overhead_s": 0.004,
+        "chunk_for_overhead_share": {"share": 0.05, "chunk": 4, "default": 2000},
+        "closed_loop": {"points": 10, "local_points_per_s": 5.0, "ray_points_per_s": 9.0, "chunk": 250},
+    }
+    text = scale_table(document)
+    for figure in ("2.00 s", "50 points/s", "chunks of     10", "2.00x local", "4.00 ms", "4 points", "Ray 9 points/s"):
+        assert figure in text, figure

@@ -127,8 +127,9 @@ def analyse_grid(
 
 
 MAP_CHUNK = 2000
-"""Operating points per chunk of a map run on a backend (``maglev bench``'s scale section measures the
-per-task overhead this amortises)."""
+"""Operating points per chunk of a map run on a backend: several times the chunk that keeps Ray's per-task
+overhead at a few per cent of a chunk's work (``maglev bench --scale`` measures both), so that the overhead
+stays near one per cent while 10^5 points still make tens of tasks to spread over a cluster."""
 
 
 def _model_key(force_model: str | Path | EDSForceModel | None) -> str:
