@@ -139,6 +139,7 @@ def test_cli_closed_loop_map(capsys, tmp_path):
         (["--policy", "lqr", "--design-at", "h0"], "argument --design-at: expected NAME=VALUE"),
         (["--policy", "lqr", "--design-at", "colour=1"], "argument --design-at: unknown parameters ['colour']"),
         (["--policy", "lqr", "--env", "Maglev5DOF-v0"], "argument --env: env 'Maglev5DOF-v0' is a 5dof vehicle"),
+        (["--policy", "lqr", "--env", "Maglev3DOFRamp-v0"], "argument --env: env 'Maglev3DOFRamp-v0' is a speed ramp"),
         (["--policy", "nope.zip"], "argument --policy: policy 'nope.zip' is neither a baseline"),
         (["--sweep", "speed=30:40:10", "--sweep", "zeta=0:1:1", "--sweep", "g0=12:13:1", "--out", "x.png"], "--out"),
         (["--sweep", "h0=20:30:5"], "argument --sweep: h0 is swept twice"),

@@ -312,7 +312,13 @@ def task_config_of(env_id: str, vehicle: str, kwargs: dict[str, Any] | None = No
     merged.pop("randomize", None)
     merged.pop("preset", None)
     merged["observation_noise"] = 0.0
-    return split_kwargs(vehicle, merged)[1]
+    config = split_kwargs(vehicle, merged)[1]
+    if config.ramp:
+        raise ValueError(
+            f"env {env_id!r} is a speed ramp; every point of a map is at one constant speed: sweep the speed "
+            "(--sweep v=START:STOP:STEP) with a constant-speed id of the same vehicle instead"
+        )
+    return config
 
 
 def design_env(vehicle: str, params: CommonParams, config: Any, force_model: Any) -> Any:
