@@ -36,6 +36,23 @@ def test_local_chunks_with_a_store_resume(tmp_path):
         )
 
 
+def test_a_damaged_stored_chunk_is_computed_again(tmp_path):
+    from maglev_env.scale.backend import ChunkStoreWarning
+
+    scale = Scale(Backend(), chunk_size=2, store=tmp_path / "store")
+    first = scale.run(square_sum, 10, 5, default_chunk=99, key="k", description={}, what="t")
+    store = ChunkStore(tmp_path / "store", job_key("k", 2), 3, {})
+    store.save(0, -1)  # (a stored value, recognisable if it were loaded)
+    data = bytearray(store.path(0).read_bytes())
+    data[-2] ^= 0xFF  # flip a byte: the pickle may still load, its digest does not match
+    store.path(0).write_bytes(bytes(data))
+    store.path(2).write_bytes(store.path(2).read_bytes()[:3])  # truncated
+    with pytest.warns(ChunkStoreWarning, match="damaged"):
+        again = scale.run(square_sum, 10, 5, default_chunk=99, key="k", description={}, what="t")
+    assert again == first
+    assert store.load(0) == first[0]  # (rewritten, and verified)
+
+
 def test_a_store_is_not_made_in_a_folder_holding_other_files(tmp_path):
     (tmp_path / "notes.txt").write_text("mine")
     with pytest.raises(BackendError, match="not empty"):

@@ -18,6 +18,7 @@ import hashlib
 import json
 import pickle
 import sys
+import warnings
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,6 +33,10 @@ MAX_RETRIES = 3
 """Times Ray runs a chunk again after its worker died."""
 RAY_EXTRA = 'pip install -e ".[ray]"'
 """How to install the ``ray`` extra (named in the error when Ray is missing)."""
+
+
+class ChunkStoreWarning(UserWarning):
+    """A stored chunk failed its check and is computed again."""
 
 
 class BackendError(ValueError):
@@ -73,12 +78,15 @@ def job_key(*parts: Any) -> str:
 
 
 MANIFEST = "manifest.json"
+DAMAGED = object()
+"""What :meth:`ChunkStore.load` returns for a chunk that failed its check."""
 
 
 class ChunkStore:
     """A folder of finished chunks of one job: ``manifest.json`` (the job's key and chunk count) and
-    ``chunk-<i>.pkl``, each written to a temporary name and renamed into place. A folder holding another job
-    is refused (its chunks would be wrong results)."""
+        ``chunk-<i>.pkl`` with its SHA-256 in ``chunk-<i>.sha256``, each written to a temporary name and renamed into
+    place; a chunk that fails its check is computed again. A folder holding another job
+        is refused (its chunks would be wrong results)."""
 
     def __init__(self, folder: str | Path, key: str, n_chunks: int, description: dict[str, Any]) -> None:
         self.folder = Path(folder)
@@ -103,16 +111,30 @@ class ChunkStore:
     def path(self, index: int) -> Path:
         return self.folder / f"chunk-{index:06d}.pkl"
 
+    def digest_path(self, index: int) -> Path:
+        return self.folder / f"chunk-{index:06d}.sha256"
+
     def done(self) -> list[int]:
-        """Indices of the chunks already stored."""
-        return [i for i in range(self.n_chunks) if self.path(i).is_file()]
+        """Indices of the chunks already stored (with their digest)."""
+        return [i for i in range(self.n_chunks) if self.path(i).is_file() and self.digest_path(i).is_file()]
 
     def load(self, index: int) -> Any:
-        with self.path(index).open("rb") as handle:
-            return pickle.load(handle)
+        """A stored chunk, verified against its SHA-256; :data:`DAMAGED` (with a :class:`ChunkStoreWarning`)
+        for one that is damaged, which is then computed again."""
+        try:
+            data = self.path(index).read_bytes()
+            expected = self.digest_path(index).read_text().strip()
+            if hashlib.sha256(data).hexdigest() != expected:
+                raise ValueError("its SHA-256 differs from the one written with it")
+            return pickle.loads(data)
+        except (OSError, ValueError, pickle.UnpicklingError, EOFError) as exc:
+            warnings.warn(f"{self.path(index)} is damaged ({exc}); computing it again", ChunkStoreWarning, stacklevel=3)
+            return DAMAGED
 
     def save(self, index: int, result: Any) -> None:
-        write_bytes_atomic(self.path(index), pickle.dumps(result, protocol=pickle.HIGHEST_PROTOCOL))
+        data = pickle.dumps(result, protocol=pickle.HIGHEST_PROTOCOL)
+        write_text_atomic(self.digest_path(index), hashlib.sha256(data).hexdigest() + "\n")
+        write_bytes_atomic(self.path(index), data)
 
 
 def run_chunks(
@@ -134,7 +156,9 @@ def run_chunks(
         if store.n_chunks != len(chunks):
             raise ValueError(f"the store is for {store.n_chunks} chunks, this job has {len(chunks)}")
         for index in store.done():
-            results[index] = store.load(index)
+            result = store.load(index)
+            if result is not DAMAGED:
+                results[index] = result
     todo = [i for i in range(len(chunks)) if i not in results]
     bar = _progress(len(chunks), len(results), description, progress)
     try:
