@@ -210,3 +210,28 @@ def test_compare_writes_report_json_and_plots(smoke_run, tmp_path):
     for name in ("histories_nominal.png", "metrics_noisy.png", "eigenvalues.png"):
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not list(out.glob(".*.tmp"))
+
+
+def test_training_logs_the_environments_metrics(tmp_path, capsys):
+    """The env metrics of a run whose episodes end quickly (a tight envelope): their reward terms add up to the
+    episode returns SB3's monitor records, failures are counted, and TensorBoard holds the tags."""
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    config = {
+        **SMOKE,
+        "name": "metrics",
+        "total_timesteps": 1024,
+        "env": {"id": "Maglev5DOF-v0", "kwargs": {"envelope": 0.11}},
+    }
+    run = train(TrainConfig.model_validate(config), tmp_path, progress=True, command=["test"])
+    session = json.loads((run / "meta.json").read_text())["sessions"][-1]
+    metrics = session["recent_env_metrics"]
+    assert 0.0 < metrics["failure_rate"] <= 1.0
+    terms = sum(metrics[f"reward_{t}"] for t in ("displacement", "velocity", "control", "failure"))
+    assert terms == pytest.approx(session["recent_mean_episode_return"], rel=1e-5)
+    assert metrics["reward_failure"] == pytest.approx(-100.0 * metrics["failure_rate"])
+    assert metrics["cost"] >= 0.0 and 0.0 < metrics["rms_heave"] < 0.11
+    assert "failure rate" in capsys.readouterr().out.splitlines()[-1]
+    (events,) = (run / "tensorboard").rglob("events.out.tfevents.*")
+    tags = EventAccumulator(str(events)).Reload().Tags()["scalars"]
+    assert {"env/failure_rate", "env/reward_displacement", "env/cost", "env/rms_yaw"} <= set(tags)

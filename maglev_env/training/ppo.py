@@ -5,7 +5,8 @@ A run lives in one folder, ``<out>/<name>/``::
     config.yaml        the resolved configuration (every default written out)
     meta.json          seed, package / library versions, git revision, command, timings
     checkpoints/       model_<timesteps>.zip every ``checkpoint_every`` steps, latest.json points at the newest
-    tensorboard/       SB3's TensorBoard logs (rollout/ep_rew_mean, train/*, time/fps)
+    tensorboard/       TensorBoard logs: SB3's (rollout/ep_rew_mean, train/*, time/fps) and the envs' (env/failure_rate,
+                       env/reward_<term>, env/cost, env/rms_<dof> over the last 100 episodes)
     model.zip          the final policy (for ``maglev evaluate --policy``)
 
 Every file is written to a temporary name and renamed into place, so an interrupted run never leaves a
@@ -147,6 +148,64 @@ def _checkpoint_callback(run_dir: Path, every: int) -> Any:
             return True
 
     return AtomicCheckpoint()
+
+
+ENV_METRIC_WINDOW = 100
+"""Episodes the env metrics of :func:`_env_metrics_callback` average over (as SB3's ``rollout/ep_rew_mean``)."""
+
+
+def _env_metrics_callback(dof_names: tuple[str, ...], reward_keys: tuple[str, ...]) -> Any:
+    """Log to TensorBoard, at every rollout's end, what the environments say of their last
+    :data:`ENV_METRIC_WINDOW` finished episodes: ``env/failure_rate``, the episode sum of each reward term
+    (``env/reward_<term>``) and of the constraint cost (``env/cost``), and the RMS of each coordinate's scaled
+    displacement observation (``env/rms_<dof>``, observation units: 1 = its gap closed)."""
+    from collections import deque
+
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    nq = len(dof_names)
+
+    class EnvMetrics(BaseCallback):
+        def _init_callback(self) -> None:
+            n = self.training_env.num_envs
+            self.sums = {key: np.zeros(n) for key in (*reward_keys, "cost")}
+            self.squares, self.steps = np.zeros((n, nq)), np.zeros(n)
+            self.recent: deque[dict[str, float]] = deque(maxlen=ENV_METRIC_WINDOW)
+
+        def _on_step(self) -> bool:
+            infos, dones = self.locals["infos"], self.locals["dones"]
+            observations = np.asarray(self.locals["new_obs"], dtype=float)
+            for i, info in enumerate(infos):
+                for key in self.sums:
+                    self.sums[key][i] += info.get(key, 0.0)
+                seen = info["terminal_observation"] if dones[i] else observations[i]
+                self.squares[i] += np.asarray(seen, dtype=float)[:nq] ** 2
+                self.steps[i] += 1
+                if dones[i]:
+                    episode = {key: float(values[i]) for key, values in self.sums.items()}
+                    episode["failed"] = float(info.get("failure") is not None)
+                    for k, dof in enumerate(dof_names):
+                        episode[f"rms_{dof}"] = float(np.sqrt(self.squares[i, k] / self.steps[i]))
+                    self.recent.append(episode)
+                    for values in self.sums.values():
+                        values[i] = 0.0
+                    self.squares[i], self.steps[i] = 0.0, 0.0
+            return True
+
+        def _on_rollout_end(self) -> None:
+            for key, value in self.summary().items():
+                self.logger.record(f"env/{key}", value)
+
+        def summary(self) -> dict[str, float]:
+            if not self.recent:
+                return {}
+            out = {"failure_rate": float(np.mean([e["failed"] for e in self.recent]))}
+            for key in self.recent[0]:
+                if key != "failed":
+                    out[key.replace("reward/", "reward_")] = float(np.mean([e[key] for e in self.recent]))
+            return out
+
+    return EnvMetrics()
 
 
 def save_checkpoint(model: Any, run_dir: Path) -> Path:
@@ -369,10 +428,14 @@ def train(
     )
     write_text_atomic(meta_path, to_json(meta))
 
+    from maglev_env.baselines.lqr import task_of
+    from maglev_env.envs.maglev import REWARD_KEYS
+
+    metrics = _env_metrics_callback(tuple(task_of(env).vehicle.dof_names), REWARD_KEYS)
     started = time.perf_counter()
     model.learn(
         config.total_timesteps - done,
-        callback=_checkpoint_callback(run_dir, config.checkpoint_every),
+        callback=[_checkpoint_callback(run_dir, config.checkpoint_every), metrics],
         progress_bar=progress,
         reset_num_timesteps=resume is None,
         tb_log_name="ppo",
@@ -388,11 +451,30 @@ def train(
             "timesteps_per_s": (model.num_timesteps - done) / wall if wall > 0 else None,
             "recent_mean_episode_return": float(np.mean([e["r"] for e in episodes])) if episodes else None,
             "recent_mean_episode_length": float(np.mean([e["l"] for e in episodes])) if episodes else None,
+            "recent_env_metrics": metrics.summary(),
         }
     )
+    if progress:
+        print(summary_line(meta["sessions"][-1]))
     write_text_atomic(meta_path, to_json(meta))
     env.close()
     return run_dir
+
+
+def summary_line(session: dict[str, Any]) -> str:
+    """One line for people at the end of a training run: steps, wall time, and the last episodes' return,
+    failure rate and constraint cost."""
+    env = session.get("recent_env_metrics") or {}
+    rate = session.get("timesteps_per_s")
+    parts = [
+        f"trained to {session['to_timesteps']:,} steps in {session['wall_time_s']:.0f} s"
+        + (f" ({rate:,.0f} steps/s)" if rate else "")
+    ]
+    if session.get("recent_mean_episode_return") is not None:
+        parts.append(f"last {ENV_METRIC_WINDOW} episodes: return {session['recent_mean_episode_return']:.3g}")
+    if env:
+        parts.append(f"failure rate {100.0 * env['failure_rate']:.3g} %, cost {env['cost']:.3g} per episode")
+    return "; ".join(parts)
 
 
 def load_run_config(run_dir: str | Path) -> TrainConfig:
