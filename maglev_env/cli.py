@@ -817,8 +817,23 @@ def cmd_tune(args: argparse.Namespace) -> int:
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
+    if args.video is not None:
+        from maglev_env.evaluation.video import check_video_path
+
+        try:
+            check_video_path(args.video)
+        except ValueError as exc:
+            raise CliError("--video", str(exc)) from exc
     evaluation = _run_episodes(args, args.episodes)
     summary = evaluation.summary()
+    if args.video is not None:
+        from maglev_env.evaluation.rollout import resolve_policy
+        from maglev_env.evaluation.video import record_episode
+
+        summary["video"] = record_episode(resolve_policy(args.policy, args.env), args.env, args.video, args.seed)
+        if not args.json:
+            video = summary["video"]
+            print(f"video: {video['video']} ({video['frames']} frames at {video['fps']} frames/s, seed {args.seed})")
     if args.json:
         _emit(summary)
         return 0
@@ -1086,6 +1101,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--episodes", type=_positive_int, default=20, help="number of episodes (default 20)")
     p.add_argument("--seed", type=_non_negative_int, default=0, help="episode i uses seed + i (default 0)")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    p.add_argument("--video", default=None, help="also record the first episode to this .mp4 or .gif")
     _add_scale(p, "episode")
     p.set_defaults(func=cmd_evaluate)
 
