@@ -6,13 +6,13 @@ STAMP := $(VENV)/.installed-stamp
 # torch first, pinned to the CPU wheel on this machine's disk: any other torch request downloads gigabytes.
 TORCH := torch==2.13.0
 
-.PHONY: install demo reproduce test test-fast lint tables calibrate clean
+.PHONY: install demo reproduce test test-fast lint docs tables calibrate clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip "setuptools>=77"
 	$(BIN)/python -m pip install --quiet $(TORCH)
-	$(BIN)/python -m pip install --quiet -e ".[plot,train,dev,ray]"
+	$(BIN)/python -m pip install --quiet -e ".[plot,train,dev,ray,docs]"
 	touch $(STAMP)
 
 install: $(STAMP)
@@ -20,6 +20,9 @@ install: $(STAMP)
 demo: install  ## train a short PPO on Maglev5DOF-v0 and compare it with the passive vehicle and LQR (< 10 min)
 	$(BIN)/maglev train --config configs/ppo/maglev5dof-demo.yaml --out runs --overwrite
 	$(BIN)/maglev compare --config configs/compare/maglev5dof-demo.yaml --ppo-model runs/maglev5dof-demo/model.zip --out results/compare
+
+docs: install  ## build the documentation site into site/ (mkdocs-material; warnings are errors)
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict
 
 reproduce: install  ## regenerate the paper's 3-DOF and 5-DOF results into results/ and print the claims table
 	$(BIN)/maglev reproduce --out results
@@ -42,4 +45,4 @@ calibrate: install  ## re-fit maglev_env/data/presets/cai1995_3dof.json against 
 	$(BIN)/python agents/calibrate_3dof.py
 
 clean:
-	rm -rf $(VENV) results build dist *.egg-info
+	rm -rf $(VENV) results build dist site *.egg-info

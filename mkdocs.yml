@@ -1,0 +1,45 @@
+site_name: maglev_env
+site_description: Gymnasium environments and eigenvalue diagnostics for the dynamic instability of EDS maglev vehicles
+docs_dir: docs
+site_dir: site
+theme:
+  name: material
+  features:
+    - navigation.sections
+    - content.code.copy
+nav:
+  - Home: index.md
+  - Getting started: getting-started.md
+  - Environments: environments.md
+  - Command line: command-line.md
+  - Physics: physics.md
+  - Controllers and comparisons: controllers.md
+  - Scale-out on Ray: scale.md
+  - Benchmarks: benchmarks.md
+  - Examples: examples.md
+  - Layout and tests: layout.md
+  - API reference: api.md
+markdown_extensions:
+  - admonition
+  - tables
+  - toc:
+      permalink: true
+  - pymdownx.highlight
+  - pymdownx.superfences
+plugins:
+  - search
+  - mkdocstrings:
+      handlers:
+        python:
+          paths: [.]
+          options:
+            docstring_style: sphinx
+            show_source: false
+            show_root_heading: true
+            heading_level: 3
+            members_order: source
+            filters: ["!^_"]
+validation:
+  omitted_files: warn
+  absolute_links: warn
+  unrecognized_links: warn

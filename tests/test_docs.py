@@ -1,0 +1,47 @@
+"""The documentation: the site builds with no warning, the README stays short and links to pages that
+exist, and every Python snippet in the README and the docs runs as pasted."""
+
+from __future__ import annotations
+
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PAGES = sorted((ROOT / "docs").glob("*.md"))
+SNIPPET = re.compile(r"```python\n(.*?)```", re.S)
+
+
+def test_the_site_builds_strictly(tmp_path):
+    pytest.importorskip("mkdocs")
+    result = subprocess.run(
+        [sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(tmp_path / "site")],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        env={**os.environ, "NO_MKDOCS_2_WARNING": "1"},
+    )
+    assert result.returncode == 0, result.stderr[-3000:]
+    api = (tmp_path / "site" / "api" / "index.html").read_text()
+    assert "Active suppression of EDS maglev flutter" in api and "SpeedSchedule" in api  # (docstrings rendered)
+
+
+def test_readme_is_short_and_its_links_exist():
+    readme = (ROOT / "README.md").read_text()
+    assert len(readme) <= 12_000
+    links = re.findall(r"\]\(([^)#]+)", readme)
+    assert "docs/environments.md" in links
+    for link in links:
+        assert (ROOT / link).exists(), link
+
+
+@pytest.mark.parametrize("path", [ROOT / "README.md", *PAGES], ids=lambda p: p.name)
+def test_every_python_snippet_runs_as_pasted(path, tmp_path):
+    snippets = SNIPPET.findall(path.read_text())
+    for code in snippets:
+        result = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+        assert result.returncode == 0, f"{path.name}:\n{code}\n{result.stderr[-2000:]}"
