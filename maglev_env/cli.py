@@ -758,7 +758,7 @@ _non_negative_int = _int_at_least(0, "non-negative")
 
 def cmd_train(args: argparse.Namespace) -> int:
     from maglev_env.training.config import TrainConfig, load_config
-    from maglev_env.training.ppo import load_run_config, train
+    from maglev_env.training.ppo import load_run_config, read_meta, summary_line, train
 
     if args.resume is not None:
         if args.config is not None:
@@ -777,6 +777,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         overrides["seed"] = args.seed
     if overrides:
         config = TrainConfig.model_validate({**config.model_dump(), **overrides})
+    sessions_before = len(read_meta(args.resume).get("sessions", [])) if args.resume is not None else 0
     run_dir = train(
         config,
         args.out,
@@ -785,6 +786,9 @@ def cmd_train(args: argparse.Namespace) -> int:
         progress=not args.no_progress,
         command=["maglev", *sys.argv[1:]],
     )
+    sessions = read_meta(run_dir).get("sessions", [])
+    if len(sessions) > sessions_before:  # (a resume with nothing left to train adds no session)
+        print(summary_line(sessions[-1]))
     print(f"run folder: {run_dir}  (model: {run_dir / 'model.zip'})")
     return 0
 

@@ -112,7 +112,7 @@ def test_a_changed_training_key_given_to_train_is_refused(run):
     assert snapshot(run) == before
 
 
-def test_total_timesteps_may_change_in_config_yaml(run):
+def test_total_timesteps_may_change_in_config_yaml(run, capsys):
     """The edited file is honoured as it is (and not rewritten: its comment stays): 256 -> 384 trains one more
     rollout."""
     from stable_baselines3 import PPO
@@ -121,6 +121,7 @@ def test_total_timesteps_may_change_in_config_yaml(run):
     (run / "config.yaml").write_text("# resumed to 384 steps\n" + (run / "config.yaml").read_text())
     edited = (run / "config.yaml").read_bytes()
     assert main(["train", "--resume", str(run), "--no-progress"]) == 0
+    assert "trained to 384 steps in" in capsys.readouterr().out  # (the session's summary line)
     assert PPO.load(run / "model.zip", device="cpu").num_timesteps == 384
     assert (run / "config.yaml").read_bytes() == edited
     session = json.loads((run / "meta.json").read_text())["sessions"][-1]
@@ -187,6 +188,7 @@ def test_nothing_left_to_train_says_so_and_writes_nothing(run, capsys, total):
     assert main(["train", "--resume", str(run), "--no-progress", *(["--total-timesteps", total] if total else [])]) == 0
     out = capsys.readouterr().out
     assert f"its checkpoint holds 256 timesteps of total_timesteps {total or 256}: nothing to train" in out
+    assert "trained to" not in out  # (no summary of an earlier session)
     assert snapshot(run) == before
 
 

@@ -110,11 +110,12 @@ def test_an_interrupted_map_resumes_on_ray(tmp_path, capsys, monkeypatch):
     with pytest.raises(KeyboardInterrupt):
         main([*argv, "--chunks", str(store)])
     monkeypatch.setattr(sweeps, "_map_chunk", real)
-    assert sorted(p.name for p in store.glob("chunk-*")) == ["chunk-000000.pkl", "chunk-000001.pkl"]
+    assert sorted(p.name for p in store.glob("chunk-*.pkl")) == ["chunk-000000.pkl", "chunk-000001.pkl"]
+    assert sorted(p.name for p in store.glob("chunk-*.sha256")) == ["chunk-000000.sha256", "chunk-000001.sha256"]
     stamps = {p: p.stat().st_mtime_ns for p in store.glob("chunk-*")}
     assert main([*argv, "--chunks", str(store), "--backend", "ray"]) == 0
     assert json.loads(capsys.readouterr().out) == expected
-    assert len(list(store.glob("chunk-*"))) == 6  # 22 points in chunks of 4
+    assert len(list(store.glob("chunk-*.pkl"))) == len(list(store.glob("chunk-*.sha256"))) == 6  # 22 points by 4
     assert {p: p.stat().st_mtime_ns for p in stamps} == stamps  # the finished chunks were not computed again
     # Another job in the same folder is refused, not mixed in.
     with pytest.raises(SystemExit) as info:

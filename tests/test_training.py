@@ -12,7 +12,7 @@ import yaml
 
 from maglev_env.cli import main
 from maglev_env.training.config import CompareConfig, ConfigError, TrainConfig, TuneConfig, load_config
-from maglev_env.training.ppo import latest_checkpoint, train
+from maglev_env.training.ppo import latest_checkpoint, summary_line, train
 
 REPO = Path(__file__).resolve().parent.parent
 SMOKE = {
@@ -212,7 +212,7 @@ def test_compare_writes_report_json_and_plots(smoke_run, tmp_path):
     assert not list(out.glob(".*.tmp"))
 
 
-def test_training_logs_the_environments_metrics(tmp_path, capsys):
+def test_training_logs_the_environments_metrics(tmp_path):
     """The env metrics of a run whose episodes end quickly (a tight envelope): their reward terms add up to the
     episode returns SB3's monitor records, failures are counted, and TensorBoard holds the tags."""
     from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
@@ -223,7 +223,7 @@ def test_training_logs_the_environments_metrics(tmp_path, capsys):
         "total_timesteps": 1024,
         "env": {"id": "Maglev5DOF-v0", "kwargs": {"envelope": 0.11}},
     }
-    run = train(TrainConfig.model_validate(config), tmp_path, progress=True, command=["test"])
+    run = train(TrainConfig.model_validate(config), tmp_path, progress=False, command=["test"])
     session = json.loads((run / "meta.json").read_text())["sessions"][-1]
     metrics = session["recent_env_metrics"]
     assert 0.0 < metrics["failure_rate"] <= 1.0
@@ -231,7 +231,8 @@ def test_training_logs_the_environments_metrics(tmp_path, capsys):
     assert terms == pytest.approx(session["recent_mean_episode_return"], rel=1e-5)
     assert metrics["reward_failure"] == pytest.approx(-100.0 * metrics["failure_rate"])
     assert metrics["cost"] >= 0.0 and 0.0 < metrics["rms_heave"] < 0.11
-    assert "failure rate" in capsys.readouterr().out.splitlines()[-1]
+    line = summary_line(session)
+    assert "trained to 1,024 steps" in line and f"failure rate {100 * metrics['failure_rate']:.3g} %" in line
     (events,) = (run / "tensorboard").rglob("events.out.tfevents.*")
     tags = EventAccumulator(str(events)).Reload().Tags()["scalars"]
     assert {"env/failure_rate", "env/reward_displacement", "env/cost", "env/rms_yaw"} <= set(tags)

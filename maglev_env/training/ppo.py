@@ -454,8 +454,6 @@ def train(
             "recent_env_metrics": metrics.summary(),
         }
     )
-    if progress:
-        print(summary_line(meta["sessions"][-1]))
     write_text_atomic(meta_path, to_json(meta))
     env.close()
     return run_dir
