@@ -10,7 +10,14 @@ theme:
 nav:
   - Home: index.md
   - Getting started: getting-started.md
-  - Environments: environments.md
+  - Environments:
+      - Overview: environments.md
+      - Maglev3DOF-v0: envs/Maglev3DOF-v0.md
+      - Maglev3DOFDivergence-v0: envs/Maglev3DOFDivergence-v0.md
+      - Maglev3DOFRamp-v0: envs/Maglev3DOFRamp-v0.md
+      - Maglev5DOF-v0: envs/Maglev5DOF-v0.md
+      - Maglev5DOFRamp-v0: envs/Maglev5DOFRamp-v0.md
+      - Maglev5DOFSlipYaw-v0: envs/Maglev5DOFSlipYaw-v0.md
   - Command line: command-line.md
   - Physics: physics.md
   - Controllers and comparisons: controllers.md

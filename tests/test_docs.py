@@ -45,3 +45,26 @@ def test_every_python_snippet_runs_as_pasted(path, tmp_path):
     for code in snippets:
         result = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=300)
         assert result.returncode == 0, f"{path.name}:\n{code}\n{result.stderr[-2000:]}"
+
+
+def table_rows(text: str, section: str) -> list[str]:
+    """The table lines (header included, separator not) of a page's ``## section``."""
+    body = text.split(f"## {section}")[1].split("\n## ")[0]
+    return [line for line in body.splitlines() if line.startswith("| ")]
+
+
+def test_every_registered_id_has_its_page_in_the_nav():
+    import gymnasium as gym
+    import yaml
+
+    import maglev_env
+
+    nav = (ROOT / "mkdocs.yml").read_text()
+    assert yaml.safe_load(nav)["nav"]  # (the nav parses)
+    for env_id in maglev_env.ENV_IDS:
+        text = (ROOT / "docs" / "envs" / f"{env_id}.md").read_text()
+        assert f"envs/{env_id}.md" in nav and (ROOT / "docs" / "assets" / f"{env_id}.gif").is_file()
+        env = gym.make(env_id)
+        assert len(table_rows(text, "Action space")) == 1 + env.action_space.shape[0]  # header + one row per index
+        assert len(table_rows(text, "Observation space")) == 1 + env.observation_space.shape[0]
+        assert f"truncation after {env.spec.max_episode_steps} steps" in text
