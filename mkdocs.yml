@@ -21,6 +21,7 @@ nav:
   - Command line: command-line.md
   - Physics: physics.md
   - Controllers and comparisons: controllers.md
+  - Baselines and thresholds: baselines.md
   - Scale-out on Ray: scale.md
   - Benchmarks: benchmarks.md
   - Examples: examples.md

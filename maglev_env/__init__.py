@@ -48,5 +48,24 @@ ENV_IDS = {
 ``substeps`` per id: the fewest RK4 steps per agent step whose seeded episodes stay within 1e-4
 observation units of a 100-substep reference (``maglev bench --accuracy``)."""
 
+REWARD_THRESHOLDS = {
+    "Maglev3DOF-v0": -0.31,
+    "Maglev3DOFDivergence-v0": -0.049,
+    "Maglev3DOFRamp-v0": -0.27,
+    "Maglev5DOF-v0": -0.11,
+    "Maglev5DOFRamp-v0": -0.11,
+    "Maglev5DOFSlipYaw-v0": -0.19,
+}
+"""Per id, the mean episode return at which it counts as solved: 1.5 x the better of LQR's mean return and the
+median of three PPO seeds' on seeds 10000-10019, rounded down to two significant figures (docs: Baselines and
+reward thresholds, made by ``docs/scripts/rl_baselines.py``)."""
+
 for _id, _kwargs in ENV_IDS.items():
-    register(id=_id, entry_point=_ENTRY, vector_entry_point=_VECTOR_ENTRY, kwargs=_kwargs, max_episode_steps=500)
+    register(
+        id=_id,
+        entry_point=_ENTRY,
+        vector_entry_point=_VECTOR_ENTRY,
+        kwargs=_kwargs,
+        max_episode_steps=500,
+        reward_threshold=REWARD_THRESHOLDS[_id],
+    )

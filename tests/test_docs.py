@@ -68,3 +68,22 @@ def test_every_registered_id_has_its_page_in_the_nav():
         assert len(table_rows(text, "Action space")) == 1 + env.action_space.shape[0]  # header + one row per index
         assert len(table_rows(text, "Observation space")) == 1 + env.observation_space.shape[0]
         assert f"truncation after {env.spec.max_episode_steps} steps" in text
+
+
+def test_registered_reward_thresholds_follow_the_rule_on_the_measured_baselines():
+    """1.5 x the better of LQR's and the median PPO seed's mean return, rounded down to two significant figures,
+    recomputed here from the measurements in docs/baselines.json."""
+    import json
+    import math
+
+    import gymnasium as gym
+
+    import maglev_env
+
+    document = json.loads((ROOT / "docs" / "baselines.json").read_text())
+    assert sorted(document["ids"]) == sorted(maglev_env.ENV_IDS)
+    for env_id, entry in document["ids"].items():
+        ppo = sorted(r["mean_return"] for r in entry["ppo"])
+        reference = max(entry["lqr_mean_return"], ppo[len(ppo) // 2])
+        scale = 10 ** (1 - math.floor(math.log10(abs(1.5 * reference))))
+        assert gym.spec(env_id).reward_threshold == math.floor(1.5 * reference * scale) / scale, env_id

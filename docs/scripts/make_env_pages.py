@@ -190,8 +190,9 @@ def page(env_id: str) -> str:
         "## Baselines",
         "",
         f"{EPISODES} episodes, seeds {SEED}-{SEED + EPISODES - 1} (made by `docs/scripts/make_env_pages.py`). "
-        "Passive damping changes the plant (its zeta), so its return is not that of a policy on this env. No "
-        "`reward_threshold` is registered yet: it is to be set from trained PPO and SAC baselines.",
+        "Passive damping changes the plant (its zeta), so its return is not that of a policy on this env. "
+        f"`reward_threshold` = **{env.spec.reward_threshold:g}**: 1.5 x the better of LQR's and the median PPO "
+        "seed's mean return ([baselines](../baselines.md), which has PPO's returns per seed).",
         "",
         *baselines(env_id),
         "",
