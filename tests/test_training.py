@@ -236,3 +236,22 @@ def test_training_logs_the_environments_metrics(tmp_path):
     (events,) = (run / "tensorboard").rglob("events.out.tfevents.*")
     tags = EventAccumulator(str(events)).Reload().Tags()["scalars"]
     assert {"env/failure_rate", "env/reward_displacement", "env/cost", "env/rms_yaw"} <= set(tags)
+
+
+def test_rl_zoo_hyperparameters_are_the_demo_configuration_for_every_id():
+    """hyperparams/ppo.yml (for rl_zoo3) holds every registered id, with the demo run's PPO settings."""
+    import maglev_env
+
+    zoo = yaml.safe_load((REPO / "hyperparams" / "ppo.yml").read_text())
+    demo = yaml.safe_load((REPO / "configs" / "ppo" / "maglev5dof-demo.yaml").read_text())
+    assert sorted(zoo) == sorted(maglev_env.ENV_IDS)
+    for entry in zoo.values():
+        assert entry["n_envs"] == demo["num_envs"] and entry["n_timesteps"] == demo["total_timesteps"]
+        for key, value in demo["ppo"].items():
+            if key != "policy":
+                assert entry[key] == value, key
+        policy = demo["ppo"]["policy"]
+        assert policy["activation"] == "tanh"
+        assert entry["policy_kwargs"] == (
+            f"dict(net_arch={policy['net_arch']}, activation_fn=nn.Tanh, log_std_init={policy['log_std_init']})"
+        )

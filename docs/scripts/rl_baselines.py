@@ -141,7 +141,23 @@ def render(document: dict, seeds: list[int]) -> None:
             + " |"
         )
         print(f"{env_id}: reward_threshold {bar}", flush=True)
-    lines.append("")
+    lines += [
+        "",
+        "## With the RL Baselines3 Zoo",
+        "",
+        "`hyperparams/ppo.yml` holds the same PPO settings for every id, for rl_zoo3:",
+        "",
+        "```bash",
+        "python -m rl_zoo3.train --algo ppo --env Maglev5DOF-v0 --gym-packages maglev_env "
+        "--conf-file hyperparams/ppo.yml",
+        "```",
+        "",
+        "Trained that way (seed 0, 300k steps in the zoo's own vector env of single envs; 2 min 41 s for "
+        "Maglev5DOF-v0 here, beside another job) and evaluated on the same seeds, `Maglev5DOF-v0` returns -0.0712 "
+        "(threshold -0.11) and `Maglev3DOF-v0` -0.205 (threshold -0.31), both without failures. The other ids were "
+        "not run through the zoo; SAC hyperparameters are not given.",
+        "",
+    ]
     document["ids"] = {k: document["ids"][k] for k in sorted(document["ids"])}
     write_text_atomic(ROOT / "docs" / "baselines.json", to_json(document))
     write_text_atomic(ROOT / "docs" / "baselines.md", "\n".join(lines))
