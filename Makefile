@@ -17,7 +17,7 @@ $(STAMP): pyproject.toml
 
 install: $(STAMP)
 
-demo: install  ## train a short PPO on Maglev5DOF-v0 and compare it with the passive vehicle and LQR (< 10 min)
+demo: install  ## train a short PPO on Maglev5DOF-v0 and compare it with the passive vehicle and LQR (~3 min)
 	$(BIN)/maglev train --config configs/ppo/maglev5dof-demo.yaml --out runs --overwrite
 	$(BIN)/maglev compare --config configs/compare/maglev5dof-demo.yaml --ppo-model runs/maglev5dof-demo/model.zip --out results/compare
 

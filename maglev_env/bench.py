@@ -33,9 +33,11 @@ MUJOCO_IDS = ("InvertedPendulum-v5", "InvertedDoublePendulum-v5", "Hopper-v5")
 
 def reference_ids() -> tuple[str, ...]:
     """Gymnasium's classic-control peers, and MuJoCo's where ``mujoco`` is installed."""
+    from gymnasium.error import DependencyNotInstalled
+
     try:
-        import gymnasium.envs.mujoco  # noqa: F401  (needs mujoco and imageio: the bench extra)
-    except ImportError:
+        gym.make(MUJOCO_IDS[0]).close()  # (needs mujoco: the bench extra)
+    except (ImportError, DependencyNotInstalled):
         return REFERENCE_IDS
     return (*REFERENCE_IDS, *MUJOCO_IDS)
 

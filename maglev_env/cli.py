@@ -930,7 +930,7 @@ def _ranges_text(document: dict[str, Any]) -> str:
 
 def robustness_text(document: dict[str, Any]) -> str:
     """``maglev robustness``'s summary for people."""
-    from maglev_env.evaluation.compare import format_number, format_percent
+    from maglev_env.evaluation.text import format_number, format_percent
 
     low, high = document["failure_rate_ci"]
     level = f"{document['confidence']:.0%}"
@@ -958,7 +958,7 @@ def robustness_text(document: dict[str, Any]) -> str:
 
 def evaluation_text(summary: dict[str, Any]) -> str:
     """``maglev evaluate``'s summary for people: percentages, ``never settled``, sensible digits."""
-    from maglev_env.evaluation.compare import format_number, format_percent, format_settling
+    from maglev_env.evaluation.text import format_number, format_percent, format_settling
 
     episodes, seed = summary["episodes"], summary["seed"]
     failed = round(summary["failure_rate"] * episodes)
@@ -1151,6 +1151,21 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+OPTIONAL_MODULES = {
+    "matplotlib": "plot",
+    "tqdm": "plot",
+    "PIL": "plot",
+    "imageio": "plot",
+    "yaml": "train",
+    "pydantic": "train",
+    "stable_baselines3": "train",
+    "torch": "train",
+    "ray": "ray",
+    "optuna": "ray",
+}
+"""The optional dependencies, each with the extra that installs it (a command missing one exits 2 naming it)."""
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -1162,6 +1177,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error(message if message.startswith(f"{flag} ") else f"argument {flag}: {message}")
     except ValueError as exc:
         parser.error(str(exc))
+    except ModuleNotFoundError as exc:
+        extra = OPTIONAL_MODULES.get((exc.name or "").split(".")[0])
+        if extra is None:
+            raise
+        parser.error(f'{args.command} needs {exc.name}, which is not installed: pip install -e ".[{extra}]"')
     return 2
 
 

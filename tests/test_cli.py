@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -424,3 +425,28 @@ def test_map_states_a_neutral_sweep_without_rounding_noise():
     assert proc.returncode == 0, proc.stderr
     assert "largest Re(s): 0 (neutral: |Re(s)| <= 1e-06) at g0 = " in proc.stdout
     assert "e-1" not in proc.stdout  # (no +7e-15 1/s)
+
+
+@pytest.mark.parametrize(
+    ("blocked", "argv", "expected"),
+    [
+        ("yaml", ["evaluate", "--policy", "zero", "--episodes", "1"], None),  # (the text report needs no extra)
+        (
+            "matplotlib",
+            ["map", "--sweep", "h0=10:20:5", "--out", "map.png"],
+            'map needs matplotlib, which is not installed: pip install -e ".[plot]"',
+        ),
+        ("yaml", ["train", "--config", "configs/ppo/maglev5dof-demo.yaml"], 'pip install -e ".[train]"'),
+    ],
+)
+def test_a_missing_optional_dependency_names_its_extra(tmp_path, blocked, argv, expected):
+    """A core install: a command that needs an extra exits 2 naming it; one that does not, runs."""
+    code = f"import sys; sys.modules[{blocked!r}] = None\nfrom maglev_env.cli import main\nsys.exit(main({argv!r}))"
+    root = Path(__file__).resolve().parents[1]
+    result = subprocess.run(
+        [sys.executable, "-c", code], cwd=root if blocked == "yaml" else tmp_path, capture_output=True, text=True
+    )
+    if expected is None:
+        assert result.returncode == 0, result.stderr[-2000:]
+    else:
+        assert result.returncode == 2 and expected in result.stderr, result.stderr[-2000:]

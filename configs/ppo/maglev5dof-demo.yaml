@@ -1,5 +1,5 @@
 # The demo run (`make demo`): a short PPO on Maglev5DOF-v0 at the paper's flutter-prone operating point
-# (zeta = 0.01, z0 = y0 = 10 mm; the passive vehicle's abscissa is +1.15 1/s). About 5 minutes on 2 cores.
+# (zeta = 0.01, z0 = y0 = 10 mm; the passive vehicle's abscissa is +1.15 1/s). About a minute of training on 2 cores.
 name: maglev5dof-demo
 env:
   id: Maglev5DOF-v0

@@ -1,4 +1,4 @@
-# A smoke tune (under 3 minutes on 2 cores): 4 trials of a tiny PPO on Maglev5DOF-v0, 2 seeds each, 2 rounds
+# A smoke tune (under 2 minutes on 2 cores): 4 trials of a tiny PPO on Maglev5DOF-v0, 2 seeds each, 2 rounds
 # of 512 timesteps; ASHA stops the trailing half after the first round. `maglev tune --config` this file, then
 # `maglev train --config runs/tune/maglev5dof-smoke/best.yaml`.
 name: maglev5dof-smoke

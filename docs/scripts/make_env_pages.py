@@ -174,7 +174,7 @@ def page(env_id: str) -> str:
         "## Starting state",
         "",
         f"The equilibrium plus Gaussian displacements of standard deviation {config.initial_perturbation:g} "
-        "(scaled units, truncated at two standard deviations), velocities zero; `options={'state': dx}` sets the "
+        "(scaled units, clipped at two standard deviations), velocities zero; `options={'state': dx}` sets the "
         "offset exactly.",
         "",
         "## Episode end",

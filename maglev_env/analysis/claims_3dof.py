@@ -398,7 +398,7 @@ def nonlinear_claims(
     results.append(
         boolean_claim(
             "a2.heave_divergence",
-            "Fig. 4a: heave divergence at h0 = 25 mm, zeta = 0 (see README: not reproduced)",
+            "Fig. 4a: heave divergence at h0 = 25 mm, zeta = 0 (not reproduced: see the docs, Physics, Known gaps)",
             "heave diverges",
             f"heave decouples in the linear model; RK4 heave peak {heave_peak:.3g} mm, envelope {heave_rate:+.2f} 1/s",
             False,

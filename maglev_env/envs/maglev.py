@@ -80,7 +80,7 @@ class MaglevEnv(gym.Env):
 
     ## Starting State
     The equilibrium plus Gaussian displacements of standard deviation ``initial_perturbation`` (scaled
-    units, truncated at two standard deviations) in every degree of freedom, velocities zero;
+    units, clipped at two standard deviations) in every degree of freedom, velocities zero;
     ``options={"state": dx}`` sets the offset from the equilibrium exactly (SI, shape ``(n_state,)``).
 
     ## Episode End

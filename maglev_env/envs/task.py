@@ -62,7 +62,8 @@ class TaskConfig:
     """An episode ends when any scaled displacement exceeds this: 0.5 = half the static gap at a magnet."""
     initial_perturbation: float = 0.05
     """Standard deviation of the random initial displacements, in scaled units (5 % of the static gap);
-    draws are truncated at two standard deviations, which must stay inside ``envelope``."""
+    draws are clipped at two standard deviations (a draw beyond lands on the bound), which must stay inside
+    ``envelope``."""
     observation_noise: float = 0.0
     """Standard deviation of Gaussian sensor noise on the observations (scaled units)."""
     observation_delay: int = 0

@@ -10,7 +10,6 @@ scenario is linearised at its operating point without randomisation and noise.
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 from typing import Any
 
@@ -21,6 +20,7 @@ import maglev_env
 from maglev_env.baselines import POLICIES
 from maglev_env.evaluation.closed_loop import ClosedLoop, closed_loop
 from maglev_env.evaluation.rollout import Evaluation, PolicyHandle, evaluate, resolve_policy
+from maglev_env.evaluation.text import format_number, format_percent, format_settling, gain_margin_text  # noqa: F401
 from maglev_env.forces.base import Array
 from maglev_env.io import git_revision, to_json, write_text_atomic
 from maglev_env.state import display_unit
@@ -127,38 +127,6 @@ def compare(config: CompareConfig, out: str | Path, *, progress: bool = True) ->
     write_text_atomic(out / "report.md", report_markdown(document))
     write_text_atomic(out / "config.yaml", dump_config(config))
     return document
-
-
-def gain_margin_text(low: Any, high: Any) -> str:
-    """``0.1 - 6.02``; ``-`` where the loop has no stable range to scale (the margin is undefined, NaN)."""
-    if any(v is None or (isinstance(v, float) and math.isnan(v)) for v in (low, high)):
-        return "-"
-    return f"{format_number(low)} - {format_number(high)}"
-
-
-def format_number(value: Any, digits: int = 3) -> str:
-    """A number for people: ``digits`` significant digits (``3.07``, not ``3.0650000000000004``); ``-`` for
-    none, ``unbounded`` for an infinite one."""
-    if value is None:
-        return "-"
-    if isinstance(value, bool):
-        return "yes" if value else "no"
-    if isinstance(value, float) and not math.isfinite(value):
-        return "not a number" if math.isnan(value) else ("unbounded" if value > 0 else "-unbounded")
-    return f"{value:.{digits}g}"
-
-
-def format_percent(value: float | None) -> str:
-    """A fraction as a percentage (``1`` -> ``100 %``, ``1/3`` -> ``33.3 %``); ``-`` for none."""
-    return "-" if value is None else f"{100.0 * value:.3g} %"
-
-
-def format_settling(mean_s: float | None, fraction: float, episodes: int) -> str:
-    """The settling time for people: ``never settled`` when no episode does, else the mean and how many did."""
-    settled = round(fraction * episodes)
-    if mean_s is None or settled == 0:
-        return f"never settled (0 of {episodes} episodes)"
-    return f"{format_number(mean_s)} s on average ({settled} of {episodes} episodes settle)"
 
 
 def report_markdown(document: dict[str, Any]) -> str:
