@@ -454,20 +454,7 @@ def cmd_map(args: argparse.Namespace) -> int:
     (name,) = axes
     values = axes[name]
     scale_unit, unit = parameter_unit(name)
-    document = {
-        "model": args.model,
-        "sweep": name,
-        "values": (smap.values / scale_unit).tolist(),
-        "unit": unit or "-",
-        "classification": [str(c) for c in smap.classification],
-        "spectral_abscissa": smap.spectral_abscissa.tolist(),
-        "eigenvalues": smap.to_dict()["eigenvalues"],
-        "preset": model.name,
-        "operating_point": _operating_point(args, name),
-        "version": __version__,
-    }
-    for key, value in smap.to_dict().items():
-        document.setdefault(key, value)
+    document = _map_document(args, axes, smap, model)
     if args.out:
         plot_stability_map(smap, args.out, _title(args, model.name, swept=name))
         document["plot"] = str(args.out)
@@ -613,6 +600,39 @@ def _closed_loop_map(args: argparse.Namespace, axes: dict[str, np.ndarray], base
     return _grid_map_report(args, axes, loop.open_loop, model, loop)
 
 
+def _map_document(
+    args: argparse.Namespace, axes: dict[str, np.ndarray], smap: Any, model: Any, *, with_axes: bool = False
+) -> dict[str, Any]:
+    """``maglev map --json``'s document of an open-loop map over ``axes``: the swept values in the command
+    line's units (one list per point for several axes; ``with_axes``: each axis's own values too), the map's
+    own fields, and what was held."""
+    from maglev_env.analysis.plots import parameter_unit
+
+    names = list(axes)
+    units = [parameter_unit(name) for name in names]
+    points = np.atleast_2d(smap.values.T).T / np.array([scale for scale, _ in units])
+    fields = smap.to_dict()
+    document: dict[str, Any] = {"model": args.model, "sweep": ",".join(names)}
+    if with_axes:
+        document["axes"] = [
+            {"name": n, "unit": unit or "-", "values": (axes[n] / scale).tolist()}
+            for n, (scale, unit) in zip(names, units, strict=True)
+        ]
+    document |= {
+        "values": points.tolist() if len(names) > 1 else points[:, 0].tolist(),
+        "unit": ",".join(unit or "-" for _, unit in units),
+        "classification": fields["classification"],
+        "spectral_abscissa": fields["spectral_abscissa"],
+        "eigenvalues": fields["eigenvalues"],
+        "preset": model.name,
+        "operating_point": _operating_point(args, names),
+        "version": __version__,
+    }
+    for key, value in fields.items():
+        document.setdefault(key, value)
+    return document
+
+
 def _grid_map_report(args: argparse.Namespace, axes: dict[str, np.ndarray], smap: Any, model: Any, loop: Any) -> int:
     """The JSON and text of a map over several swept parameters, or of a closed-loop map (``loop``)."""
     from maglev_env.analysis.plots import parameter_unit, plot_stability_regions
@@ -620,21 +640,7 @@ def _grid_map_report(args: argparse.Namespace, axes: dict[str, np.ndarray], smap
     names = list(axes)
     units = {name: parameter_unit(name) for name in names}
     points = np.atleast_2d(smap.values.T).T / np.array([units[n][0] for n in names])
-    document = {
-        "model": args.model,
-        "sweep": ",".join(names),
-        "axes": [{"name": n, "unit": units[n][1] or "-", "values": (axes[n] / units[n][0]).tolist()} for n in names],
-        "values": points.tolist() if len(names) > 1 else points[:, 0].tolist(),
-        "unit": ",".join(units[n][1] or "-" for n in names),
-        "classification": [str(c) for c in smap.classification],
-        "spectral_abscissa": smap.to_dict()["spectral_abscissa"],
-        "eigenvalues": smap.to_dict()["eigenvalues"],
-        "preset": model.name,
-        "operating_point": _operating_point(args, names),
-        "version": __version__,
-    }
-    for key, value in smap.to_dict().items():
-        document.setdefault(key, value)
+    document = _map_document(args, axes, smap, model, with_axes=True)
     title = _title(args, model.name, swept=names)
     if loop is not None:
         document.update(loop.to_dict())
