@@ -158,3 +158,26 @@ def test_a_clearance_the_equilibrium_gaps_do_not_keep_is_refused(env_id, kwargs)
     env = gym.make(env_id, clearance=0.003, **kwargs).unwrapped  # (below it: accepted, no cost at rest)
     env.reset(seed=0, options={"state": np.zeros(env.vehicle.nx)})
     assert env.step(np.zeros(8, np.float32))[4]["cost"] == 0.0
+
+
+@pytest.mark.parametrize("env_id", ["Maglev3DOF-v0", "Maglev5DOF-v0"])
+def test_the_cost_of_a_failing_step_is_that_of_the_state_it_ends_in(env_id):
+    """Started 1.5 mm above the floor and falling at 1 m/s, the vehicle touches down within the step (contact,
+    mid-step): the cost of that step is the formula on the gaps of the state the episode ends in."""
+    env = gym.make(env_id).unwrapped
+    nq = env.vehicle.nq
+    design = env.vehicle.kernel_vehicle.design_gaps[0]
+    offset = np.zeros(env.vehicle.nx)
+    offset[0] = design[0] - 0.0015
+    env.reset(seed=0, options={"state": offset})
+    h, _, _, _ = env.vehicle.gaps(env.state[np.newaxis])
+    if h.mean() > design[0]:  # (heave is positive up in this vehicle)
+        offset[0] *= -1.0
+    offset[nq] = 1.0 * np.sign(offset[0])
+    env.reset(seed=0, options={"state": offset})
+    _, _, terminated, _, info = env.step(np.zeros(env.action_space.shape, np.float32))
+    assert terminated and info["failure"] == "contact"
+    vertical, lateral = expected_costs(env, 0.75 * design)
+    assert vertical > 1.0  # (the gaps closed far inside the clearance)
+    assert info["cost/vertical"] == pytest.approx(vertical, rel=1e-12)
+    assert info["cost/lateral"] == pytest.approx(lateral, rel=1e-12, abs=1e-15)

@@ -23,7 +23,7 @@ from maglev_env.physics.guideway import (  # noqa: F401 (moved to physics/guidew
     irregularity_amplitudes,
     irregularity_offsets,
 )
-from maglev_env.physics.stepping import StepPhysics, StepScheme, state_gaps_row, step_row, step_work
+from maglev_env.physics.stepping import NON_FINITE, StepPhysics, StepScheme, state_gaps_row, step_row, step_work
 
 ACTION_MODES = ("per_magnet", "generalized")
 RAMP_SHAPES = ("linear", "smooth")
@@ -346,8 +346,10 @@ def task_step_kernel(
         time[n] = steps_done[n] * dt
         step_row(scheme, physics, n, x, force, command, time, failure, done, scratch, work)
         steps_done[n] += done[n]
-        # The constraint cost: how far the gaps of the new state are inside their clearance.
-        state_gaps_row(scheme.kind, x[n], vehicle, n, scratch)
+        # The constraint cost: how far the gaps of the new state are inside their clearance (step_row leaves
+        # them in the scratch, but for a state that stopped being finite: its last finite one is kept).
+        if failure[n] == NON_FINITE:
+            state_gaps_row(scheme.kind, x[n], vehicle, n, scratch)
         gaps = scratch.gaps
         for kind in range(2):
             margin, cost = task.clearance[n, kind], 0.0

@@ -199,7 +199,8 @@ def step_row(
     with the actuators following ``command`` through their lag (the exact lagged force at every stage time,
     :func:`~maglev_env.physics.actuators.lag_stages`) and the guideway profile at every stage time too; a
     row stops at the step whose state is not finite (state kept, code :data:`NON_FINITE`) or closes or
-    leaves a gap (state taken, code 1 or 2)."""
+    leaves a gap (state taken, code 1 or 2). Unless the row stopped as not finite, ``scratch.gaps`` then holds
+    the gaps of the row's final state (its gap events were read off them)."""
     kind, per_magnet, dt, substeps, lag = scheme.kind, scheme.per_magnet, scheme.dt, scheme.substeps, scheme.lag
     vehicle, model, cond, limits = physics.vehicle, physics.model, physics.conditions, physics.limits
     disturbance = physics.disturbance
