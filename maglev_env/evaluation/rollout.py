@@ -173,6 +173,14 @@ class Evaluation:
         }
 
 
+def check_episodes(episodes: Any, seed: Any) -> None:
+    """``ValueError`` unless ``episodes`` is a positive integer and ``seed`` a non-negative one."""
+    if not isinstance(episodes, (int, np.integer)) or episodes < 1:
+        raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
+    if not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+
+
 def evaluate(
     policy: str | PolicyHandle,
     env_id: str,
@@ -184,10 +192,7 @@ def evaluate(
 ) -> Evaluation:
     """Run ``episodes`` seeded episodes of a policy (a name or model path, built at ``env_kwargs``; or a
     :class:`PolicyHandle`, which carries its own env kwargs)."""
-    if not isinstance(episodes, (int, np.integer)) or episodes < 1:
-        raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
-    if not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+    check_episodes(episodes, seed)
     handle = policy if isinstance(policy, PolicyHandle) else resolve_policy(policy, env_id, env_kwargs)
     env = make_vector_env(env_id, episodes, handle.env_kwargs)
     controller = handle.controller(env)

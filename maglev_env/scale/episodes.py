@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from maglev_env.evaluation.rollout import Evaluation, PolicyHandle, evaluate, load_ppo, resolve_policy
+from maglev_env.evaluation.rollout import Evaluation, PolicyHandle, check_episodes, evaluate, load_ppo, resolve_policy
 from maglev_env.scale.backend import Scale, job_key
 
 EPISODE_CHUNK = 64
@@ -34,10 +34,7 @@ def evaluate_chunked(
     """:func:`~maglev_env.evaluation.rollout.evaluate` with the episodes cut into chunks on ``scale``'s backend
     (``None``: one evaluation in this process). The policy is resolved here once (a damper designed, a model
     checked); a trained model is loaded again by each worker from its path."""
-    if not isinstance(episodes, (int, np.integer)) or episodes < 1:
-        raise ValueError(f"episodes must be a positive integer, got {episodes!r}")
-    if not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+    check_episodes(episodes, seed)
     handle = policy if isinstance(policy, PolicyHandle) else resolve_policy(policy, env_id, env_kwargs)
     if scale is None:
         return evaluate(handle, env_id, episodes, seed, progress=progress)
