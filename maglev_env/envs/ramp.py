@@ -50,11 +50,11 @@ class SpeedSchedule:
         self.last = len(self.speeds) - 1
 
     def place(self, task: TaskBatch, rows: Array, index: Array) -> None:
-        """Set ``rows`` of ``task`` to the ramp's agent step ``index`` (clipped to the profile's end): the
-        physics of that step (conditions, dampers) and the equilibrium the state is observed about, which
-        is the one at the step's end (``index + 1``)."""
-        physics = np.minimum(index, self.last)
-        observed = np.minimum(index + 1, self.last)
+        """Set ``rows`` of ``task`` to the ramp's agent step ``index`` (clipped to the profile; -1: before the
+        first step, a reset): the physics of that step (conditions, dampers) and the equilibrium the state is
+        observed about, which is the one at the step's end (``index + 1``)."""
+        physics = np.clip(index, 0, self.last)
+        observed = np.clip(np.asarray(index) + 1, 0, self.last)
         vehicle, conditions, equilibrium = task.kernel_arrays()
         vehicle.damping[rows] = self._damping[physics]
         conditions[rows] = self._conditions[physics]
@@ -62,10 +62,7 @@ class SpeedSchedule:
 
     def start(self, task: TaskBatch, rows: Array) -> None:
         """Set ``rows`` to the profile's start (a reset): physics and equilibrium at ``v(0)``."""
-        vehicle, conditions, equilibrium = task.kernel_arrays()
-        vehicle.damping[rows] = self._damping[0]
-        conditions[rows] = self._conditions[0]
-        equilibrium[rows] = self.table.x_eq[0]
+        self.place(task, rows, np.full(np.size(rows), -1))
 
     def operating_point(self, index: Array) -> dict[str, Array]:
         """What ``info`` reports after agent step ``index`` (at its end, ``index + 1``): ``speed`` (m/s), the
