@@ -252,7 +252,8 @@ def generalized_forces_3dof(x: Array, forces: MagnetForces, vehicle: Vehicle3DOF
 def _rhs_serial(
     x: Array, u: Array, active: Array, offsets: Array, vehicle: tuple, model: tuple, cond: Array, out: Array
 ) -> None:
-    """:func:`rhs_row` over the rows (one input, vehicle or condition row serves every state)."""
+    """:func:`rhs_row` over the rows (one input, vehicle or condition row serves every state). Each vehicle
+    module has this loop over its own ``rhs_row``, so building one vehicle compiles only its equations."""
     scratch = vehicle_scratch(vehicle.magnet_positions.shape[1])
     for n in range(x.shape[0]):
         k = 0 if vehicle.mass.shape[0] == 1 else n
