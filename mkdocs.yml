@@ -42,6 +42,8 @@ plugins:
           paths: [.]
           options:
             docstring_style: sphinx
+            extensions:
+              - docs/scripts/sphinx_roles.py:SphinxRoles
             show_source: false
             show_root_heading: true
             heading_level: 3

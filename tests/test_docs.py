@@ -28,6 +28,10 @@ def test_the_site_builds_strictly(tmp_path):
     assert result.returncode == 0, result.stderr[-3000:]
     api = (tmp_path / "site" / "api" / "index.html").read_text()
     assert "Active suppression of EDS maglev flutter" in api and "SpeedSchedule" in api  # (docstrings rendered)
+    # The docstrings' Sphinx roles are links (or code where the object has no entry), never printed as text.
+    assert not re.search(r":(func|class|meth|data|attr|mod):(`|<code>)", api)
+    link = '<a class="autorefs autorefs-internal" title="maglev_env.envs.maglev.MaglevEnv" '
+    assert link + 'href="#maglev_env.envs.maglev.MaglevEnv"><code>MaglevEnv</code></a>' in api
 
 
 def test_readme_is_short_and_its_links_exist():
