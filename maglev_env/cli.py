@@ -1042,6 +1042,9 @@ def _bench_scale(args: argparse.Namespace) -> int:
     return 0
 
 
+POLICY_HELP = f"{', '.join(BASELINE_NAMES)}, or PATH/model.zip (a trained PPO or SAC model)"
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="maglev", description=__doc__.split("\n\n")[0])
     parser.add_argument("--version", action="version", version=f"maglev_env {__version__}")
@@ -1068,7 +1071,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--policy",
         default=None,
-        help=f"also the closed loop of this controller: {', '.join(BASELINE_NAMES)}, or PATH/model.zip",
+        help=f"also the closed loop of this controller: {', '.join(BASELINE_NAMES)}, or PATH/model.zip (PPO or SAC)",
     )
     p.add_argument(
         "--design-at",
@@ -1106,7 +1109,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_tune)
 
     p = sub.add_parser("evaluate", help="seeded episodes of one policy, with motion and control metrics")
-    p.add_argument("--policy", required=True, help=f"{', '.join(BASELINE_NAMES)}, or PATH/model.zip")
+    p.add_argument("--policy", required=True, help=POLICY_HELP)
     p.add_argument("--env", default="Maglev5DOF-v0", help="registered env id (default Maglev5DOF-v0)")
     p.add_argument("--episodes", type=_positive_int, default=20, help="number of episodes (default 20)")
     p.add_argument("--seed", type=_non_negative_int, default=0, help="episode i uses seed + i (default 0)")
@@ -1116,7 +1119,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_evaluate)
 
     p = sub.add_parser("robustness", help="Monte Carlo over randomised vehicles: failure rate and RMS, with intervals")
-    p.add_argument("--policy", required=True, help=f"{', '.join(BASELINE_NAMES)}, or PATH/model.zip")
+    p.add_argument("--policy", required=True, help=POLICY_HELP)
     p.add_argument("--env", default="Maglev5DOF-v0", help="registered env id (default Maglev5DOF-v0)")
     p.add_argument(
         "--randomize",

@@ -162,3 +162,29 @@ def test_evaluate_lqr_needs_no_training_extra():
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert '"failure_rate": 0.0' in proc.stdout
+
+
+def test_a_saved_model_is_evaluated_with_its_own_algorithm(tmp_path):
+    """A SAC model.zip is loaded as SAC (its deterministic actions drive the episodes, and reports call it
+    ``sac``), a PPO one as PPO; another algorithm's model or a file that is no model is refused by name."""
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3 import PPO, SAC, TD3
+
+    env = gym.make("Maglev5DOF-v0")
+    algorithms = (("sac", SAC, {"buffer_size": 10}), ("ppo", PPO, {}), ("td3", TD3, {"buffer_size": 10}))
+    for name, algorithm, extra in algorithms:
+        model = algorithm("MlpPolicy", env, seed=0, device="cpu", policy_kwargs={"net_arch": [8, 8]}, **extra)
+        model.save(tmp_path / f"{name}.zip")
+    record = evaluate(str(tmp_path / "sac.zip"), "Maglev5DOF-v0", episodes=2, seed=3, env_kwargs=SHORT)
+    assert record.policy == "sac"
+    sac = SAC.load(tmp_path / "sac.zip", device="cpu")
+    for episode in range(2):
+        first, _ = gym.make("Maglev5DOF-v0").reset(seed=3 + episode)
+        expected, _ = sac.predict(first, deterministic=True)
+        np.testing.assert_allclose(record.actions[episode, 0], expected, rtol=1e-6, atol=1e-7)
+    assert evaluate(str(tmp_path / "ppo.zip"), "Maglev5DOF-v0", episodes=1, seed=3, env_kwargs=SHORT).policy == "ppo"
+    with pytest.raises(ValueError, match=r"another algorithm.*PPO or SAC"):
+        resolve_policy(str(tmp_path / "td3.zip"), "Maglev5DOF-v0")
+    (tmp_path / "not-a-model.zip").write_text("weights")
+    with pytest.raises(ValueError, match=r"not a stable-baselines3 model\.zip"):
+        resolve_policy(str(tmp_path / "not-a-model.zip"), "Maglev5DOF-v0")

@@ -226,7 +226,7 @@ class LoopDesign:
     """The controller of a closed-loop map, resolved once (before any chunk runs)."""
 
     policy: str
-    """A baseline name (:data:`~maglev_env.baselines.BASELINES`) or ``ppo``."""
+    """A baseline name (:data:`~maglev_env.baselines.BASELINES`), or ``ppo`` / ``sac`` for a trained model."""
     mode: str
     """One of :data:`LOOP_MODES`."""
     vehicle: str
@@ -352,7 +352,7 @@ def loop_design(
 
     vehicle = vehicle_spec(base).name
     if policy not in BASELINES:
-        return _ppo_design(policy, base, force_model, config, design_at)
+        return _trained_design(policy, base, force_model, config, design_at)
     config = task_config_of(default_env_id(vehicle), vehicle) if config is None else config
     refuse_delay(config)
     baseline = BASELINES[policy]
@@ -380,17 +380,17 @@ def loop_design(
         env.close()
 
 
-def _ppo_design(
+def _trained_design(
     path: str, base: CommonParams, force_model: Any, config: Any, design_at: dict[str, float] | None
 ) -> LoopDesign:
     """A trained policy's design: its Jacobian at the zero observation (the same at every point)."""
     from maglev_env.evaluation.closed_loop import policy_jacobian, refuse_delay
-    from maglev_env.evaluation.rollout import load_ppo
+    from maglev_env.evaluation.rollout import load_model, trained_name
 
     if design_at is not None:
         raise ValueError("a trained policy has no design point (it is the same network at every point)")
     vehicle = vehicle_spec(base).name
-    model = load_ppo(path)
+    model = load_model(path)
     run_config = Path(path).parent / "config.yaml"
     env_id, kwargs = default_env_id(vehicle), {}
     if config is None and run_config.is_file():
@@ -410,7 +410,8 @@ def _ppo_design(
             f"action_mode {config.action_mode!r} has {want[0]} and {want[1]}"
         )
     _, jacobian = policy_jacobian(model, want[0][0])
-    return LoopDesign("ppo", "fixed", vehicle, config, gain=jacobian, details={"path": str(path), "env": env_id})
+    details = {"path": str(path), "env": env_id}
+    return LoopDesign(trained_name(model), "fixed", vehicle, config, gain=jacobian, details=details)
 
 
 def closed_loop_map(

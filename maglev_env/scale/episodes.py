@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from maglev_env.evaluation.rollout import Evaluation, PolicyHandle, check_episodes, evaluate, load_ppo, resolve_policy
+from maglev_env.evaluation.rollout import Evaluation, PolicyHandle, check_episodes, evaluate, load_model, resolve_policy
 from maglev_env.scale.backend import Scale, job_key
 
 EPISODE_CHUNK = 64
@@ -65,8 +65,8 @@ def portable(handle: PolicyHandle) -> tuple[PolicyHandle, str]:
 
 def episodes_of(handle: PolicyHandle, env_id: str, seed: int, bounds: tuple[int, int]) -> Evaluation:
     """Episodes ``bounds = [a, b)`` of an evaluation from ``seed`` (a :func:`portable` handle's model loaded)."""
-    if handle.name == "ppo" and handle.model is None:
-        handle = dataclasses.replace(handle, model=load_ppo(handle.design["path"]))
+    if handle.model is None and "path" in handle.design:
+        handle = dataclasses.replace(handle, model=load_model(handle.design["path"]))
     start, stop = bounds
     return evaluate(handle, env_id, stop - start, seed + start)
 
