@@ -2,6 +2,8 @@ site_name: maglev_env
 site_description: Gymnasium environments and eigenvalue diagnostics for the dynamic instability of EDS maglev vehicles
 docs_dir: docs
 site_dir: site
+exclude_docs: |
+  scripts/
 theme:
   name: material
   features:

@@ -14,6 +14,24 @@ from maglev_env.params import CommonParams, Vehicle3DOFParams, Vehicle5DOFParams
 
 
 @dataclass(frozen=True)
+class Drawing:
+    """What the renderer needs to draw a vehicle: parameter names, read from the episode's parameters."""
+
+    magnet_labels: tuple[str, ...]
+    """One label per magnet, in the order of the force arrays."""
+    depth: str
+    """The height of the c.g. above the magnets' centre line (m)."""
+    height: str
+    """The body's height (m)."""
+    length: str
+    """The body's length, drawn in the side view (m)."""
+    fore_aft_arm: str | None
+    """The magnets' distance fore and aft of the c.g. (m); ``None``: one magnet station at the c.g."""
+    heave_up: bool
+    """Heave positive upward (``False``: aerospace axes, heave down and roll right side down)."""
+
+
+@dataclass(frozen=True)
 class VehicleSpec:
     """One vehicle model."""
 
@@ -33,6 +51,8 @@ class VehicleSpec:
     coordinate_arms: tuple[str | None, ...]
     """Per coordinate, the parameter (a length) that turns it into motion at a magnet; ``None``: 1 (a
     translation)."""
+    drawing: Drawing
+    """How the renderer draws it."""
 
     def build(self, *args: Any, **kwargs: Any) -> Any:
         """The builder, called (imported at first use)."""
@@ -58,6 +78,7 @@ VEHICLES: dict[str, VehicleSpec] = {
         geometry_flags=("h0", "g0"),
         coordinate_gaps=("h0", "g0", "h0"),
         coordinate_arms=(None, None, "magnet_half_span"),
+        drawing=Drawing(("L", "R"), "magnet_depth", "height", "width", None, heave_up=True),
     ),
     "5dof": VehicleSpec(
         name="5dof",
@@ -67,6 +88,7 @@ VEHICLES: dict[str, VehicleSpec] = {
         geometry_flags=("z0", "y0", "zc"),
         coordinate_gaps=("z0", "y0", "z0", "z0", "y0"),
         coordinate_arms=(None, None, "magnet_half_span", "fore_aft_arm", "fore_aft_arm"),
+        drawing=Drawing(("FL", "FR", "RL", "RR"), "zc", "vehicle_height", "vehicle_length", "fore_aft_arm", False),
     ),
 }
 """Vehicle name -> :class:`VehicleSpec`."""

@@ -19,8 +19,8 @@ from PIL import Image
 
 import maglev_env
 from maglev_env.baselines import BASELINES
-from maglev_env.envs.render import MAGNET_LABELS
 from maglev_env.evaluation.rollout import evaluate
+from maglev_env.vehicles import vehicle_spec
 
 ROOT = Path(__file__).resolve().parents[2]
 PAGES, ASSETS = ROOT / "docs" / "envs", ROOT / "docs" / "assets"
@@ -81,7 +81,7 @@ def spaces_tables(env: gym.Env) -> tuple[list[str], list[str]]:
     unwrapped = env.unwrapped
     task, config = unwrapped.task, unwrapped.config
     dofs = tuple(unwrapped.vehicle.dof_names)
-    magnets = MAGNET_LABELS[unwrapped.vehicle_name]
+    magnets = vehicle_spec(unwrapped.vehicle_name).drawing.magnet_labels
     units = {"heave": "m", "slip": "m", "roll": "rad", "pitch": "rad", "yaw": "rad"}
     actions = ["| index | actuator | full scale (action 1.0) |", "|---|---|---|"]
     if config.action_mode == "per_magnet":

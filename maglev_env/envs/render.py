@@ -25,6 +25,7 @@ except ImportError as error:  # pragma: no cover - an install without the plot e
 from maglev_env.envs.core import FAILURES
 from maglev_env.forces.base import Array
 from maglev_env.units import MM
+from maglev_env.vehicles import vehicle_spec
 
 FRAME_SHAPE = (320, 960, 3)
 """Height, width, channels of an ``rgb_array`` frame (uint8)."""
@@ -53,7 +54,6 @@ FAILURE_TEXT = {
     "envelope": "a displacement left the envelope",
 }
 """What each ``info["failure"]`` value means, for the banner (another value of ``FAILURES`` is shown by name)."""
-MAGNET_LABELS = {"3dof": ("L", "R"), "5dof": ("FL", "FR", "RL", "RR")}
 """Magnets in the order of the vehicle's gaps and of the per-magnet actions."""
 
 WHITE, BLACK, GRID = (255, 255, 255), (0, 0, 0), (225, 225, 225)
@@ -105,12 +105,12 @@ class Renderer:
     def __init__(self, mode: str, vehicle: str, params: Any, dof_names: tuple[str, ...]) -> None:
         if mode not in ("rgb_array", "human"):
             raise ValueError(f"render mode {mode!r} is not supported; valid: ['rgb_array', 'human']")
-        if vehicle not in MAGNET_LABELS:
-            raise ValueError(f"unknown vehicle {vehicle!r}; valid: {sorted(MAGNET_LABELS)}")
+        self.drawing = vehicle_spec(vehicle).drawing  # (a ValueError naming the vehicles for an unknown one)
+        self.gap_names = vehicle_spec(vehicle).coordinate_gaps[:2]  # (heave's and slip's: vertical, lateral)
         if not features.check("freetype2"):
             raise RuntimeError("drawing frames needs Pillow with FreeType support (pip install -U pillow)")
         self.mode, self.vehicle, self.params, self.dof_names = mode, vehicle, params, dof_names
-        self.n_magnets = len(MAGNET_LABELS[vehicle])
+        self.n_magnets = len(self.drawing.magnet_labels)
         k = SUPERSAMPLE
         self._fonts = {"title": _font(13 * k), "label": _font(12 * k), "small": _font(11 * k), "banner": _font(15 * k)}
         self._background: tuple[Any, _Layout, Image.Image] | None = None
@@ -131,10 +131,8 @@ class Renderer:
 
     def _geometry(self) -> tuple[float, float, float, float]:
         """(half span of the magnets b, depth of the magnets below the c.g., vertical gap, lateral gap), m."""
-        p = self.params
-        if self.vehicle == "3dof":
-            return p.magnet_half_span, p.magnet_depth, p.h0, p.g0
-        return p.magnet_half_span, p.zc, p.z0, p.y0
+        p, vertical, lateral = self.params, *self.gap_names
+        return p.magnet_half_span, getattr(p, self.drawing.depth), getattr(p, vertical), getattr(p, lateral)
 
     def _layout(self) -> _Layout:
         """The views' scale and placement, and the shapes at rest (front: y right, z up; side: x forward)."""
@@ -142,8 +140,7 @@ class Renderer:
         b, depth, h0, g0 = self._geometry()
         mw, mt, ml = p.magnet_width, p.magnet_thickness, p.magnet_length
         leg, sheet = getattr(p, "leg_length", DRAWN_LEG), p.sheet_thickness
-        height = p.height if self.vehicle == "3dof" else p.vehicle_height
-        length = getattr(p, "vehicle_length", p.width)
+        height, length = getattr(p, self.drawing.height), getattr(p, self.drawing.length)
         floor_z = -depth - mt / 2 - e * h0
         wall_y = b + mw / 2 + e * g0
         # The legs are lengthened by the exaggeration of the gaps: their ends stay where they are beside the magnet.
@@ -164,7 +161,8 @@ class Renderer:
         body = _box(-p.width / 2, p.width / 2, -depth, height - depth)
         magnets = tuple(_box(s * b - mw / 2, s * b + mw / 2, -depth - mt / 2, -depth + mt / 2) for s in (-1.0, 1.0))
         hull = _box(-length / 2, length / 2, -depth, height - depth)
-        stations = (0.0,) if self.vehicle == "3dof" else (p.fore_aft_arm, -p.fore_aft_arm)
+        arm = self.drawing.fore_aft_arm
+        stations = (0.0,) if arm is None else (getattr(p, arm), -getattr(p, arm))
         side_magnets = tuple(_box(x - ml / 2, x + ml / 2, -depth - mt / 2, -depth + mt / 2) for x in stations)
         # One scale for both views: the front view's guideway and the vehicle with room to heave up to the envelope.
         top, bottom = height - depth + e * LOW_GAP * h0, floor_z - sheet
@@ -241,7 +239,7 @@ class Renderer:
         g = self._gauge_geometry()
         top, row = g["gap_top"], g["row"]
         (c0, c1), bar = g["col"], g["width"]
-        labels = MAGNET_LABELS[self.vehicle]
+        labels = self.drawing.magnet_labels
         self._text(draw, (g["label"], top - 22), "gap (mm)", "small", anchor="lm")
         for col, head in zip((c0, c1), ("vertical", "lateral"), strict=True):
             self._text(draw, (col + bar / 2, top - 3), head, "small", anchor="ms")
@@ -334,8 +332,8 @@ class Renderer:
             return
         e, k = EXAGGERATION, SUPERSAMPLE
         heave, slip, roll = q[0], q[1], q[2]
-        # 3-DOF: heave up, roll from +y toward +z; 5-DOF (aerospace axes): heave down, roll right side down.
-        up = 1.0 if self.vehicle == "3dof" else -1.0
+        # Heave up and roll from +y toward +z, or (aerospace axes) heave down and roll right side down.
+        up = 1.0 if self.drawing.heave_up else -1.0
         pitch = q[3] if len(q) > 3 else 0.0  # nose up
         front = ("front", layout.front_origin, up * e * roll, (e * slip, up * e * heave), layout.body, layout.magnets)
         side = ("side", layout.side_origin, e * pitch, (0.0, up * e * heave), layout.hull, layout.side_magnets)
@@ -375,7 +373,7 @@ class Renderer:
         heads = (("lift", c0), ("guidance", c1)) if per_magnet else (("force or moment", (c0 + c1) / 2),)
         for head, col in heads:
             self._text(draw, (col + bar / 2, top - 3), head, "small", anchor="ms")
-        labels = MAGNET_LABELS[self.vehicle] if per_magnet else self.dof_names
+        labels = self.drawing.magnet_labels if per_magnet else self.dof_names
         bars = ((c0, bar), (c1, bar)) if per_magnet else ((c0 + 12, c1 + bar - c0 - 12),)  # (room for "heave")
         for i, label in enumerate(labels):
             y = top + i * row
