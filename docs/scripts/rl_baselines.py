@@ -1,11 +1,16 @@
-"""Train PPO on every registered id (3 seeds), evaluate it beside LQR and write docs/baselines.md + .json.
+"""Train PPO and SAC on every registered id (3 seeds), evaluate them beside the passive vehicle, passive
+damping and LQR, and write docs/baselines.md + .json.
 
-Each run is `maglev train` with the demo's hyperparameters (32 envs, 300k steps, torch on one thread), two
-runs at a time; each trained policy is evaluated on the seeded episodes of the id pages (seeds 10000-10019).
-The `reward_threshold` rule is applied to the results and printed (the ids register it). Run from the
-repository root (about 15 minutes on 2 cores):
+A PPO run is `maglev train` with the demo's hyperparameters (32 envs, 300k steps); a SAC run is the RL
+Baselines3 Zoo with `hyperparams/sac.yml` (`python -m rl_zoo3.train --algo sac ...`, rl_zoo3 installed in
+the interpreter `--zoo-python` names). Torch on one thread, two runs at a time; each trained policy is
+evaluated on the seeded episodes of the id pages (seeds 10000-10019). The `reward_threshold` rule is applied
+to the results and printed (the ids register it). Run from the repository root (PPO about 15 minutes on 2
+cores, SAC about 40):
 
-    python docs/scripts/rl_baselines.py [--seeds 0 1 2] [--timesteps 300000] [--out runs/baselines]
+    python docs/scripts/rl_baselines.py [--algos ppo sac] [--seeds 0 1 2] [--out runs/baselines]
+
+`--algos sac` keeps the PPO results already in docs/baselines.json (and the other way round).
 """
 
 from __future__ import annotations
@@ -27,6 +32,9 @@ from maglev_env.io import to_json, write_text_atomic
 
 ROOT = Path(__file__).resolve().parents[2]
 EPISODES, SEED = 20, 10_000
+REFERENCES = ("zero", "passive-damping", "lqr")
+"""The controllers every id is measured with beside the trained ones (the passive vehicle, the passive damping
+a designer would need instead, LQR)."""
 THRESHOLD_FACTOR = 1.5
 """``reward_threshold`` = 1.5 x the better of LQR's mean return and the median PPO seed's (returns are negative
 costs): a policy solves an id when its regulation cost is at most half again that of the better reference
@@ -53,69 +61,121 @@ def config_for(env_id: str, seed: int, timesteps: int) -> dict:
     }
 
 
-def train(env_id: str, seed: int, timesteps: int, out: Path) -> dict:
+def summary_of(policy: str, env_id: str) -> dict:
+    summary = evaluate(policy, env_id, episodes=EPISODES, seed=SEED).summary()
+    return {key: summary[key] for key in ("mean_return", "failure_rate", "mean_episode_cost")}
+
+
+def train_ppo(env_id: str, seed: int, timesteps: int, out: Path) -> dict:
     path = out / f"{env_id}-seed{seed}.yaml"
     write_text_atomic(path, yaml.safe_dump(config_for(env_id, seed, timesteps), sort_keys=False))
     started = time.perf_counter()
     command = [sys.executable, "-m", "maglev_env.cli", "train", "--config", str(path), "--out", str(out)]
     subprocess.run([*command, "--overwrite", "--no-progress"], check=True, capture_output=True, text=True)
     wall = time.perf_counter() - started
-    model = out / f"{env_id}-seed{seed}" / "model.zip"
-    summary = evaluate(str(model), env_id, episodes=EPISODES, seed=SEED).summary()
-    print(f"{env_id} seed {seed}: {wall:.0f} s, return {summary['mean_return']:.4g}", file=sys.stderr, flush=True)
     return {
         "seed": seed,
         "wall_time_s": wall,
-        "mean_return": summary["mean_return"],
-        "failure_rate": summary["failure_rate"],
-        "mean_episode_cost": summary["mean_episode_cost"],
+        "timesteps": timesteps,
+        **report(out / f"{env_id}-seed{seed}" / "model.zip", env_id, seed, wall),
     }
+
+
+def train_sac(env_id: str, seed: int, zoo_python: str, out: Path) -> dict:
+    """One RL Zoo run of ``hyperparams/sac.yml`` (its own folder, so the zoo's experiment id is 1)."""
+    folder = out / "sac" / f"{env_id}-seed{seed}"
+    command = [
+        zoo_python,
+        "-m",
+        "rl_zoo3.train",
+        "--algo",
+        "sac",
+        "--env",
+        env_id,
+        "--gym-packages",
+        "maglev_env",
+        "--conf-file",
+        str(ROOT / "hyperparams" / "sac.yml"),
+        "--seed",
+        str(seed),
+        "--log-folder",
+        str(folder),
+        "--eval-freq",
+        "-1",
+        "--num-threads",
+        "1",
+        "--device",
+        "cpu",
+        "--vec-env",
+        "dummy",
+    ]
+    started = time.perf_counter()
+    subprocess.run(command, check=True, capture_output=True, text=True, cwd=ROOT)
+    wall = time.perf_counter() - started
+    timesteps = int(float(yaml.safe_load((ROOT / "hyperparams" / "sac.yml").read_text())[env_id]["n_timesteps"]))
+    model = folder / "sac" / f"{env_id}_1" / f"{env_id}.zip"
+    return {"seed": seed, "wall_time_s": wall, "timesteps": timesteps, **report(model, env_id, seed, wall)}
+
+
+def report(model: Path, env_id: str, seed: int, wall: float) -> dict:
+    summary = summary_of(str(model), env_id)
+    print(f"{model}: {wall:.0f} s, return {summary['mean_return']:.4g}", file=sys.stderr, flush=True)
+    return summary
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--algos", nargs="+", choices=("ppo", "sac"), default=["ppo", "sac"])
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    parser.add_argument("--timesteps", type=int, default=300_000)
+    parser.add_argument("--timesteps", type=int, default=300_000, help="PPO's (SAC's are in hyperparams/sac.yml)")
+    parser.add_argument("--zoo-python", default=sys.executable, help="a Python with rl_zoo3 and maglev_env")
     parser.add_argument("--out", type=Path, default=ROOT / "runs" / "baselines")
     parser.add_argument("--render-only", action="store_true", help="rewrite the page from docs/baselines.json")
     args = parser.parse_args()
+    previous = json.loads((ROOT / "docs" / "baselines.json").read_text())
     if args.render_only:
-        document = json.loads((ROOT / "docs" / "baselines.json").read_text())
-        render(document, sorted({r["seed"] for entry in document["ids"].values() for r in entry["ppo"]}))
+        render(previous)
         return
     args.out.mkdir(parents=True, exist_ok=True)
     ids = sorted(maglev_env.ENV_IDS)
-    jobs = [(env_id, seed) for env_id in ids for seed in args.seeds]
+    jobs = [(algo, env_id, seed) for algo in args.algos for env_id in ids for seed in args.seeds]
+
+    def run(job: tuple[str, str, int]) -> dict:
+        algo, env_id, seed = job
+        if algo == "ppo":
+            return train_ppo(env_id, seed, args.timesteps, args.out)
+        return train_sac(env_id, seed, args.zoo_python, args.out)
+
     with ThreadPoolExecutor(max_workers=2) as pool:
-        runs = list(pool.map(lambda job: train(*job, args.timesteps, args.out), jobs))
-    document: dict = {
-        "version": maglev_env.__version__,
-        "episodes": EPISODES,
-        "seed": SEED,
-        "timesteps": args.timesteps,
-        "ids": {},
-    }
+        runs = list(pool.map(run, jobs))
+    document: dict = {"version": maglev_env.__version__, "episodes": EPISODES, "seed": SEED, "ids": {}}
     for env_id in ids:
-        lqr = evaluate("lqr", env_id, episodes=EPISODES, seed=SEED).summary()
-        rows = [r for (job_id, _), r in zip(jobs, runs, strict=True) if job_id == env_id]
-        document["ids"][env_id] = {"lqr_mean_return": lqr["mean_return"], "ppo": rows}
-    render(document, args.seeds)
+        entry = {"reference": {name: summary_of(name, env_id) for name in REFERENCES}}
+        entry["lqr_mean_return"] = entry["reference"]["lqr"]["mean_return"]
+        for algo in ("ppo", "sac"):
+            rows = [r for (a, job_id, _), r in zip(jobs, runs, strict=True) if (a, job_id) == (algo, env_id)]
+            kept = [
+                {"timesteps": previous.get("timesteps"), **r} for r in previous["ids"].get(env_id, {}).get(algo, [])
+            ]
+            entry[algo] = rows if algo in args.algos else kept
+        document["ids"][env_id] = entry
+    render(document)
 
 
-def render(document: dict, seeds: list[int]) -> None:
+def render(document: dict) -> None:
     """Apply the threshold rule and write docs/baselines.md and docs/baselines.json."""
     document["threshold_rule"] = (
         f"{THRESHOLD_FACTOR} x the better of LQR's and the median PPO seed's mean return, two significant figures, "
         "rounded down"
     )
-    timesteps = document["timesteps"]
     lines = [
         "# Baselines and reward thresholds",
         "",
-        f"PPO (stable-baselines3, the demo's hyperparameters: 32 envs, {timesteps:,} steps, seeds "
-        f"{', '.join(map(str, seeds))}) against LQR on every id; each policy evaluated on {EPISODES} seeded "
-        f"episodes (seeds {SEED}-{SEED + EPISODES - 1}). Made by `docs/scripts/rl_baselines.py` on a 2-core "
-        "machine (two runs at a time; wall times are per run).",
+        f"Every id with the passive vehicle (`zero`), the passive damping a designer would need instead "
+        f"(`passive-damping`), LQR, and PPO and SAC (stable-baselines3) trained with 3 seeds each; every policy "
+        f"evaluated on {EPISODES} seeded episodes (seeds {SEED}-{SEED + EPISODES - 1}), deterministic actions. "
+        "Made by `docs/scripts/rl_baselines.py` on a 2-core machine: each run on one core (torch on one thread), "
+        "two runs at a time; wall times are per run, training only.",
         "",
         f"**`reward_threshold`** (registered with each id) = {THRESHOLD_FACTOR} x the better of LQR's mean return "
         "and the median PPO seed's (returns are negative regulation costs, so a policy reaching it costs at most half "
@@ -123,45 +183,67 @@ def render(document: dict, seeds: list[int]) -> None:
         "designed with the env's own reward weights but leaves the actuator lag out, which on the 3-DOF ids costs it "
         "dearly; PPO learns with the lag in.",
         "",
-        "| id | LQR return | reward_threshold | PPO return per seed | PPO failures per seed | PPO seeds solving | "
-        "PPO wall time (s) |",
-        "|---|---|---|---|---|---|---|",
+        "## Reference controllers",
+        "",
+        "| id | passive: return (failures) | passive damping | LQR | reward_threshold |",
+        "|---|---|---|---|---|",
     ]
     for env_id, entry in document["ids"].items():
         rows, lqr_return = entry["ppo"], entry["lqr_mean_return"]
         bar = threshold(max(lqr_return, float(np.median([r["mean_return"] for r in rows]))))
         entry["reward_threshold"] = bar
-        lines.append(
-            f"| `{env_id}` | {lqr_return:.4g} | {bar:.2g} | "
-            + ", ".join(f"{r['mean_return']:.4g}" for r in rows)
-            + " | "
-            + ", ".join(f"{100 * r['failure_rate']:.3g} %" for r in rows)
-            + f" | {sum(r['mean_return'] >= bar for r in rows)} of {len(rows)} | "
-            + ", ".join(f"{r['wall_time_s']:.0f}" for r in rows)
-            + " |"
-        )
+        cells = [
+            f"{ref['mean_return']:.4g} ({100 * ref['failure_rate']:.3g} %)"
+            for ref in (entry["reference"][name] for name in REFERENCES)
+        ]
+        lines.append(f"| `{env_id}` | {' | '.join(cells)} | {bar:.2g} |")
         print(f"{env_id}: reward_threshold {bar}", flush=True)
     lines += [
         "",
-        "## With the RL Baselines3 Zoo",
+        "## Trained policies",
         "",
-        "`hyperparams/ppo.yml` holds the same PPO settings for every id, for rl_zoo3:",
-        "",
-        "```bash",
-        "python -m rl_zoo3.train --algo ppo --env Maglev5DOF-v0 --gym-packages maglev_env "
-        "--conf-file hyperparams/ppo.yml",
-        "```",
-        "",
-        "Trained that way (seed 0, 300k steps in the zoo's own vector env of single envs; 2 min 41 s for "
-        "Maglev5DOF-v0 here, beside another job) and evaluated on the same seeds, `Maglev5DOF-v0` returns -0.0712 "
-        "(threshold -0.11) and `Maglev3DOF-v0` -0.205 (threshold -0.31), both without failures. The other ids were "
-        "not run through the zoo; SAC hyperparameters are not given.",
-        "",
+        "| id | algorithm | steps | return per seed | failures per seed | seeds solving | wall time per seed (s) |",
+        "|---|---|---|---|---|---|---|",
     ]
+    for env_id, entry in document["ids"].items():
+        for algo in ("ppo", "sac"):
+            rows = entry.get(algo) or []
+            if not rows:
+                continue
+            bar = entry["reward_threshold"]
+            lines.append(
+                f"| `{env_id}` | {algo.upper()} | {rows[0]['timesteps']:,} | "
+                + ", ".join(f"{r['mean_return']:.4g}" for r in rows)
+                + " | "
+                + ", ".join(f"{100 * r['failure_rate']:.3g} %" for r in rows)
+                + f" | {sum(r['mean_return'] >= bar for r in rows)} of {len(rows)} | "
+                + ", ".join(f"{r['wall_time_s']:.0f}" for r in rows)
+                + " |"
+            )
+    lines += [*NOTES, ""]
     document["ids"] = {k: document["ids"][k] for k in sorted(document["ids"])}
     write_text_atomic(ROOT / "docs" / "baselines.json", to_json(document))
     write_text_atomic(ROOT / "docs" / "baselines.md", "\n".join(lines))
     print(json.dumps({k: v["reward_threshold"] for k, v in document["ids"].items()}))
+
+
+NOTES = [
+    "",
+    "## With the RL Baselines3 Zoo",
+    "",
+    "`hyperparams/ppo.yml` holds the PPO settings above (those of `maglev train`'s demo configuration) and "
+    "`hyperparams/sac.yml` the SAC ones, one entry per id, for rl_zoo3:",
+    "",
+    "```bash",
+    "python -m rl_zoo3.train --algo ppo --env Maglev5DOF-v0 --gym-packages maglev_env --conf-file hyperparams/ppo.yml",
+    "python -m rl_zoo3.train --algo sac --env Maglev5DOF-v0 --gym-packages maglev_env --conf-file hyperparams/sac.yml",
+    "```",
+    "",
+    "The SAC rows above are exactly such runs. PPO trained through the zoo (seed 0, 300k steps in the zoo's own "
+    "vector env of single envs; 2 min 41 s for Maglev5DOF-v0 here, beside another job) and evaluated on the same "
+    "seeds returns -0.0712 on `Maglev5DOF-v0` (threshold -0.11) and -0.205 on `Maglev3DOF-v0` (threshold -0.31), "
+    "both without failures; the PPO rows above come from `maglev train` on the native vector env.",
+]
 
 
 if __name__ == "__main__":
