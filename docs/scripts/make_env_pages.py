@@ -198,7 +198,7 @@ def page(env_id: str) -> str:
         "",
         "## Version history",
         "",
-        "* v0: initial release.",
+        "* v0: initial release (maglev_env 0.1.0).",
         "",
     ]
     env.close()
