@@ -229,6 +229,19 @@ def render(document: dict) -> None:
 
 NOTES = [
     "",
+    "## What SAC does here",
+    "",
+    "With `hyperparams/sac.yml` SAC solves no id, and on 5 of the 18 runs it fails more than a third of the "
+    "episodes. Its policies that survive hold large, nearly constant actuator commands and sit at an offset: "
+    "on `Maglev5DOF-v0` (seed 0) no failure, but 13.6 s of control energy per 5 s episode against PPO's 0.025, "
+    "and 2.3 deg of RMS yaw against 0.08 (the episodes never settle). The regulation terms of the reward are of "
+    "order 1e-4 a step while a failure costs 100: most likely a critic fitted to that spread does not resolve the "
+    "difference between a good action and a merely safe one. In trials on `Maglev5DOF-v0` the automatic entropy "
+    "coefficient left every run failing all episodes (three runs, 10k to 200k steps), and so did scaling the "
+    "reward up 100-fold (two runs, 200k steps). These settings are a "
+    "starting point for SAC on these envs, not a tuned baseline; PPO is the learned reference the thresholds "
+    "use.",
+    "",
     "## With the RL Baselines3 Zoo",
     "",
     "`hyperparams/ppo.yml` holds the PPO settings above (those of `maglev train`'s demo configuration) and "
