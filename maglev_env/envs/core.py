@@ -331,9 +331,9 @@ class TaskBatch:
 
         The call is bound to these very arrays (:func:`~maglev_env._jit.bound_call`): keep passing the same
         ``buffers``, ``active`` and ``phases`` objects, updated in place, for the fast path."""
-        key = (buffers, active, phases)
         cached = self._bound_step
-        if cached is None or any(a is not b for a, b in zip(cached[0], key, strict=True)):
+        if cached is None or cached[0][0] is not buffers or cached[0][1] is not active or cached[0][2] is not phases:
+            key = (buffers, active, phases)
             blocks = [(0, self.n)]
             if self.n >= PARALLEL_ROWS:
                 workers = min(threads(), self.n)

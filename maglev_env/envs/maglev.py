@@ -110,7 +110,7 @@ class MaglevEnv(gym.Env):
     drawn at another speed or sheet keeps it, and its equilibrium moves.
 
     ## Version History
-    * v0: initial release.
+    * v0: initial release (maglev_env 0.1.0).
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array", "human"], "render_fps": 100}
@@ -129,6 +129,7 @@ class MaglevEnv(gym.Env):
         )
         nq = self.vehicle.nq
         self.action_space = spaces.Box(-1.0, 1.0, (self.task.nu,), np.float32)
+        self._action_shape = self.action_space.shape
         self.observation_space = spaces.Box(-OBSERVATION_BOUND, OBSERVATION_BOUND, (2 * nq,), np.float32)
         self.render_mode = render_mode
         self._buffers = self.episodes.buffers
@@ -137,6 +138,7 @@ class MaglevEnv(gym.Env):
         self._was_reset = False
         self._failure: str | None = None  # (the last step's info["failure"], for the renderer's banner)
         self._trace: list[tuple[float, np.ndarray, np.ndarray]] = []
+        self._physics_dt = self.config.physics_dt
         self._refresh_operating_point()
 
     def _refresh_operating_point(self) -> None:
@@ -187,8 +189,8 @@ class MaglevEnv(gym.Env):
     ) -> dict[str, Any]:
         """``terms``: the reward's terms in :data:`~maglev_env.envs.task.REWARD_TERMS` order; ``costs``: the
         constraint cost's (:data:`~maglev_env.envs.task.COST_TERMS`)."""
-        time = int(self._buffers.steps_done[0]) * self.config.physics_dt
-        info: dict[str, Any] = {"time": time, "failure": failure, **self.open_loop}
+        info: dict[str, Any] = {"time": int(self._buffers.steps_done[0]) * self._physics_dt, "failure": failure}
+        info.update(self.open_loop)
         if terms is not None:
             info.update(zip(REWARD_KEYS, terms, strict=True))
         if costs is not None:
@@ -260,11 +262,12 @@ class MaglevEnv(gym.Env):
         if not self._was_reset:  # (before a reset no parameters are drawn and no guideway profile is seeded)
             raise ResetNeeded("Cannot call step() before reset(): call reset(seed=...) first")
         array = np.asarray(action)
-        if array.shape != self.action_space.shape or array.dtype.kind not in "fiu":
-            validated_action(array, self.action_space.shape)  # (raises the ValueError that says what is wrong)
+        if array.shape != self._action_shape or array.dtype.kind not in "fiu":
+            validated_action(array, self._action_shape)  # (raises the ValueError that says what is wrong)
         if self.episodes.step(array[np.newaxis], self._rngs) >= 0:
-            validated_action(array, self.action_space.shape)  # (a NaN: nothing was stepped)
-        self._record()
+            validated_action(array, self._action_shape)  # (a NaN: nothing was stepped)
+        if self.render_mode is not None:
+            self._record()
         buffers = self._buffers
         terms = buffers.terms[:, 0].tolist()
         code = int(buffers.failure[0])
