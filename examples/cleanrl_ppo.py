@@ -5,8 +5,8 @@ per-minibatch advantage normalisation, a diagonal Gaussian policy with a state-i
 ``gymnasium.make_vec(id, num_envs=N)``, which steps all N vehicles in one compiled call. At the end the
 deterministic policy is evaluated on seeded episodes beside the passive vehicle.
 
-    python examples/cleanrl_ppo.py                       # a short run (200k steps, under a minute here)
-    python examples/cleanrl_ppo.py --total-timesteps 1000000 --num-envs 64
+    python examples/cleanrl_ppo.py                       # 300k steps: under a minute here, reaches the threshold
+    python examples/cleanrl_ppo.py --env Maglev3DOF-v0 --total-timesteps 1000000
 """
 
 from __future__ import annotations
@@ -76,7 +76,7 @@ def evaluate(agent: Agent | None, env_id: str, episodes: int, seed: int) -> tupl
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--env", default="Maglev5DOF-v0")
-    parser.add_argument("--total-timesteps", type=int, default=200_000)
+    parser.add_argument("--total-timesteps", type=int, default=300_000)
     parser.add_argument("--num-envs", type=int, default=64)
     parser.add_argument("--num-steps", type=int, default=32, help="steps per env per rollout")
     parser.add_argument("--epochs", type=int, default=10)
@@ -172,6 +172,9 @@ def main() -> None:
     print(f"trained {iterations * n * steps} steps in {wall:.1f} s")
     print(f"PPO     on {args.eval_episodes} seeded episodes: failure rate {failure:.0%}, mean return {mean_return:.3f}")
     print(f"passive on the same episodes:   failure rate {passive_failure:.0%}, mean return {passive_return:.3f}")
+    threshold = gym.spec(args.env).reward_threshold
+    verdict = "reached" if mean_return >= threshold else "not reached"
+    print(f"reward_threshold of {args.env}: {threshold} ({verdict})")
 
 
 if __name__ == "__main__":

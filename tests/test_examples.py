@@ -15,7 +15,11 @@ EXPECTED = {
     "closed_loop_eigenvalues.py": ["closed loop largest Re(s) -", "stable: True"],
     "domain_randomisation.py": ["zero: failure rate 100%", "lqr: failure rate 0%"],
     "custom_force_table.py": ["force model tabulated:", "h0 =  40.0 mm: divergence"],
-    "cleanrl_ppo.py": ["trained 16384 steps", "passive on the same episodes:   failure rate 100%"],
+    "cleanrl_ppo.py": [
+        "trained 16384 steps",
+        "passive on the same episodes:   failure rate 100%",
+        "reward_threshold of Maglev5DOF-v0: -0.11 (not reached)",
+    ],
 }
 ARGUMENTS = {"cleanrl_ppo.py": ["--total-timesteps", "16384", "--num-envs", "16", "--eval-episodes", "4"]}
 """Shorter than the examples' defaults where those take more than seconds."""
