@@ -1,16 +1,17 @@
 """Train PPO and SAC on every registered id (3 seeds), evaluate them beside the passive vehicle, passive
 damping and LQR, and write docs/baselines.md + .json.
 
-A PPO run is `maglev train` with the demo's hyperparameters (32 envs, 300k steps); a SAC run is the RL
-Baselines3 Zoo with `hyperparams/sac.yml` (`python -m rl_zoo3.train --algo sac ...`, rl_zoo3 installed in
-the interpreter `--zoo-python` names). Torch on one thread, two runs at a time; each trained policy is
-evaluated on the seeded episodes of the id pages (seeds 10000-10019). The `reward_threshold` rule is applied
-to the results and printed (the ids register it). Run from the repository root (PPO about 15 minutes on 2
-cores, SAC about 40):
+A PPO run is `maglev train` with the demo's hyperparameters (32 envs) for the id's `n_timesteps` in
+`hyperparams/ppo.yml` (300k; 1M for Maglev5DOFSlipYaw-v0); a SAC run is the RL Baselines3 Zoo with
+`hyperparams/sac.yml` (`python -m rl_zoo3.train --algo sac ...`, rl_zoo3 installed in the interpreter
+`--zoo-python` names). Torch on one thread, two runs at a time; each trained policy is evaluated on the
+seeded episodes of the id pages (seeds 10000-10019). The `reward_threshold` rule is applied to the results
+and printed (the ids register it). Run from the repository root (PPO about 20 minutes on 2 cores, SAC about
+40):
 
-    python docs/scripts/rl_baselines.py [--algos ppo sac] [--seeds 0 1 2] [--out runs/baselines]
+    python docs/scripts/rl_baselines.py [--algos ppo sac] [--ids ID ...] [--seeds 0 1 2] [--out runs/baselines]
 
-`--algos sac` keeps the PPO results already in docs/baselines.json (and the other way round).
+What is not run is kept from docs/baselines.json: `--algos sac` keeps the PPO results, `--ids X` the other ids'.
 """
 
 from __future__ import annotations
@@ -66,7 +67,13 @@ def summary_of(policy: str, env_id: str) -> dict:
     return {key: summary[key] for key in ("mean_return", "failure_rate", "mean_episode_cost")}
 
 
-def train_ppo(env_id: str, seed: int, timesteps: int, out: Path) -> dict:
+def zoo_timesteps(algo: str, env_id: str) -> int:
+    """An id's training length in ``hyperparams/<algo>.yml`` (one source for this script and the zoo)."""
+    return int(float(yaml.safe_load((ROOT / "hyperparams" / f"{algo}.yml").read_text())[env_id]["n_timesteps"]))
+
+
+def train_ppo(env_id: str, seed: int, out: Path) -> dict:
+    timesteps = zoo_timesteps("ppo", env_id)
     path = out / f"{env_id}-seed{seed}.yaml"
     write_text_atomic(path, yaml.safe_dump(config_for(env_id, seed, timesteps), sort_keys=False))
     started = time.perf_counter()
@@ -112,7 +119,7 @@ def train_sac(env_id: str, seed: int, zoo_python: str, out: Path) -> dict:
     started = time.perf_counter()
     subprocess.run(command, check=True, capture_output=True, text=True, cwd=ROOT)
     wall = time.perf_counter() - started
-    timesteps = int(float(yaml.safe_load((ROOT / "hyperparams" / "sac.yml").read_text())[env_id]["n_timesteps"]))
+    timesteps = zoo_timesteps("sac", env_id)
     model = folder / "sac" / f"{env_id}_1" / f"{env_id}.zip"
     return {"seed": seed, "wall_time_s": wall, "timesteps": timesteps, **report(model, env_id, seed, wall)}
 
@@ -127,7 +134,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--algos", nargs="+", choices=("ppo", "sac"), default=["ppo", "sac"])
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
-    parser.add_argument("--timesteps", type=int, default=300_000, help="PPO's (SAC's are in hyperparams/sac.yml)")
+    parser.add_argument("--ids", nargs="+", choices=sorted(maglev_env.ENV_IDS), default=sorted(maglev_env.ENV_IDS))
     parser.add_argument("--zoo-python", default=sys.executable, help="a Python with rl_zoo3 and maglev_env")
     parser.add_argument("--out", type=Path, default=ROOT / "runs" / "baselines")
     parser.add_argument("--render-only", action="store_true", help="rewrite the page from docs/baselines.json")
@@ -137,18 +144,19 @@ def main() -> None:
         render(previous)
         return
     args.out.mkdir(parents=True, exist_ok=True)
-    ids = sorted(maglev_env.ENV_IDS)
+    ids = sorted(args.ids)
     jobs = [(algo, env_id, seed) for algo in args.algos for env_id in ids for seed in args.seeds]
 
     def run(job: tuple[str, str, int]) -> dict:
         algo, env_id, seed = job
         if algo == "ppo":
-            return train_ppo(env_id, seed, args.timesteps, args.out)
+            return train_ppo(env_id, seed, args.out)
         return train_sac(env_id, seed, args.zoo_python, args.out)
 
     with ThreadPoolExecutor(max_workers=2) as pool:
         runs = list(pool.map(run, jobs))
     document: dict = {"version": maglev_env.__version__, "episodes": EPISODES, "seed": SEED, "ids": {}}
+    document["ids"].update({k: v for k, v in previous["ids"].items() if k not in ids})  # (ids not run: kept)
     for env_id in ids:
         entry = {"reference": {name: summary_of(name, env_id) for name in REFERENCES}}
         entry["lqr_mean_return"] = entry["reference"]["lqr"]["mean_return"]
