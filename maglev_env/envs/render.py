@@ -54,7 +54,6 @@ FAILURE_TEXT = {
     "envelope": "a displacement left the envelope",
 }
 """What each ``info["failure"]`` value means, for the banner (another value of ``FAILURES`` is shown by name)."""
-"""Magnets in the order of the vehicle's gaps and of the per-magnet actions."""
 
 WHITE, BLACK, GRID = (255, 255, 255), (0, 0, 0), (225, 225, 225)
 GUIDEWAY, BODY, BODY_EDGE, MAGNET = (150, 150, 150), (178, 207, 231), (31, 119, 180), (214, 39, 40)
