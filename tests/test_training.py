@@ -239,14 +239,22 @@ def test_training_logs_the_environments_metrics(tmp_path):
 
 
 def test_rl_zoo_hyperparameters_are_the_demo_configuration_for_every_id():
-    """hyperparams/ppo.yml (for rl_zoo3) holds every registered id, with the demo run's PPO settings."""
+    """hyperparams/ppo.yml (for rl_zoo3) holds every registered id, with the demo run's PPO settings, for as
+    many steps as the baselines page measured PPO with (the demo's, or longer where an id needs it); every
+    id's SAC entry in hyperparams/sac.yml likewise trains as long as its measured SAC runs."""
+    import json
+
     import maglev_env
 
     zoo = yaml.safe_load((REPO / "hyperparams" / "ppo.yml").read_text())
     demo = yaml.safe_load((REPO / "configs" / "ppo" / "maglev5dof-demo.yaml").read_text())
-    assert sorted(zoo) == sorted(maglev_env.ENV_IDS)
-    for entry in zoo.values():
-        assert entry["n_envs"] == demo["num_envs"] and entry["n_timesteps"] == demo["total_timesteps"]
+    measured = json.loads((REPO / "docs" / "baselines.json").read_text())["ids"]
+    sac = yaml.safe_load((REPO / "hyperparams" / "sac.yml").read_text())
+    assert sorted(zoo) == sorted(sac) == sorted(maglev_env.ENV_IDS)
+    for env_id, entry in zoo.items():
+        assert entry["n_envs"] == demo["num_envs"] and entry["n_timesteps"] >= demo["total_timesteps"]
+        assert {run["timesteps"] for run in measured[env_id]["ppo"]} == {entry["n_timesteps"]}, env_id
+        assert {run["timesteps"] for run in measured[env_id]["sac"]} == {sac[env_id]["n_timesteps"]}, env_id
         for key, value in demo["ppo"].items():
             if key != "policy":
                 assert entry[key] == value, key
