@@ -119,6 +119,15 @@ def row_kernel(function: Callable[..., Any]) -> Callable[..., Any]:
     return _compile(function, _nrt=False) if HAS_NRT_OPTION else _compile(function)
 
 
+def inlined_row_kernel(function: Callable[..., Any]) -> Callable[..., Any]:
+    """:func:`row_kernel` whose body numba inlines into every compiled caller (``inline="always"``, at numba's
+    IR level), for the small functions each RK4 stage calls several times (the force chain, the stage
+    dispatch): there, passing their arguments costs as much as their arithmetic. Each caller compiles them
+    again, so this trades first-compile time for step time (the benchmarks page gives both)."""
+    options = {"inline": "always"}
+    return _compile(function, _nrt=False, **options) if HAS_NRT_OPTION else _compile(function, **options)
+
+
 def _has_nrt_option() -> bool:
     """Whether this numba's CPU target takes the private ``_nrt`` option (numba only rejects an unknown
     option at the first compile, too late to fall back, so it is looked up here)."""

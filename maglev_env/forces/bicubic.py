@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
-from maglev_env._jit import kernel, row_kernel
+from maglev_env._jit import inlined_row_kernel, kernel
 from maglev_env.forces.base import Array
 
 if TYPE_CHECKING:  # (scipy.interpolate costs ~0.5 s to import: only the fit needs it)
@@ -29,7 +29,7 @@ SAMPLES = np.linspace(0.0, 1.0, DEGREE + 1)
 """Where each cell's polynomial is sampled (cell coordinates) to find its coefficients."""
 
 
-@row_kernel
+@inlined_row_kernel
 def locate(breaks: Array, inv_width: Array, uniform: float, x: float) -> tuple[int, float, float]:
     """Cell ``i`` holding ``x`` (clamped to the table), ``x``'s coordinate ``t`` in it (0 to 1) and the cell's
     ``1 / width``; ``uniform`` is ``1 / spacing`` of an evenly spaced table (0: search). NaN gives ``t`` NaN."""
@@ -51,7 +51,7 @@ def locate(breaks: Array, inv_width: Array, uniform: float, x: float) -> tuple[i
     return i, (x - breaks[i]) * inv_width[i], inv_width[i]
 
 
-@row_kernel
+@inlined_row_kernel
 def cell_values(
     coefficients: Array, i: int, j: int, k: int, t: float, u: float, scale_h: float, scale_g: float, second: bool
 ) -> tuple[float, float, float, float, float, float]:

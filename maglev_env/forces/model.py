@@ -31,7 +31,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from maglev_env._jit import kernel, row_kernel
+from maglev_env._jit import inlined_row_kernel, kernel
 from maglev_env.forces.base import Array, ForceConditions, MagnetForces
 from maglev_env.forces.bicubic import SplineData, cell_values, locate
 from maglev_env.forces.static_map import SplineForceMap
@@ -118,7 +118,7 @@ SPEED, FACTOR, DRAG_RATIO, H_REF, G_REF, CIRCULATION, LIFT_LAG, GUIDANCE_LAG = r
 """Columns of the stacked conditions ``(R, 8)``: the fields of :class:`ForceConditions`, in order."""
 
 
-@row_kernel
+@inlined_row_kernel
 def quasi_static_point(
     breaks_h: Array,
     inv_h: Array,
@@ -182,7 +182,7 @@ def quasi_static_point(
     return lift, guidance, l_h, l_g, g_h, g_g, table_drag
 
 
-@row_kernel
+@inlined_row_kernel
 def magnet_forces_point(
     breaks_h: Array,
     inv_h: Array,

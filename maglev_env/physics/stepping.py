@@ -19,7 +19,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from maglev_env._jit import kernel, on_all_cores, row_kernel
+from maglev_env._jit import inlined_row_kernel, kernel, on_all_cores, row_kernel
 from maglev_env.forces.base import Array
 from maglev_env.physics import vehicle_3dof, vehicle_5dof
 from maglev_env.physics.actuators import lag_coefficients, lag_stages
@@ -38,7 +38,7 @@ NON_FINITE = 3
 """Failure code of a row whose state stopped being finite (``maglev_env.envs.core.FAILURES``)."""
 
 
-@row_kernel
+@inlined_row_kernel
 def rhs_row(
     kind: int,
     x: Array,
@@ -76,7 +76,7 @@ def event_row(kind: int, x: Array, vehicle: tuple, k: int, limits: Array, scratc
     return gap_event(gaps[0], gaps[1], limits)
 
 
-@row_kernel
+@inlined_row_kernel
 def rk4_from_slope(
     kind: int,
     x: Array,

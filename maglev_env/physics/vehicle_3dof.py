@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from maglev_env._jit import kernel, row_kernel
+from maglev_env._jit import inlined_row_kernel, kernel, row_kernel
 from maglev_env.forces.base import Array, ForceConditions, MagnetForces
 from maglev_env.forces.model import EDSForceModel
 from maglev_env.forces.registry import resolve_force_model
@@ -176,7 +176,7 @@ def state_gaps_row(x: Array, vehicle: tuple, k: int, scratch: tuple) -> tuple[fl
     return gaps_row(x, vehicle.design_gaps[k, 0], vehicle.design_gaps[k, 1], a, b, scratch.gaps)
 
 
-@row_kernel
+@inlined_row_kernel
 def rhs_row(
     x: Array,
     u: Array,

@@ -46,7 +46,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from maglev_env._jit import kernel, row_kernel
+from maglev_env._jit import inlined_row_kernel, kernel, row_kernel
 from maglev_env.forces.base import Array, ForceConditions, ForceModel, MagnetForces
 from maglev_env.forces.registry import resolve_force_model
 from maglev_env.params import Vehicle5DOFParams
@@ -271,7 +271,7 @@ def state_gaps_row(x: Array, vehicle: tuple, k: int, scratch: tuple) -> tuple[fl
     return trig
 
 
-@row_kernel
+@inlined_row_kernel
 def rhs_row(
     x: Array,
     u: Array,
