@@ -834,13 +834,15 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
             check_video_path(args.video)
         except ValueError as exc:
             raise CliError("--video", str(exc)) from exc
-    evaluation = _run_episodes(args, args.episodes)
+    from maglev_env.evaluation.rollout import resolve_policy
+
+    handle = resolve_policy(args.policy, args.env)  # (once: the episodes and the video share the design or model)
+    evaluation = _run_episodes(args, handle)
     summary = evaluation.summary()
     if args.video is not None:
-        from maglev_env.evaluation.rollout import resolve_policy
         from maglev_env.evaluation.video import record_episode
 
-        summary["video"] = record_episode(resolve_policy(args.policy, args.env), args.env, args.video, args.seed)
+        summary["video"] = record_episode(handle, args.env, args.video, args.seed)
         if not args.json:
             video = summary["video"]
             print(f"video: {video['video']} ({video['frames']} frames at {video['fps']} frames/s, seed {args.seed})")
@@ -851,14 +853,15 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _run_episodes(args: argparse.Namespace, episodes: int) -> Any:
-    """``args.policy``'s seeded episodes on ``args.env``, in this process or in chunks on ``--backend``."""
+def _run_episodes(args: argparse.Namespace, handle: Any) -> Any:
+    """The policy's (a resolved handle) seeded episodes on ``args.env``, in this process or in chunks on
+    ``--backend``."""
     from maglev_env.scale import BackendError
     from maglev_env.scale.episodes import evaluate_chunked
 
     scale = _scale(args)
     try:
-        return evaluate_chunked(args.policy, args.env, episodes, args.seed, scale=scale, progress=not args.json)
+        return evaluate_chunked(handle, args.env, args.episodes, args.seed, scale=scale, progress=not args.json)
     except BackendError as exc:
         raise CliError("--backend", str(exc)) from exc
 

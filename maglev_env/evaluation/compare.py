@@ -20,7 +20,7 @@ import maglev_env
 from maglev_env.baselines import POLICIES
 from maglev_env.evaluation.closed_loop import ClosedLoop, closed_loop
 from maglev_env.evaluation.rollout import Evaluation, PolicyHandle, evaluate, resolve_policy
-from maglev_env.evaluation.text import format_number, format_percent, format_settling, gain_margin_text  # noqa: F401
+from maglev_env.evaluation.text import format_number, format_percent, gain_margin_text
 from maglev_env.forces.base import Array
 from maglev_env.io import git_revision, to_json, write_text_atomic
 from maglev_env.state import display_unit

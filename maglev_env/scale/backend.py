@@ -84,9 +84,9 @@ DAMAGED = object()
 
 class ChunkStore:
     """A folder of finished chunks of one job: ``manifest.json`` (the job's key and chunk count) and
-        ``chunk-<i>.pkl`` with its SHA-256 in ``chunk-<i>.sha256``, each written to a temporary name and renamed into
-    place; a chunk that fails its check is computed again. A folder holding another job
-        is refused (its chunks would be wrong results)."""
+    ``chunk-<i>.pkl`` with its SHA-256 in ``chunk-<i>.sha256``, each written to a temporary name and renamed
+    into place; a chunk that fails its check is computed again. A folder holding another job is refused (its
+    chunks would be wrong results)."""
 
     def __init__(self, folder: str | Path, key: str, n_chunks: int, description: dict[str, Any]) -> None:
         self.folder = Path(folder)

@@ -36,6 +36,7 @@ import numpy as np
 from pydantic import ValidationError
 
 import maglev_env
+from maglev_env.evaluation.text import format_percent
 from maglev_env.io import git_revision, to_json, write_text_atomic
 from maglev_env.training.config import ConfigError, TrainConfig, dump_config, load_config
 
@@ -471,7 +472,7 @@ def summary_line(session: dict[str, Any]) -> str:
     if session.get("recent_mean_episode_return") is not None:
         parts.append(f"last {ENV_METRIC_WINDOW} episodes: return {session['recent_mean_episode_return']:.3g}")
     if env:
-        parts.append(f"failure rate {100.0 * env['failure_rate']:.3g} %, cost {env['cost']:.3g} per episode")
+        parts.append(f"failure rate {format_percent(env['failure_rate'])}, cost {env['cost']:.3g} per episode")
     return "; ".join(parts)
 
 
