@@ -121,9 +121,10 @@ def row_kernel(function: Callable[..., Any]) -> Callable[..., Any]:
 
 def inlined_row_kernel(function: Callable[..., Any]) -> Callable[..., Any]:
     """:func:`row_kernel` whose body numba inlines into every compiled caller (``inline="always"``, at numba's
-    IR level), for the small functions each RK4 stage calls several times (the force chain, the stage
-    dispatch): there, passing their arguments costs as much as their arithmetic. Each caller compiles them
-    again, so this trades first-compile time for step time (the benchmarks page gives both)."""
+    IR level), for the small functions every RK4 stage calls (the force chain, a vehicle's ``rhs_row``):
+    there, passing their arguments costs as much as their arithmetic. Each call site compiles them again
+    (so callers call them from one site, in a loop), trading first-compile time for step time (the
+    benchmarks page gives both)."""
     options = {"inline": "always"}
     return _compile(function, _nrt=False, **options) if HAS_NRT_OPTION else _compile(function, **options)
 

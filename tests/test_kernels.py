@@ -3,6 +3,10 @@ equilibrium against scipy's root finder."""
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+
 import numba
 import numpy as np
 import pytest
@@ -189,3 +193,59 @@ def test_kernel_caches_are_keyed_by_all_of_the_package_sources(tmp_path, monkeyp
     before = _jit._package_stamp()
     (tmp_path / "kernels.py").write_text("x = 2\n")
     assert _jit._package_stamp() != before
+
+
+def test_the_agent_step_picks_the_equations_of_motion_by_the_vehicle_type():
+    """The step's ``rhs_row`` compiles to the vehicle module's own (by the type of the kernel data); a
+    vehicle layout of no registered vehicle is refused when the kernel compiles, not run as either."""
+    from maglev_env.physics import stepping, vehicle_3dof, vehicle_5dof
+    from maglev_env.physics.common import KernelVehicle, vehicle_scratch
+
+    @numba.njit
+    def gaps_of(x, vehicle):
+        scratch = vehicle_scratch(vehicle.magnet_positions.shape[1])
+        stepping.state_gaps_row(x, vehicle, 0, scratch)
+        return scratch.gaps.copy()
+
+    for batch, module in ((five_dof_batch(), vehicle_5dof), (three_dof_batch(), vehicle_3dof)):
+        data = batch.kernel_vehicle
+        assert type(data) is batch.kernel_class and isinstance(data, KernelVehicle)
+        x = RNG.normal(0.0, 1e-3, (batch.n_batch, batch.nx))
+        h, g, h_rate, g_rate = (module.gaps_5dof if module is vehicle_5dof else module.gaps_3dof)(x, batch)
+        np.testing.assert_array_equal(gaps_of(x[0], data), np.stack([h[0], g[0], h_rate[0], g_rate[0]]))
+    with pytest.raises(TypeError, match="no compiled equations of motion"):
+        gaps_of(x[0], KernelVehicle(*data.rows(0, 1)))
+
+
+ONE_VEHICLE_COMPILES = """
+import sys, numba.core.event as event
+compiled = set()
+class Listener(event.Listener):
+    def on_start(self, e):
+        compiled.add(getattr(e.data["dispatcher"].py_func, "__module__", ""))
+    def on_end(self, e):
+        pass
+event.register("numba:compile", Listener())
+import gymnasium as gym, maglev_env
+env = gym.make(sys.argv[1])
+env.reset(seed=0)
+env.step(env.action_space.sample())
+print(" ".join(sorted(m for m in compiled if m.startswith("maglev_env"))))
+"""
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("env_id", "own", "other"), [("Maglev5DOF-v0", "5dof", "3dof"), ("Maglev3DOF-v0", "3dof", "5dof")]
+)
+def test_making_one_vehicle_compiles_none_of_the_other_vehicles_code(tmp_path, env_id, own, other):
+    """Cold caches: making and stepping one vehicle's env compiles its own module's functions and none of the
+    other vehicle's (the step is specialised to the vehicle type when it compiles)."""
+    environ = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path), "MAGLEV_ENV_CACHE_DIR": str(tmp_path)}
+    run = subprocess.run(
+        [sys.executable, "-c", ONE_VEHICLE_COMPILES, env_id], env=environ, capture_output=True, text=True, timeout=900
+    )
+    assert run.returncode == 0, run.stderr[-2000:]
+    modules = run.stdout.split()
+    assert f"maglev_env.physics.vehicle_{own}" in modules and "maglev_env.envs.task" in modules
+    assert f"maglev_env.physics.vehicle_{other}" not in modules

@@ -218,9 +218,8 @@ class TaskBatch:
         """The compiled task step's constants, rebuilt whenever rows change: the task's own copies of the
         vehicle's kernel arrays and of the equilibria (which a speed ramp updates per row: :meth:`kernel_arrays`)
         and the task arrays."""
-        self._kernel_vehicle = KernelVehicle(
-            *(np.array(a, dtype=float, order="C") for a in self.vehicle.kernel_vehicle)
-        )
+        data = self.vehicle.kernel_vehicle
+        self._kernel_vehicle = type(data)(*(np.array(a, dtype=float, order="C") for a in data))
         self._kernel_conditions = np.array(self.vehicle.kernel_conditions, dtype=float, order="C")
         self._task_arrays = self.task_arrays()
         self._bound_step: tuple | None = None
@@ -357,7 +356,6 @@ class TaskBatch:
         config, vehicle = self.config, self.vehicle
         disturbed = config.irregularity > 0.0
         scheme = StepScheme(
-            vehicle.kernel_kind,
             vehicle.nq,
             config.action_mode == "per_magnet",
             config.physics_dt,
@@ -372,7 +370,7 @@ class TaskBatch:
             self.magnet_side,
         )
         physics = StepPhysics(
-            KernelVehicle(*(v[a:b] for v in self._kernel_vehicle)),
+            self._kernel_vehicle.rows(a, b),
             vehicle.kernel_model(),
             self._kernel_conditions[a:b],
             vehicle.gap_limits,

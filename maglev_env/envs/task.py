@@ -349,7 +349,7 @@ def task_step_kernel(
         # The constraint cost: how far the gaps of the new state are inside their clearance (step_row leaves
         # them in the scratch, but for a state that stopped being finite: its last finite one is kept).
         if failure[n] == NON_FINITE:
-            state_gaps_row(scheme.kind, x[n], vehicle, n, scratch)
+            state_gaps_row(x[n], vehicle, n, scratch)
         gaps = scratch.gaps
         for kind in range(2):
             margin, cost = task.clearance[n, kind], 0.0

@@ -31,7 +31,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from maglev_env._jit import inlined_row_kernel, kernel
+from maglev_env._jit import inlined_row_kernel, kernel, row_kernel
 from maglev_env.forces.base import Array, ForceConditions, MagnetForces
 from maglev_env.forces.bicubic import SplineData, cell_values, locate
 from maglev_env.forces.static_map import SplineForceMap
@@ -147,14 +147,28 @@ def quasi_static_point(
     edge = switches[EDGE] != 0
     i, t, scale_h = locate(breaks_h, inv_h, uniform_h, h)
     j, u, scale_g = locate(breaks_g, inv_g, uniform_g, g)
-    lift, l_h, l_g, _, _, _ = cell_values(coefficients, i, j, 0, t, u, scale_h, scale_g, False)
-    guidance, g_h, g_g, _, _, _ = cell_values(coefficients, i, j, 1, t, u, scale_h, scale_g, False)
+    # The splines in one loop: lift (0), guidance (1), the lift potential (2, for the edge term, with second
+    # derivatives where asked) and the drag (3, the table's); one call site, as each compiles inlined.
+    table_drag_on = switches[TABLE_DRAG] != 0
+    lift = l_h = l_g = guidance = g_h = g_g = table_drag = 0.0
+    pot = pot_h = pot_g = pot_hh = pot_hg = pot_gg = 0.0
+    for spline in range(4 if table_drag_on else 3 if edge else 2):
+        if spline == 2 and not edge:
+            continue
+        v, v_h, v_g, v_hh, v_hg, v_gg = cell_values(
+            coefficients, i, j, spline, t, u, scale_h, scale_g, derivatives and spline == 2
+        )
+        if spline == 0:
+            lift, l_h, l_g = v, v_h, v_g
+        elif spline == 1:
+            guidance, g_h, g_g = v, v_h, v_g
+        elif spline == 2:
+            pot, pot_h, pot_g, pot_hh, pot_hg, pot_gg = v, v_h, v_g, v_hh, v_hg, v_gg
+        else:
+            table_drag = v
     if not derivatives:
         l_h = l_g = g_h = g_g = 0.0
     if edge:
-        pot, pot_h, pot_g, pot_hh, pot_hg, pot_gg = cell_values(
-            coefficients, i, j, 2, t, u, scale_h, scale_g, derivatives
-        )
         length = constants[EDGE_LENGTH]
         s = 1.0 / (1.0 + np.exp(-((g - constants[EDGE_GAP]) / length + constants[EDGE_OFFSET])))
         e = -constants[SATURATION] * s
@@ -176,9 +190,7 @@ def quasi_static_point(
         lift -= c * (g - cond[k, G_REF])
         g_h += c
         l_g -= c
-    table_drag = 0.0
-    if switches[TABLE_DRAG] != 0:
-        table_drag = factor * cell_values(coefficients, i, j, 3, t, u, scale_h, scale_g, False)[0]
+    table_drag = factor * table_drag
     return lift, guidance, l_h, l_g, g_h, g_g, table_drag
 
 
@@ -264,25 +276,17 @@ def _quasi_static_kernel(
         out[0, p], out[1, p], out[2, p], out[3, p], out[4, p], out[5, p] = values[:6]
 
 
-@kernel
-def _forces_kernel(
-    splines: tuple,
-    switches: Array,
-    constants: Array,
-    cond: Array,
-    per_row: int,
-    h: Array,
-    g: Array,
-    h_rate: Array,
-    g_rate: Array,
-    out: Array,
-) -> None:
-    """:func:`magnet_forces_point` at P points, ``out (3, P)`` = lift, guidance, drag."""
+@row_kernel
+def magnet_loads_row(gaps: Array, offsets: Array, active: Array, model: tuple, cond: Array, k: int, out: Array) -> None:
+    """Forces on every magnet of one row, ``out (3, n)`` = lift, guidance, drag: the force model at the gaps
+    ``(4, n)`` closed by the guideway's ``offsets (4, n)``, plus the actuators' lift and guidance ``active
+    (2 n,)`` (zeros for none: adding them is exact)."""
+    splines, switches, constants = model.splines, model.switches, model.constants
     breaks_h, inv_h, uniform_h = splines.breaks_h, splines.inv_h, splines.uniform_h
     breaks_g, inv_g, uniform_g, coefficients = splines.breaks_g, splines.inv_g, splines.uniform_g, splines.coefficients
-    for p in range(h.size):
-        k = p // per_row if cond.shape[0] > 1 else 0
-        out[0, p], out[1, p], out[2, p] = magnet_forces_point(
+    n = gaps.shape[1]
+    for m in range(n):
+        lift, guidance, drag = magnet_forces_point(
             breaks_h,
             inv_h,
             uniform_h,
@@ -294,11 +298,23 @@ def _forces_kernel(
             constants,
             cond,
             k,
-            h[p],
-            g[p],
-            h_rate[p],
-            g_rate[p],
+            gaps[0, m] - offsets[0, m],
+            gaps[1, m] - offsets[1, m],
+            gaps[2, m] - offsets[2, m],
+            gaps[3, m] - offsets[3, m],
         )
+        out[0, m], out[1, m], out[2, m] = lift + active[m], guidance + active[n + m], drag
+
+
+@kernel
+def _forces_kernel(model: KernelForceModel, cond: Array, gaps: Array, out: Array) -> None:
+    """:func:`magnet_loads_row` for every row of ``gaps (R, 4, P)`` (h, g and their rates), ``out (R, 3, P)`` =
+    lift, guidance, drag; conditions of one row or R. The agent step's own per-row function, so a force
+    evaluated from Python is the step's to the bit."""
+    n = gaps.shape[2]
+    offsets, active = np.zeros((4, n)), np.zeros(2 * n)
+    for r in range(gaps.shape[0]):
+        magnet_loads_row(gaps[r], offsets, active, model, cond, r if cond.shape[0] > 1 else 0, out[r])
 
 
 def stack_conditions(cond: ForceConditions) -> Array:
@@ -428,7 +444,9 @@ class EDSForceModel:
 
     def forces(self, h: Array, g: Array, h_rate: Array, g_rate: Array, cond: ForceConditions) -> MagnetForces:
         shape, per_row, flat = self._points(cond, h, g, h_rate, g_rate)
-        out = np.empty((3, flat[0].size))
-        _forces_kernel(*self.kernel_data(), stack_conditions(cond), per_row, *flat, out)
-        lift, guidance, drag = (v.reshape(shape) for v in out)
+        rows = flat[0].size // per_row
+        gaps = np.ascontiguousarray(np.stack(flat).reshape(4, rows, per_row).transpose(1, 0, 2))
+        out = np.empty((rows, 3, per_row))
+        _forces_kernel(self.kernel_data(), stack_conditions(cond), gaps, out)
+        lift, guidance, drag = (out[:, i].reshape(shape) for i in range(3))
         return MagnetForces(lift=lift, guidance=guidance, drag=drag)

@@ -1,5 +1,5 @@
 """What both vehicles share: parameter columns, mass from equilibrium, structural damping, and the compiled
-per-row pieces (the kernels' vehicle layout, the force model at every magnet, gap events)."""
+per-row pieces (the kernels' vehicle layout, gap events)."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ import numpy as np
 
 from maglev_env._jit import kernel, on_all_cores, row_kernel
 from maglev_env.forces.base import Array, ForceConditions, ForceModel
-from maglev_env.forces.model import EDSForceModel, magnet_forces_point, stack_conditions
+from maglev_env.forces.model import EDSForceModel, stack_conditions
 from maglev_env.params import PAPER_MAGNET, CommonParams, ParameterError
 from maglev_env.physics.base import BatchedSystem
 from maglev_env.physics.equilibrium import find_equilibrium
@@ -205,7 +205,9 @@ def structural_damping(vehicle: BatchedSystem, zeta: Array, *, missing: str = "r
 
 class KernelVehicle(NamedTuple):
     """A vehicle batch as the compiled kernels take it (the same layout for both vehicles): arrays with one
-    row per vehicle (the batched ``rhs`` also takes one row for every state; the agent step one per state)."""
+    row per vehicle (the batched ``rhs`` also takes one row for every state; the agent step one per state).
+    Each vehicle module subclasses it (``kernel_class`` of its vehicle): the compiled agent step picks the
+    vehicle's equations of motion by this type, when it compiles."""
 
     mass: Array
     """``(N, 1)`` kg."""
@@ -219,6 +221,10 @@ class KernelVehicle(NamedTuple):
     """``(N, 2)``: the design vertical and lateral gaps (m)."""
     magnet_positions: Array
     """``(N, n_magnets, 3)``: the magnets' body positions (m), in the vehicle's own axes."""
+
+    def rows(self, a: int, b: int) -> KernelVehicle:
+        """Rows ``a:b`` of every array (views), of the same vehicle type."""
+        return type(self)(*(array[a:b] for array in self))
 
 
 class RowScratch(NamedTuple):
@@ -249,36 +255,6 @@ def vehicle_scratch(n_magnets: int) -> RowScratch:
         np.zeros((3, n_magnets)),
         np.zeros((2, 3)),
     )
-
-
-@row_kernel
-def magnet_loads_row(gaps: Array, offsets: Array, active: Array, model: tuple, cond: Array, k: int, out: Array) -> None:
-    """Forces on every magnet of one row, ``out (3, n)`` = lift, guidance, drag: the force model at the gaps
-    ``(4, n)`` closed by the guideway's ``offsets (4, n)``, plus the actuators' lift and guidance ``active
-    (2 n,)`` (zeros for none: adding them is exact)."""
-    splines, switches, constants = model.splines, model.switches, model.constants
-    breaks_h, inv_h, uniform_h = splines.breaks_h, splines.inv_h, splines.uniform_h
-    breaks_g, inv_g, uniform_g, coefficients = splines.breaks_g, splines.inv_g, splines.uniform_g, splines.coefficients
-    n = gaps.shape[1]
-    for m in range(n):
-        lift, guidance, drag = magnet_forces_point(
-            breaks_h,
-            inv_h,
-            uniform_h,
-            breaks_g,
-            inv_g,
-            uniform_g,
-            coefficients,
-            switches,
-            constants,
-            cond,
-            k,
-            gaps[0, m] - offsets[0, m],
-            gaps[1, m] - offsets[1, m],
-            gaps[2, m] - offsets[2, m],
-            gaps[3, m] - offsets[3, m],
-        )
-        out[0, m], out[1, m], out[2, m] = lift + active[m], guidance + active[n + m], drag
 
 
 @row_kernel
@@ -316,7 +292,7 @@ def compiled_rhs(
 
     def rows(a: int, b: int) -> None:
         cut = lambda array: array if len(array) == 1 else array[a:b]  # noqa: E731 (one row serves all)
-        vehicle_rows = data if len(data.mass) == 1 else KernelVehicle(*(array[a:b] for array in data))
+        vehicle_rows = data if len(data.mass) == 1 else data.rows(a, b)
         serial(x[a:b], cut(u), cut(active), cut(offsets), vehicle_rows, model, cut(cond), out[a:b])
 
     on_all_cores(rows, len(x), PARALLEL_RHS_ROWS)
@@ -407,7 +383,7 @@ class RigidVehicle:
     @functools.cached_property
     def kernel_vehicle(self) -> KernelVehicle:
         """This batch in the compiled kernels' layout (see :class:`KernelVehicle`)."""
-        return KernelVehicle(
+        return self.kernel_class(  # type: ignore[attr-defined]
             *(np.ascontiguousarray(a, dtype=float) for a in (self.mass, self.inertia, self.damping, self.gravity)),  # type: ignore[attr-defined]
             np.ascontiguousarray(self.design_gaps, dtype=float),  # type: ignore[attr-defined]
             np.ascontiguousarray(self.magnet_positions, dtype=float),  # type: ignore[attr-defined]

@@ -6,7 +6,8 @@ moving, not only at rest.
 
 One call advances N rows by one agent period without returning to Python between substeps: the per-row
 equations of motion (:func:`maglev_env.physics.vehicle_3dof.rhs_row`, :func:`~maglev_env.physics.vehicle_5dof.rhs_row`)
-are the same compiled functions the vehicles' ``rhs`` runs, the lag is :func:`~maglev_env.physics.actuators.lag_stages`
+are the same compiled functions the vehicles' ``rhs`` runs (a kernel compiles the one of its vehicle data's
+type, :func:`rhs_row`), the lag is :func:`~maglev_env.physics.actuators.lag_stages`
 and the profile :func:`~maglev_env.physics.guideway.irregularity_row`. Rows are independent: above
 :data:`PARALLEL_ROWS` they run on all cores, in blocks on Python threads (the compiled loops release the
 GIL; numba's own parallel loops need an OpenMP runtime that kills a process forked after using it, and their
@@ -15,19 +16,19 @@ fork-safe fallback was slower than one core on small batches), with the same num
 
 from __future__ import annotations
 
-from typing import NamedTuple
+import sys
+from types import ModuleType
+from typing import Any, NamedTuple
 
 import numpy as np
+from numba.extending import overload
 
-from maglev_env._jit import inlined_row_kernel, kernel, on_all_cores, row_kernel
+from maglev_env._jit import kernel, on_all_cores, row_kernel
 from maglev_env.forces.base import Array
-from maglev_env.physics import vehicle_3dof, vehicle_5dof
 from maglev_env.physics.actuators import lag_coefficients, lag_stages
 from maglev_env.physics.common import KernelVehicle, gap_event, vehicle_scratch
 from maglev_env.physics.guideway import check_profile, irregularity_row
 
-THREE_DOF, FIVE_DOF = 3, 5
-"""Vehicle kinds (``kernel_kind`` of the vehicle classes)."""
 PARALLEL_ROWS = 64
 """Batches of at least this many rows step on all cores: contiguous blocks of rows, one per core, each run
 by the compiled loop with the GIL released. Measured on 2 cores (interleaved, 5-DOF): steps called back to
@@ -38,9 +39,19 @@ NON_FINITE = 3
 """Failure code of a row whose state stopped being finite (``maglev_env.envs.core.FAILURES``)."""
 
 
-@inlined_row_kernel
+def _vehicle_module(vehicle: Any) -> ModuleType:
+    """The module that defines the type of ``vehicle`` (numba's type of a
+    :class:`~maglev_env.physics.common.KernelVehicle` subclass): its ``rhs_row`` and ``state_gaps_row`` are
+    what :func:`rhs_row` and :func:`state_gaps_row` compile to."""
+    cls = getattr(vehicle, "instance_class", None)
+    if isinstance(cls, type) and issubclass(cls, KernelVehicle) and cls is not KernelVehicle:
+        module = sys.modules.get(cls.__module__)
+        if hasattr(module, "rhs_row") and hasattr(module, "state_gaps_row"):
+            return module
+    raise TypeError(f"no compiled equations of motion for {vehicle}")
+
+
 def rhs_row(
-    kind: int,
     x: Array,
     u: Array,
     active: Array,
@@ -52,63 +63,43 @@ def rhs_row(
     scratch: tuple,
     out: Array,
 ) -> None:
-    """The vehicle's equations of motion for one row (``kind``: :data:`THREE_DOF` or :data:`FIVE_DOF`)."""
-    if kind == THREE_DOF:
-        vehicle_3dof.rhs_row(x, u, active, offsets, vehicle, k, model, cond, scratch, out)
-    else:
-        vehicle_5dof.rhs_row(x, u, active, offsets, vehicle, k, model, cond, scratch, out)
+    """The vehicle's equations of motion for one row: its module's ``rhs_row``, chosen by the type of
+    ``vehicle`` when a kernel compiles (so a kernel holds one vehicle's code). For compiled callers."""
+    raise TypeError("rhs_row runs in compiled kernels only; the vehicles' rhs evaluates rows from Python")
+
+
+@overload(rhs_row, inline="always")
+def _rhs_row(x, u, active, offsets, vehicle, k, model, cond, scratch, out):
+    vehicle_rhs = _vehicle_module(vehicle).rhs_row
+
+    def impl(x, u, active, offsets, vehicle, k, model, cond, scratch, out):
+        vehicle_rhs(x, u, active, offsets, vehicle, k, model, cond, scratch, out)
+
+    return impl
+
+
+def state_gaps_row(x: Array, vehicle: tuple, k: int, scratch: tuple) -> None:
+    """The gaps of one state (vehicle row ``k``) into ``scratch.gaps`` ``(4, n_magnets)``: h, g (m), then
+    rates (the vehicle module's ``state_gaps_row``, chosen as :func:`rhs_row`'s). For compiled callers."""
+    raise TypeError("state_gaps_row runs in compiled kernels only")
+
+
+@overload(state_gaps_row, inline="always")
+def _state_gaps_row(x, vehicle, k, scratch):
+    vehicle_gaps = _vehicle_module(vehicle).state_gaps_row
+
+    def impl(x, vehicle, k, scratch):
+        vehicle_gaps(x, vehicle, k, scratch)
+
+    return impl
 
 
 @row_kernel
-def state_gaps_row(kind: int, x: Array, vehicle: tuple, k: int, scratch: tuple) -> None:
-    """The gaps of one state (vehicle row ``k``) into ``scratch.gaps`` ``(4, n_magnets)``: h, g (m), then rates."""
-    if kind == THREE_DOF:
-        vehicle_3dof.state_gaps_row(x, vehicle, k, scratch)
-    else:
-        vehicle_5dof.state_gaps_row(x, vehicle, k, scratch)
-
-
-@row_kernel
-def event_row(kind: int, x: Array, vehicle: tuple, k: int, limits: Array, scratch: tuple) -> int:
+def event_row(x: Array, vehicle: tuple, k: int, limits: Array, scratch: tuple) -> int:
     """:func:`~maglev_env.physics.common.gap_event` of one state."""
-    state_gaps_row(kind, x, vehicle, k, scratch)
+    state_gaps_row(x, vehicle, k, scratch)
     gaps = scratch.gaps
     return gap_event(gaps[0], gaps[1], limits)
-
-
-@inlined_row_kernel
-def rk4_from_slope(
-    kind: int,
-    x: Array,
-    inputs: tuple,
-    vehicle: tuple,
-    k: int,
-    model: tuple,
-    cond: Array,
-    dt: float,
-    scratch: tuple,
-    stages: Array,
-    out: Array,
-) -> None:
-    """One classical RK4 step of one row with inputs that vary over the step: ``inputs`` = ``(u_half,
-    active_half, offsets_half, u_end, active_end, offsets_end)``, the generalised forces, actuator forces
-    and guideway offsets at the step's middle (stages 2 and 3) and end (stage 4). The first slope, from the
-    inputs at the start, is already in ``stages[0]`` (the agent step reads the gap events off its
-    kinematics); ``stages (5, nx)``: work space. With inputs exact at those times the step is fourth order."""
-    u_half, active_half, offsets_half, u_end, active_end, offsets_end = inputs
-    k1, k2, k3, k4, point = stages[0], stages[1], stages[2], stages[3], stages[4]
-    nx = x.size
-    for i in range(nx):
-        point[i] = x[i] + 0.5 * dt * k1[i]
-    rhs_row(kind, point, u_half, active_half, offsets_half, vehicle, k, model, cond, scratch, k2)
-    for i in range(nx):
-        point[i] = x[i] + 0.5 * dt * k2[i]
-    rhs_row(kind, point, u_half, active_half, offsets_half, vehicle, k, model, cond, scratch, k3)
-    for i in range(nx):
-        point[i] = x[i] + dt * k3[i]
-    rhs_row(kind, point, u_end, active_end, offsets_end, vehicle, k, model, cond, scratch, k4)
-    for i in range(nx):
-        out[i] = x[i] + (dt / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
 
 @row_kernel
@@ -154,8 +145,6 @@ def check_disturbance(disturbance: Disturbance, n: int, n_magnets: int) -> None:
 class StepScheme(NamedTuple):
     """How an agent step integrates."""
 
-    kind: int
-    """The vehicle (``kernel_kind``: :data:`THREE_DOF` or :data:`FIVE_DOF`)."""
     nq: int
     """Degrees of freedom."""
     per_magnet: bool
@@ -201,7 +190,7 @@ def step_row(
     row stops at the step whose state is not finite (state kept, code :data:`NON_FINITE`) or closes or
     leaves a gap (state taken, code 1 or 2). Unless the row stopped as not finite, ``scratch.gaps`` then holds
     the gaps of the row's final state (its gap events were read off them)."""
-    kind, per_magnet, dt, substeps, lag = scheme.kind, scheme.per_magnet, scheme.dt, scheme.substeps, scheme.lag
+    per_magnet, dt, substeps, lag = scheme.per_magnet, scheme.dt, scheme.substeps, scheme.lag
     vehicle, model, cond, limits = physics.vehicle, physics.model, physics.conditions, physics.limits
     disturbance = physics.disturbance
     start, half, end, zero_u, zero_active = work.start, work.half, work.end, work.zero_u, work.zero_active
@@ -216,10 +205,15 @@ def step_row(
     offsets_start, offsets_half, offsets_end = offsets[0], offsets[1], offsets[2]
     if disturbed:
         irregularity_row(phases[n], amplitudes, speed[n, 0], time[n], magnet_x[n], magnet_side, offsets_end)
+    # The inputs at the stage times: the lagged actuator force at the substep's start, middle and end (as
+    # generalised forces, or at the magnets), the guideway profile at the same times.
     if per_magnet:
-        inputs = (zero_u, half, offsets_half, zero_u, end, offsets_end)
+        u_start, active_start, u_half, active_half, u_end, active_end = zero_u, start, zero_u, half, zero_u, end
     else:
-        inputs = (half, zero_active, offsets_half, end, zero_active, offsets_end)
+        u_start, active_start, u_half, active_half = start, zero_active, half, zero_active
+        u_end, active_end = end, zero_active
+    point = stages[4]
+    nx = row_x.size
     for step in range(substeps):
         lag_stages(row_force, command[n], lag, start, half, end)  # (row_force itself changes below)
         if disturbed:
@@ -229,26 +223,42 @@ def step_row(
                     offsets_start[i, m] = offsets_end[i, m]
             irregularity_row(phases[n], amplitudes, speed[n, 0], t0 + 0.5 * dt, magnet_x[n], magnet_side, offsets_half)
             irregularity_row(phases[n], amplitudes, speed[n, 0], t0 + dt, magnet_x[n], magnet_side, offsets_end)
-        u, active = (zero_u, start) if per_magnet else (start, zero_active)
-        # The first slope's kinematics leave this state's gaps in the scratch: they are the gap events of
-        # the previous substep (the same numbers event_row computes, without computing them twice).
-        rhs_row(kind, row_x, u, active, offsets_start, vehicle, n, model, cond, scratch, stages[0])
-        if step > 0:
-            code = gap_event(gaps[0], gaps[1], limits)
-            if code > 0:
-                failure[n] = code
-                return
-        rk4_from_slope(kind, row_x, inputs, vehicle, n, model, cond, dt, scratch, stages, x_next)
+        # Classical RK4, its four slopes from one call site of the equations of motion (each call site
+        # compiles them again, inlined).
+        for stage in range(4):
+            if stage == 0:
+                for i in range(nx):
+                    point[i] = row_x[i]
+                u, active, offsets_now = u_start, active_start, offsets_start
+            elif stage == 3:
+                for i in range(nx):
+                    point[i] = row_x[i] + dt * stages[2, i]
+                u, active, offsets_now = u_end, active_end, offsets_end
+            else:
+                for i in range(nx):
+                    point[i] = row_x[i] + 0.5 * dt * stages[stage - 1, i]
+                u, active, offsets_now = u_half, active_half, offsets_half
+            rhs_row(point, u, active, offsets_now, vehicle, n, model, cond, scratch, stages[stage])
+            # The first slope's kinematics leave this state's gaps in the scratch: they are the gap events of
+            # the previous substep (the same numbers event_row computes, without computing them twice).
+            if stage == 0 and step > 0:
+                code = gap_event(gaps[0], gaps[1], limits)
+                if code > 0:
+                    failure[n] = code
+                    return
+        for i in range(nx):
+            slope = stages[0, i] + 2.0 * stages[1, i] + 2.0 * stages[2, i] + stages[3, i]
+            x_next[i] = row_x[i] + (dt / 6.0) * slope
         for i in range(row_force.size):
             row_force[i] = end[i]
         if not all_finite(x_next):
             failure[n] = NON_FINITE
             return
-        for i in range(row_x.size):
+        for i in range(nx):
             row_x[i] = x_next[i]
         done[n] += 1
     if substeps > 0:
-        failure[n] = event_row(kind, row_x, vehicle, n, limits, scratch)
+        failure[n] = event_row(row_x, vehicle, n, limits, scratch)
 
 
 class StepWork(NamedTuple):
@@ -351,7 +361,7 @@ def advance_in_place(
     that built the arrays themselves (:meth:`maglev_env.envs.core.TaskBatch.advance`)."""
     n = len(x)
     failure, done = np.zeros(n, dtype=np.int64), np.zeros(n, dtype=np.int64)
-    scheme = StepScheme(vehicle.kernel_kind, vehicle.nq, per_magnet, dt, substeps, lag)
+    scheme = StepScheme(vehicle.nq, per_magnet, dt, substeps, lag)
     data, model, cond, limits = (
         vehicle.kernel_vehicle,
         vehicle.kernel_model(),
@@ -365,7 +375,7 @@ def advance_in_place(
             phases=disturbance.phases[a:b], speed=disturbance.speed[a:b], magnet_x=disturbance.magnet_x[a:b]
         )
         physics = StepPhysics(
-            data if whole else KernelVehicle(*(array[a:b] for array in data)),
+            data if whole else data.rows(a, b),
             model,
             cond[a:b],
             limits,

@@ -39,10 +39,11 @@ import numpy as np
 
 from maglev_env._jit import inlined_row_kernel, kernel, row_kernel
 from maglev_env.forces.base import Array, ForceConditions, MagnetForces
-from maglev_env.forces.model import EDSForceModel
+from maglev_env.forces.model import EDSForceModel, magnet_loads_row
 from maglev_env.forces.registry import resolve_force_model
 from maglev_env.params import Vehicle3DOFParams
 from maglev_env.physics.common import (
+    KernelVehicle,
     RigidVehicle,
     anchor_at_equilibrium,
     as_params_tuple,
@@ -53,7 +54,6 @@ from maglev_env.physics.common import (
     equilibrium_mass,
     force_conditions,
     kernel_rows,
-    magnet_loads_row,
     moved_rows,
     offset_gaps,
     structural_damping,
@@ -64,6 +64,12 @@ from maglev_env.state import DOF_3DOF
 from maglev_env.vehicles import VEHICLES
 
 DEFAULT_PRESET_3DOF = VEHICLES["3dof"].default_preset
+
+
+class Kernel3DOF(KernelVehicle):
+    """A 3-DOF batch in the compiled kernels' layout (:class:`~maglev_env.physics.common.KernelVehicle`)."""
+
+    __slots__ = ()
 
 
 @dataclass(frozen=True, eq=False)
@@ -91,8 +97,8 @@ class Vehicle3DOF(RigidVehicle):
     nu = 3
     batched_fields = ("mass", "inertia", "arm_vertical", "arm_lateral", "h0", "g0", "gravity", "damping")
     n_magnets = 2
-    kernel_kind = 3
-    """Which vehicle the compiled agent step runs (:mod:`maglev_env.physics.stepping`)."""
+    kernel_class = Kernel3DOF
+    """Its data's type in the compiled kernels: it selects this module's equations of motion there."""
 
     def rhs(
         self, x: Array, u: Array | None = None, active: Array | None = None, gap_offsets: Array | None = None

@@ -48,9 +48,11 @@ import numpy as np
 
 from maglev_env._jit import inlined_row_kernel, kernel, row_kernel
 from maglev_env.forces.base import Array, ForceConditions, ForceModel, MagnetForces
+from maglev_env.forces.model import magnet_loads_row
 from maglev_env.forces.registry import resolve_force_model
 from maglev_env.params import Vehicle5DOFParams
 from maglev_env.physics.common import (
+    KernelVehicle,
     RigidVehicle,
     anchor_at_equilibrium,
     as_params_tuple,
@@ -61,7 +63,6 @@ from maglev_env.physics.common import (
     equilibrium_mass,
     force_conditions,
     kernel_rows,
-    magnet_loads_row,
     moved_rows,
     offset_gaps,
     structural_damping,
@@ -72,6 +73,14 @@ from maglev_env.state import DOF_5DOF
 from maglev_env.vehicles import VEHICLES
 
 DEFAULT_PRESET_5DOF = VEHICLES["5dof"].default_preset
+
+
+class Kernel5DOF(KernelVehicle):
+    """A 5-DOF batch in the compiled kernels' layout (:class:`~maglev_env.physics.common.KernelVehicle`)."""
+
+    __slots__ = ()
+
+
 MAGNET_SIGNS = np.array([[1.0, -1.0], [1.0, 1.0], [-1.0, -1.0], [-1.0, 1.0]])
 """(x, y) signs of the magnets: front-left, front-right, rear-left, rear-right."""
 WALL_SIDE = -MAGNET_SIGNS[:, 1]
@@ -99,8 +108,8 @@ class Vehicle5DOF(RigidVehicle):
     nu = 5
     batched_fields = ("mass", "inertia", "magnet_positions", "z0", "y0", "gravity", "damping")
     n_magnets = 4
-    kernel_kind = 5
-    """Which vehicle the compiled agent step runs (:mod:`maglev_env.physics.stepping`)."""
+    kernel_class = Kernel5DOF
+    """Its data's type in the compiled kernels: it selects this module's equations of motion there."""
 
     def rhs(
         self, x: Array, u: Array | None = None, active: Array | None = None, gap_offsets: Array | None = None
