@@ -1,6 +1,8 @@
 """The vehicle models, one table: what every front-end (envs, command line, maps, bench) needs to know of each.
 
-Adding a vehicle is its physics module (parameters, batch class, builder) and one entry here. The table holds
+Adding a vehicle is its physics module (parameters, batch class, builder, and the per-row ``rhs_row`` and
+``state_gaps_row`` the compiled agent step calls, found through the module's
+:class:`~maglev_env.physics.common.KernelVehicle` subclass) and one entry here. The table holds
 names, not the builders themselves, so reading it imports no compiled physics (the command line's start).
 """
 

@@ -222,7 +222,7 @@ import sys, numba.core.event as event
 compiled = set()
 class Listener(event.Listener):
     def on_start(self, e):
-        compiled.add(getattr(e.data["dispatcher"].py_func, "__module__", ""))
+        compiled.add(getattr(e.data["dispatcher"].py_func, "__module__", None) or "")
     def on_end(self, e):
         pass
 event.register("numba:compile", Listener())

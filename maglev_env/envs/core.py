@@ -24,6 +24,7 @@ from maglev_env.envs.task import (
     observe,
     observe_and_judge,
     task_scales,
+    task_step_data,
     task_step_kernel,
 )
 from maglev_env.forces.base import Array
@@ -339,7 +340,8 @@ class TaskBatch:
                 bounds = [self.n * i // workers for i in range(workers + 1)]
                 blocks = list(itertools.pairwise(bounds))
             calls = [
-                bound_call(task_step_kernel, *self._step_arguments(buffers, active, phases, a, b)) for a, b in blocks
+                bound_call(task_step_kernel, task_step_data(*self._step_arguments(buffers, active, phases, a, b)))
+                for a, b in blocks
             ]
             cached = self._bound_step = (key, calls)
         calls = cached[1]

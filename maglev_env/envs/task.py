@@ -13,6 +13,8 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
+from numba.core import types
+from numba.experimental import structref
 
 from maglev_env._jit import kernel
 from maglev_env.forces.base import Array
@@ -302,10 +304,34 @@ def step_buffers(x: Array, nu: int, nq: int, delay: int, noisy: bool) -> StepBuf
     )
 
 
+@structref.register
+class TaskStepDataType(types.StructRef):
+    """numba's type of :class:`TaskStepData`."""
+
+    def preprocess_fields(self, fields: tuple) -> tuple:
+        return tuple((name, types.unliteral(typ)) for name, typ in fields)
+
+
+class TaskStepData(structref.StructRefProxy):
+    """The arguments of :func:`task_step_kernel` (fields ``scheme``, ``physics``, ``task``, ``active``,
+    ``buffers``) as one compiled object, made by :func:`task_step_data`: a call unboxes it as one pointer,
+    where the five tuples of ~40 arrays took ~3 us a call to unbox. It holds the given arrays themselves, so
+    the step's results are in them."""
+
+
+structref.define_proxy(TaskStepData, TaskStepDataType, ["scheme", "physics", "task", "active", "buffers"])
+
+
 @kernel
-def task_step_kernel(
+def task_step_data(
     scheme: StepScheme, physics: StepPhysics, task: TaskArrays, active: Array, buffers: StepBuffers
-) -> int:
+) -> TaskStepData:
+    """A :class:`TaskStepData` of these arguments (compiled and cached, as the kernels are)."""
+    return TaskStepData(scheme, physics, task, active, buffers)
+
+
+@kernel
+def task_step_kernel(data: TaskStepData) -> int:
     """One agent step of every ``active`` row, in one compiled call: clip the actions, scale them to
     commands, step the physics (:func:`~maglev_env.physics.stepping.step_row`: substeps with the actuator lag
     and the guideway profile), the constraint cost (:data:`COST_TERMS`), observe (float32, clipped), judge the
@@ -313,7 +339,9 @@ def task_step_kernel(
     observation through the delay line.
 
     Inactive rows are left alone (terms zero). Returns -1, or the first active row whose action is not
-    finite (then nothing is stepped)."""
+    finite (then nothing is stepped). ``data``: :func:`task_step_data` of the step's scheme, physics, task
+    arrays, active rows and buffers."""
+    scheme, physics, task, active, buffers = data.scheme, data.physics, data.task, data.active, data.buffers
     nq, dt, vehicle = scheme.nq, scheme.dt, physics.vehicle
     x, force, steps_done, delay = buffers.x, buffers.force, buffers.steps_done, buffers.delay
     action, noise, command, observation = buffers.action, buffers.noise, buffers.command, buffers.observation
