@@ -18,6 +18,8 @@ from maglev_env._jit import bound_call, on_all_cores, threads
 from maglev_env.diagnostics.stability import analyse
 from maglev_env.envs.task import (
     OBSERVATION_BOUND,
+    ROWS_LAST,
+    RampTables,
     StepBuffers,
     TaskArrays,
     TaskConfig,
@@ -323,24 +325,32 @@ class TaskBatch:
             return np.ascontiguousarray(0.75 * design)
         return np.full((self.n, 2), float(self.config.clearance))
 
-    def step(self, buffers: StepBuffers, active: Array, phases: Array) -> int:
+    def step(self, buffers: StepBuffers, active: Array, phases: Array, ramp: RampTables | None = None) -> int:
         """One agent step of the ``active`` rows of an episode batch, in one compiled call per block of rows
         (:func:`~maglev_env.envs.task.task_step_kernel`: actions in ``buffers.action``, results in place).
-        ``phases (N, 2, 2, K)``: each row's guideway profile. Returns -1, or the first row whose action is not
-        finite (nothing stepped). Registered force models only (``vehicle.compiled``).
+        ``phases (N, 2, 2, K)``: each row's guideway profile; ``ramp``: a speed ramp's operating points, which
+        the step sets each row to (:meth:`kernel_arrays` then hold them). Returns -1, or the first row whose
+        action is not finite (nothing stepped). Registered force models only (``vehicle.compiled``).
 
         The call is bound to these very arrays (:func:`~maglev_env._jit.bound_call`): keep passing the same
-        ``buffers``, ``active`` and ``phases`` objects, updated in place, for the fast path."""
+        ``buffers``, ``active``, ``phases`` and ``ramp`` objects, updated in place, for the fast path."""
         cached = self._bound_step
-        if cached is None or cached[0][0] is not buffers or cached[0][1] is not active or cached[0][2] is not phases:
-            key = (buffers, active, phases)
+        bound = cached[0] if cached is not None else None
+        if (
+            bound is None
+            or bound[0] is not buffers
+            or bound[1] is not active
+            or bound[2] is not phases
+            or bound[3] is not ramp
+        ):
+            key = (buffers, active, phases, ramp)
             blocks = [(0, self.n)]
             if self.n >= PARALLEL_ROWS:
                 workers = min(threads(), self.n)
                 bounds = [self.n * i // workers for i in range(workers + 1)]
                 blocks = list(itertools.pairwise(bounds))
             calls = [
-                bound_call(task_step_kernel, task_step_data(*self._step_arguments(buffers, active, phases, a, b)))
+                bound_call(task_step_kernel, task_step_data(*self._step_arguments(buffers, active, phases, ramp, a, b)))
                 for a, b in blocks
             ]
             cached = self._bound_step = (key, calls)
@@ -353,7 +363,9 @@ class TaskBatch:
         on_all_cores(lambda a, b: [calls[i]() for i in range(a, b)], len(calls), 2)  # (every block, however split)
         return -1
 
-    def _step_arguments(self, buffers: StepBuffers, active: Array, phases: Array, a: int, b: int) -> tuple:
+    def _step_arguments(
+        self, buffers: StepBuffers, active: Array, phases: Array, ramp: RampTables | None, a: int, b: int
+    ) -> tuple:
         """The task step kernel's arguments for rows ``a:b`` (views: the kernel updates the buffers in place)."""
         config, vehicle = self.config, self.vehicle
         disturbed = config.irregularity > 0.0
@@ -384,11 +396,14 @@ class TaskBatch:
         )
         rows = StepBuffers(
             *(
-                v[:, a:b] if name == "terms" else v if name == "noise" and len(v) == 0 else v[a:b]
+                v[:, a:b] if name in ROWS_LAST else v if name == "noise" and len(v) == 0 else v[a:b]
                 for name, v in zip(StepBuffers._fields, buffers, strict=True)
             )
         )
-        return scheme, physics, task, active[a:b], rows
+        if ramp is None:
+            nq, nx = vehicle.nq, vehicle.nx
+            ramp = RampTables(np.empty((0, nq)), np.empty((0, self._kernel_conditions.shape[1])), np.empty((0, nx)))
+        return scheme, physics, task, ramp, active[a:b], rows
 
     def advance(
         self, x: Array, force: Array, action: Array, time: Array | None = None, phases: Array | None = None

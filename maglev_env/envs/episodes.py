@@ -155,9 +155,9 @@ class Episodes:
             rows = np.flatnonzero(self.stepping)
             buffers.noise[:] = 0.0
             buffers.noise[rows] = self.draw_noise(rows, rngs)
-        if self.schedule is not None:
+        if self.schedule is not None:  # (the step itself sets each row to its operating point)
             self.ramp_step = buffers.steps_done // self.config.substeps
-            self.schedule.place(self.task, slice(None), self.ramp_step)
+            return self.task.step(buffers, self.stepping, self.phases, self.schedule.tables)
         return self.task.step(buffers, self.stepping, self.phases)
 
     def ramp_info(self, reset: bool = False) -> dict[str, Array]:

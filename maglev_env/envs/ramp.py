@@ -19,7 +19,7 @@ import math
 import numpy as np
 
 from maglev_env.envs.core import TaskBatch
-from maglev_env.envs.task import TaskConfig
+from maglev_env.envs.task import RampTables, TaskConfig
 from maglev_env.forces.base import Array
 from maglev_env.params import CommonParams
 
@@ -48,11 +48,16 @@ class SpeedSchedule:
         vehicle, conditions, _ = self.table.kernel_arrays()
         self._damping, self._conditions = vehicle.damping, conditions
         self.last = len(self.speeds) - 1
+        self.tables = RampTables(
+            np.ascontiguousarray(self._damping), np.ascontiguousarray(self._conditions), np.array(self.table.x_eq)
+        )
+        """The operating points as the compiled task step reads them (it places each row as :meth:`place`)."""
 
     def place(self, task: TaskBatch, rows: Array, index: Array) -> None:
         """Set ``rows`` of ``task`` to the ramp's agent step ``index`` (clipped to the profile; -1: before the
         first step, a reset): the physics of that step (conditions, dampers) and the equilibrium the state is
-        observed about, which is the one at the step's end (``index + 1``)."""
+        observed about, which is the one at the step's end (``index + 1``). The compiled step does the same
+        for every row it steps (:attr:`tables`)."""
         physics = np.clip(index, 0, self.last)
         observed = np.clip(np.asarray(index) + 1, 0, self.last)
         vehicle, conditions, equilibrium = task.kernel_arrays()

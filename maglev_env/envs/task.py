@@ -285,6 +285,10 @@ class StepBuffers(NamedTuple):
     """``(N,)`` int64 physics steps completed in this agent step."""
 
 
+ROWS_LAST = ("terms", "costs")
+"""The :class:`StepBuffers` fields with one column per env (the rest have one row per env)."""
+
+
 def step_buffers(x: Array, nu: int, nq: int, delay: int, noisy: bool) -> StepBuffers:
     """Buffers of N envs at the states ``x (N, nx)`` (forces zero; observations to be filled at reset)."""
     n = len(x)
@@ -304,6 +308,18 @@ def step_buffers(x: Array, nu: int, nq: int, delay: int, noisy: bool) -> StepBuf
     )
 
 
+class RampTables(NamedTuple):
+    """A speed ramp's operating points, one row per agent step of its profile
+    (:class:`~maglev_env.envs.ramp.SpeedSchedule`), as the task step reads them; no rows at a constant speed."""
+
+    damping: Array
+    """``(K, nq)`` structural dampers."""
+    conditions: Array
+    """``(K, 8)`` force conditions."""
+    x_eq: Array
+    """``(K, nx)`` equilibria."""
+
+
 @structref.register
 class TaskStepDataType(types.StructRef):
     """numba's type of :class:`TaskStepData`."""
@@ -313,35 +329,38 @@ class TaskStepDataType(types.StructRef):
 
 
 class TaskStepData(structref.StructRefProxy):
-    """The arguments of :func:`task_step_kernel` (fields ``scheme``, ``physics``, ``task``, ``active``,
-    ``buffers``) as one compiled object, made by :func:`task_step_data`: a call unboxes it as one pointer,
+    """The arguments of :func:`task_step_kernel` (fields ``scheme``, ``physics``, ``task``, ``ramp``,
+    ``active``, ``buffers``) as one compiled object, made by :func:`task_step_data`: a call unboxes it as one pointer,
     where the five tuples of ~40 arrays took ~3 us a call to unbox. It holds the given arrays themselves, so
     the step's results are in them."""
 
 
-structref.define_proxy(TaskStepData, TaskStepDataType, ["scheme", "physics", "task", "active", "buffers"])
+structref.define_proxy(TaskStepData, TaskStepDataType, ["scheme", "physics", "task", "ramp", "active", "buffers"])
 
 
 @kernel
 def task_step_data(
-    scheme: StepScheme, physics: StepPhysics, task: TaskArrays, active: Array, buffers: StepBuffers
+    scheme: StepScheme, physics: StepPhysics, task: TaskArrays, ramp: RampTables, active: Array, buffers: StepBuffers
 ) -> TaskStepData:
     """A :class:`TaskStepData` of these arguments (compiled and cached, as the kernels are)."""
-    return TaskStepData(scheme, physics, task, active, buffers)
+    return TaskStepData(scheme, physics, task, ramp, active, buffers)
 
 
 @kernel
 def task_step_kernel(data: TaskStepData) -> int:
     """One agent step of every ``active`` row, in one compiled call: clip the actions, scale them to
-    commands, step the physics (:func:`~maglev_env.physics.stepping.step_row`: substeps with the actuator lag
+    commands, on a speed ramp set the row to its operating point (the physics of the profile's step the row
+    is at, and the equilibrium at that step's end), step the physics
+    (:func:`~maglev_env.physics.stepping.step_row`: substeps with the actuator lag
     and the guideway profile), the constraint cost (:data:`COST_TERMS`), observe (float32, clipped), judge the
     envelope (failure 4), the reward terms (:data:`REWARD_TERMS`), then add the sensor noise and push the
     observation through the delay line.
 
     Inactive rows are left alone (terms zero). Returns -1, or the first active row whose action is not
     finite (then nothing is stepped). ``data``: :func:`task_step_data` of the step's scheme, physics, task
-    arrays, active rows and buffers."""
-    scheme, physics, task, active, buffers = data.scheme, data.physics, data.task, data.active, data.buffers
+    arrays, ramp tables, active rows and buffers."""
+    scheme, physics, task, ramp = data.scheme, data.physics, data.task, data.ramp
+    active, buffers = data.active, data.buffers
     nq, dt, vehicle = scheme.nq, scheme.dt, physics.vehicle
     x, force, steps_done, delay = buffers.x, buffers.force, buffers.steps_done, buffers.delay
     action, noise, command, observation = buffers.action, buffers.noise, buffers.command, buffers.observation
@@ -372,6 +391,16 @@ def task_step_kernel(data: TaskStepData) -> int:
             effort += a * a
             command[n, i] = a * task.force_scale[n, i]
         time[n] = steps_done[n] * dt
+        if ramp.x_eq.shape[0] > 0:
+            last = ramp.x_eq.shape[0] - 1
+            profile_step = steps_done[n] // scheme.substeps
+            now, after = min(profile_step, last), min(profile_step + 1, last)
+            for i in range(ramp.damping.shape[1]):
+                vehicle.damping[n, i] = ramp.damping[now, i]
+            for i in range(ramp.conditions.shape[1]):
+                physics.conditions[n, i] = ramp.conditions[now, i]
+            for i in range(ramp.x_eq.shape[1]):
+                task.x_eq[n, i] = ramp.x_eq[after, i]
         step_row(scheme, physics, n, x, force, command, time, failure, done, scratch, work)
         steps_done[n] += done[n]
         # The constraint cost: how far the gaps of the new state are inside their clearance (step_row leaves
