@@ -189,14 +189,24 @@ class MaglevEnv(gym.Env):
     ) -> dict[str, Any]:
         """``terms``: the reward's terms in :data:`~maglev_env.envs.task.REWARD_TERMS` order; ``costs``: the
         constraint cost's (:data:`~maglev_env.envs.task.COST_TERMS`)."""
-        info: dict[str, Any] = {"time": int(self._buffers.steps_done[0]) * self._physics_dt, "failure": failure}
-        info.update(self.open_loop)
-        if terms is not None:
-            info.update(zip(REWARD_KEYS, terms, strict=True))
-        if costs is not None:
-            info["cost"] = costs[0] + costs[1]
-            info.update(zip(COST_KEYS, costs, strict=True))
-        return info
+        time = int(self._buffers.steps_done[0]) * self._physics_dt
+        if terms is None or costs is None:
+            return {"time": time, "failure": failure, **self.open_loop}
+        (displacement, velocity, control, failed), (vertical, lateral) = terms, costs
+        r_displacement, r_velocity, r_control, r_failure = REWARD_KEYS
+        c_vertical, c_lateral = COST_KEYS
+        return {  # (a dict display: the step's info, built once a step)
+            "time": time,
+            "failure": failure,
+            **self.open_loop,
+            r_displacement: displacement,
+            r_velocity: velocity,
+            r_control: control,
+            r_failure: failed,
+            "cost": vertical + lateral,
+            c_vertical: vertical,
+            c_lateral: lateral,
+        }
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
