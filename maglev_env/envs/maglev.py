@@ -140,6 +140,12 @@ class MaglevEnv(gym.Env):
         self._trace: list[tuple[float, np.ndarray, np.ndarray]] = []
         self._physics_dt = self.config.physics_dt
         self._refresh_operating_point()
+        schedule = self.episodes.schedule
+        self._ramp_points = (  # (a step's info on a ramp: the operating point at the step's end, profile step k)
+            [_first_row(schedule.operating_point(np.array([k - 1]))) for k in range(schedule.last + 1)]
+            if schedule is not None
+            else []
+        )
 
     def _refresh_operating_point(self) -> None:
         """The open-loop diagnostics of the (possibly re-drawn) operating point, for ``info``."""
@@ -284,5 +290,5 @@ class MaglevEnv(gym.Env):
         self._failure = FAILURES[code] if code else None
         info = self._info(self._failure, terms, buffers.costs[:, 0].tolist())
         if self.episodes.schedule is not None:
-            info.update(_first_row(self.episodes.ramp_info()))
+            info.update(self._ramp_points[min(int(self.episodes.ramp_step[0]) + 1, len(self._ramp_points) - 1)])
         return buffers.delay[0, 0].copy(), terms[0] + terms[1] + terms[2] + terms[3], code > 0, False, info
