@@ -144,7 +144,8 @@ HAS_NRT_OPTION = _has_nrt_option()
 
 class _FirstCompileNotice(numba.core.event.Listener):
     """Says once on stderr that the package's kernels are being compiled (the first run on a machine, or
-    after an upgrade: ~20-30 s); numba signals compiles only on a cache miss, so a warm start is silent."""
+    after an upgrade; the benchmarks page gives how long it takes); numba signals compiles only on a cache
+    miss, so a warm start is silent."""
 
     def __init__(self) -> None:
         self.told = False
