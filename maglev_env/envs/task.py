@@ -330,20 +330,29 @@ class TaskStepDataType(types.StructRef):
 
 class TaskStepData(structref.StructRefProxy):
     """The arguments of :func:`task_step_kernel` (fields ``scheme``, ``physics``, ``task``, ``ramp``,
-    ``active``, ``buffers``) as one compiled object, made by :func:`task_step_data`: a call unboxes it as one pointer,
-    where the five tuples of ~40 arrays took ~3 us a call to unbox. It holds the given arrays themselves, so
-    the step's results are in them."""
+    ``active``, ``buffers``) and its work space (``scratch``, ``work``, ``time``) as one compiled object, made
+    by :func:`task_step_data`: a call unboxes it as one pointer, where the tuples of ~40 arrays took ~3 us a
+    call to unbox. It holds the given arrays themselves, so the step's results are in them."""
 
 
-structref.define_proxy(TaskStepData, TaskStepDataType, ["scheme", "physics", "task", "ramp", "active", "buffers"])
+structref.define_proxy(
+    TaskStepData,
+    TaskStepDataType,
+    ["scheme", "physics", "task", "ramp", "active", "buffers", "scratch", "work", "time"],
+)
 
 
 @kernel
 def task_step_data(
     scheme: StepScheme, physics: StepPhysics, task: TaskArrays, ramp: RampTables, active: Array, buffers: StepBuffers
 ) -> TaskStepData:
-    """A :class:`TaskStepData` of these arguments (compiled and cached, as the kernels are)."""
-    return TaskStepData(scheme, physics, task, ramp, active, buffers)
+    """A :class:`TaskStepData` of these arguments and the step's work space, allocated once here (compiled
+    and cached, as the kernels are)."""
+    n_magnets = physics.vehicle.magnet_positions.shape[1]
+    x, nu = buffers.x, buffers.action.shape[1]
+    scratch = vehicle_scratch(n_magnets)
+    work = step_work(x.shape[1], scheme.nq, nu, n_magnets)
+    return TaskStepData(scheme, physics, task, ramp, active, buffers, scratch, work, np.empty(x.shape[0]))
 
 
 @kernel
@@ -373,9 +382,7 @@ def task_step_kernel(data: TaskStepData) -> int:
                     return n
     bound, envelope = task.bounds[0], task.bounds[1]
     n_magnets = vehicle.magnet_positions.shape[1]
-    scratch = vehicle_scratch(n_magnets)
-    work = step_work(x.shape[1], nq, nu, n_magnets)
-    time = np.empty(n_rows)
+    scratch, work, time = data.scratch, data.work, data.time
     latest = delay.shape[1] - 1
     for n in range(n_rows):
         failure[n] = 0
