@@ -331,8 +331,8 @@ class TaskStepDataType(types.StructRef):
 class TaskStepData(structref.StructRefProxy):
     """The arguments of :func:`task_step_kernel` (fields ``scheme``, ``physics``, ``task``, ``ramp``,
     ``active``, ``buffers``) and its work space (``scratch``, ``work``, ``time``) as one compiled object, made
-    by :func:`task_step_data`: a call unboxes it as one pointer, where the tuples of ~40 arrays took ~3 us a
-    call to unbox. It holds the given arrays themselves, so the step's results are in them."""
+    by :func:`task_step_data`: a call unboxes it as one pointer, not its ~40 arrays one by one (the benchmarks
+    page gives the difference). It holds the given arrays themselves, so the step's results are in them."""
 
 
 structref.define_proxy(
