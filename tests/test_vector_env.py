@@ -251,17 +251,18 @@ def test_every_row_block_steps_when_the_core_count_changes_after_binding(monkeyp
     np.testing.assert_array_equal(run(1), run(None))
 
 
-def test_a_vector_env_stepped_in_row_blocks_equals_sync_vector_env_in_every_row(monkeypatch):
+@pytest.mark.parametrize(("env_id", "clearance"), [("Maglev5DOF-v0", 0.0098), ("Maglev5DOFRamp-v0", 0.0035)])
+def test_a_vector_env_stepped_in_row_blocks_equals_sync_vector_env_in_every_row(monkeypatch, env_id, clearance):
     """From PARALLEL_ROWS rows the task step runs one compiled call per block of rows (here two blocks, as on
-    two cores): every row's observation, reward and constraint cost equal the single env's (a clearance close
-    to the gaps makes the cost non-zero)."""
+    two cores): every row's observation, reward and constraint cost (a clearance close to the gaps makes it
+    non-zero) and, on a speed ramp, operating point equal the single env's."""
     import maglev_env.envs.core as core
     from maglev_env.physics.stepping import PARALLEL_ROWS
 
     monkeypatch.setattr(core, "threads", lambda: 2)
-    n, kwargs = PARALLEL_ROWS + 16, {"clearance": 0.0098, "max_episode_steps": 50}
-    native = gym.make_vec("Maglev5DOF-v0", num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
-    sync = SyncVectorEnv([lambda: gym.make("Maglev5DOF-v0", **kwargs) for _ in range(n)])
+    n, kwargs = PARALLEL_ROWS + 16, {"clearance": clearance, "max_episode_steps": 50}
+    native = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
+    sync = SyncVectorEnv([lambda: gym.make(env_id, **kwargs) for _ in range(n)])
     np.testing.assert_array_equal(native.reset(seed=5)[0], sync.reset(seed=5)[0])
     rng = np.random.default_rng(3)
     for _ in range(8):
@@ -269,7 +270,9 @@ def test_a_vector_env_stepped_in_row_blocks_equals_sync_vector_env_in_every_row(
         out_n, out_s = native.step(actions), sync.step(actions)
         for a, b in zip(out_n[:4], out_s[:4], strict=True):
             np.testing.assert_array_equal(a, b)
-        for key in ("cost", "cost/vertical", "cost/lateral"):
+        keys = ["cost", "cost/vertical", "cost/lateral"] + (["speed", "spectral_abscissa"] if "Ramp" in env_id else [])
+        for key in keys:
             np.testing.assert_array_equal(out_n[4][key], out_s[4][key], err_msg=key)
     assert len(native.unwrapped.episodes.task._bound_step[1]) == 2
-    assert np.count_nonzero(out_s[4]["cost"][n // 2 :]) > n // 4  # (the second block's rows have costs)
+    if "Ramp" not in env_id:  # (the second block's rows have costs; the ramp's gaps are wide at its start)
+        assert np.count_nonzero(out_s[4]["cost"][n // 2 :]) > n // 4
