@@ -196,8 +196,9 @@ def test_kernel_caches_are_keyed_by_all_of_the_package_sources(tmp_path, monkeyp
 
 
 def test_the_agent_step_picks_the_equations_of_motion_by_the_vehicle_type():
-    """The step's ``rhs_row`` compiles to the vehicle module's own (by the type of the kernel data); a
-    vehicle layout of no registered vehicle is refused when the kernel compiles, not run as either."""
+    """The step's ``rhs_row`` and ``state_gaps_row`` compile to the vehicle module's own (by the type of the
+    kernel data): the same numbers as the vehicle's ``rhs`` and gaps; a vehicle layout of no registered
+    vehicle is refused when the kernel compiles, not run as either."""
     from maglev_env.physics import stepping, vehicle_3dof, vehicle_5dof
     from maglev_env.physics.common import KernelVehicle, vehicle_scratch
 
@@ -207,12 +208,22 @@ def test_the_agent_step_picks_the_equations_of_motion_by_the_vehicle_type():
         stepping.state_gaps_row(x, vehicle, 0, scratch)
         return scratch.gaps.copy()
 
+    @numba.njit
+    def rhs_of(x, vehicle, model, cond):
+        n_magnets = vehicle.magnet_positions.shape[1]
+        scratch, out = vehicle_scratch(n_magnets), np.empty(x.size)
+        u, active, offsets = np.zeros(x.size // 2), np.zeros(2 * n_magnets), np.zeros((4, n_magnets))
+        stepping.rhs_row(x, u, active, offsets, vehicle, 0, model, cond, scratch, out)
+        return out
+
     for batch, module in ((five_dof_batch(), vehicle_5dof), (three_dof_batch(), vehicle_3dof)):
         data = batch.kernel_vehicle
         assert type(data) is batch.kernel_class and isinstance(data, KernelVehicle)
         x = RNG.normal(0.0, 1e-3, (batch.n_batch, batch.nx))
         h, g, h_rate, g_rate = (module.gaps_5dof if module is vehicle_5dof else module.gaps_3dof)(x, batch)
         np.testing.assert_array_equal(gaps_of(x[0], data), np.stack([h[0], g[0], h_rate[0], g_rate[0]]))
+        rhs = rhs_of(x[0], data, batch.kernel_model(), batch.kernel_conditions)
+        np.testing.assert_array_equal(rhs, batch.rhs(x)[0])
     with pytest.raises(TypeError, match="no compiled equations of motion"):
         gaps_of(x[0], KernelVehicle(*data.rows(0, 1)))
 
@@ -240,7 +251,9 @@ print(" ".join(sorted(m for m in compiled if m.startswith("maglev_env"))))
 )
 def test_making_one_vehicle_compiles_none_of_the_other_vehicles_code(tmp_path, env_id, own, other):
     """Cold caches: making and stepping one vehicle's env compiles its own module's functions and none of the
-    other vehicle's (the step is specialised to the vehicle type when it compiles)."""
+    other vehicle's (the step is specialised to the vehicle type when it compiles). numba reports compiles of
+    functions it does not inline, so this sees the vehicle modules' per-row helpers (kinematics, gaps,
+    Newton-Euler), which every ``rhs_row`` calls."""
     environ = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path), "MAGLEV_ENV_CACHE_DIR": str(tmp_path)}
     run = subprocess.run(
         [sys.executable, "-c", ONE_VEHICLE_COMPILES, env_id], env=environ, capture_output=True, text=True, timeout=900

@@ -194,3 +194,21 @@ def test_ramp_settings_without_a_ramp_are_refused(kwargs):
         gym.make("Maglev3DOF-v0", **kwargs)
     env = gym.make("Maglev3DOF-v0", ramp_start_speed=36.0, ramp_end_speed=30.0, **kwargs).unwrapped
     assert getattr(env.config, name) == kwargs[name]
+
+
+@pytest.mark.parametrize("env_id", RAMP_IDS)
+def test_a_steps_info_shares_no_array_with_the_next_steps(env_id):
+    """The ramp's operating point in ``info`` is the caller's: changing it does not change a later step's."""
+    env = gym.make(env_id)
+    env.reset(seed=0)
+    zero = np.zeros(env.action_space.shape, np.float32)
+    first = env.step(zero)[4]
+    kept = {key: np.copy(value) for key, value in first.items() if isinstance(value, np.ndarray)}
+    assert kept  # (the equilibrium gaps of every magnet)
+    for value in first.values():
+        if isinstance(value, np.ndarray):
+            value[...] = -1.0
+    env.reset(seed=0)
+    again = env.step(zero)[4]
+    for key, value in kept.items():
+        np.testing.assert_array_equal(again[key], value, err_msg=key)

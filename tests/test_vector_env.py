@@ -254,25 +254,33 @@ def test_every_row_block_steps_when_the_core_count_changes_after_binding(monkeyp
 @pytest.mark.parametrize(("env_id", "clearance"), [("Maglev5DOF-v0", 0.0098), ("Maglev5DOFRamp-v0", 0.0035)])
 def test_a_vector_env_stepped_in_row_blocks_equals_sync_vector_env_in_every_row(monkeypatch, env_id, clearance):
     """From PARALLEL_ROWS rows the task step runs one compiled call per block of rows (here two blocks, as on
-    two cores): every row's observation, reward and constraint cost (a clearance close to the gaps makes it
-    non-zero) and, on a speed ramp, operating point equal the single env's."""
+    two cores): every row's observation, reward and constraint cost and, on a speed ramp, operating point
+    equal the single env's, through a time-limit autoreset (at constant speed a clearance close to the gaps
+    makes the cost non-zero; the ramp starts where its gaps are wide)."""
     import maglev_env.envs.core as core
     from maglev_env.physics.stepping import PARALLEL_ROWS
 
     monkeypatch.setattr(core, "threads", lambda: 2)
-    n, kwargs = PARALLEL_ROWS + 16, {"clearance": clearance, "max_episode_steps": 50}
+    n, kwargs = PARALLEL_ROWS + 16, {"clearance": clearance, "max_episode_steps": 5}
     native = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
     sync = SyncVectorEnv([lambda: gym.make(env_id, **kwargs) for _ in range(n)])
     np.testing.assert_array_equal(native.reset(seed=5)[0], sync.reset(seed=5)[0])
     rng = np.random.default_rng(3)
+    truncations = 0
     for _ in range(8):
         actions = rng.uniform(-1.0, 1.0, native.action_space.shape).astype(np.float32)
         out_n, out_s = native.step(actions), sync.step(actions)
         for a, b in zip(out_n[:4], out_s[:4], strict=True):
             np.testing.assert_array_equal(a, b)
+        truncations += int(out_n[3].sum())
         keys = ["cost", "cost/vertical", "cost/lateral"] + (["speed", "spectral_abscissa"] if "Ramp" in env_id else [])
+        info_n, info_s = out_n[4], out_s[4]
         for key in keys:
-            np.testing.assert_array_equal(out_n[4][key], out_s[4][key], err_msg=key)
-    assert len(native.unwrapped.episodes.task._bound_step[1]) == 2
+            if key not in info_s:  # (every row was resetting this step)
+                assert key not in info_n or not info_n[f"_{key}"].any(), key
+                continue
+            np.testing.assert_array_equal(info_n[f"_{key}"], info_s[f"_{key}"], err_msg=key)
+            np.testing.assert_array_equal(info_n[key], info_s[key], err_msg=key)
+    assert len(native.unwrapped.episodes.task._bound_step[1]) == 2 and truncations >= n // 2
     if "Ramp" not in env_id:  # (the second block's rows have costs; the ramp's gaps are wide at its start)
         assert np.count_nonzero(out_s[4]["cost"][n // 2 :]) > n // 4

@@ -400,6 +400,9 @@ class TaskBatch:
                 for name, v in zip(StepBuffers._fields, buffers, strict=True)
             )
         )
+        for name, v in zip(StepBuffers._fields, rows, strict=True):  # (the kernel indexes them unchecked)
+            if (v.shape[1] if name in ROWS_LAST else len(v)) != b - a and not (name == "noise" and len(v) == 0):
+                raise RuntimeError(f"StepBuffers.{name} of shape {v.shape} has no entry for each of rows {a}:{b}")
         if ramp is None:
             nq, nx = vehicle.nq, vehicle.nx
             ramp = RampTables(np.empty((0, nq)), np.empty((0, self._kernel_conditions.shape[1])), np.empty((0, nx)))

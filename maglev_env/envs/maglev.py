@@ -146,6 +146,7 @@ class MaglevEnv(gym.Env):
             if schedule is not None
             else []
         )
+        self._ramp_array_keys = [k for k, v in (self._ramp_points or [{}])[0].items() if isinstance(v, np.ndarray)]
 
     def _refresh_operating_point(self) -> None:
         """The open-loop diagnostics of the (possibly re-drawn) operating point, for ``info``."""
@@ -290,5 +291,8 @@ class MaglevEnv(gym.Env):
         self._failure = FAILURES[code] if code else None
         info = self._info(self._failure, terms, buffers.costs[:, 0].tolist())
         if self.episodes.schedule is not None:
-            info.update(self._ramp_points[min(int(self.episodes.ramp_step[0]) + 1, len(self._ramp_points) - 1)])
+            point = self._ramp_points[min(int(self.episodes.ramp_step[0]) + 1, len(self._ramp_points) - 1)]
+            info.update(point)
+            for key in self._ramp_array_keys:  # (a copy: a caller may keep or change its info)
+                info[key] = point[key].copy()
         return buffers.delay[0, 0].copy(), terms[0] + terms[1] + terms[2] + terms[3], code > 0, False, info

@@ -444,6 +444,8 @@ class EDSForceModel:
 
     def forces(self, h: Array, g: Array, h_rate: Array, g_rate: Array, cond: ForceConditions) -> MagnetForces:
         shape, per_row, flat = self._points(cond, h, g, h_rate, g_rate)
+        if flat[0].size == 0:
+            return MagnetForces(lift=np.zeros(shape), guidance=np.zeros(shape), drag=np.zeros(shape))
         rows = flat[0].size // per_row
         gaps = np.ascontiguousarray(np.stack(flat).reshape(4, rows, per_row).transpose(1, 0, 2))
         out = np.empty((rows, 3, per_row))

@@ -68,6 +68,8 @@ def rhs_row(
     raise TypeError("rhs_row runs in compiled kernels only; the vehicles' rhs evaluates rows from Python")
 
 
+# Inlined (the hot path): safe in step_row, which takes its arrays in NamedTuples; step_row must not itself be
+# inlined into the task step, whose arrays come from a StructRef (see state_gaps_row's overload below).
 @overload(rhs_row, inline="always")
 def _rhs_row(x, u, active, offsets, vehicle, k, model, cond, scratch, out):
     vehicle_rhs = _vehicle_module(vehicle).rhs_row
