@@ -46,28 +46,19 @@ class SpeedSchedule:
             vehicle, [dataclasses.replace(params, speed=float(v)) for v in self.speeds], config, preset
         )
         vehicle, conditions, _ = self.table.kernel_arrays()
-        self._damping, self._conditions = vehicle.damping, conditions
         self.last = len(self.speeds) - 1
         self.tables = RampTables(
-            np.ascontiguousarray(self._damping), np.ascontiguousarray(self._conditions), np.array(self.table.x_eq)
+            np.ascontiguousarray(vehicle.damping), np.ascontiguousarray(conditions), np.array(self.table.x_eq)
         )
-        """The operating points as the compiled task step reads them (it places each row as :meth:`place`)."""
-
-    def place(self, task: TaskBatch, rows: Array, index: Array) -> None:
-        """Set ``rows`` of ``task`` to the ramp's agent step ``index`` (clipped to the profile; -1: before the
-        first step, a reset): the physics of that step (conditions, dampers) and the equilibrium the state is
-        observed about, which is the one at the step's end (``index + 1``). The compiled step does the same
-        for every row it steps (:attr:`tables`)."""
-        physics = np.clip(index, 0, self.last)
-        observed = np.clip(np.asarray(index) + 1, 0, self.last)
-        vehicle, conditions, equilibrium = task.kernel_arrays()
-        vehicle.damping[rows] = self._damping[physics]
-        conditions[rows] = self._conditions[physics]
-        equilibrium[rows] = self.table.x_eq[observed]
+        """The operating points as the compiled task step reads them: it sets every row it steps to the physics
+        of the profile's step the row is at and to the equilibrium at that step's end."""
 
     def start(self, task: TaskBatch, rows: Array) -> None:
-        """Set ``rows`` to the profile's start (a reset): physics and equilibrium at ``v(0)``."""
-        self.place(task, rows, np.full(np.size(rows), -1))
+        """Set ``rows`` of ``task`` to the profile's start (a reset): physics and equilibrium at ``v(0)``."""
+        vehicle, conditions, equilibrium = task.kernel_arrays()
+        vehicle.damping[rows] = self.tables.damping[0]
+        conditions[rows] = self.tables.conditions[0]
+        equilibrium[rows] = self.tables.x_eq[0]
 
     def operating_point(self, index: Array) -> dict[str, Array]:
         """What ``info`` reports after agent step ``index`` (at its end, ``index + 1``): ``speed`` (m/s), the

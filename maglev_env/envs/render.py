@@ -104,8 +104,9 @@ class Renderer:
     def __init__(self, mode: str, vehicle: str, params: Any, dof_names: tuple[str, ...]) -> None:
         if mode not in ("rgb_array", "human"):
             raise ValueError(f"render mode {mode!r} is not supported; valid: ['rgb_array', 'human']")
-        self.drawing = vehicle_spec(vehicle).drawing  # (a ValueError naming the vehicles for an unknown one)
-        self.gap_names = vehicle_spec(vehicle).coordinate_gaps[:2]  # (heave's and slip's: vertical, lateral)
+        spec = vehicle_spec(vehicle)  # (a ValueError naming the vehicles for an unknown one)
+        self.drawing = spec.drawing
+        self.gap_names = spec.coordinate_gaps[:2]  # (heave's and slip's: vertical, lateral)
         if not features.check("freetype2"):
             raise RuntimeError("drawing frames needs Pillow with FreeType support (pip install -U pillow)")
         self.mode, self.vehicle, self.params, self.dof_names = mode, vehicle, params, dof_names

@@ -87,7 +87,7 @@ def state_gaps_row(x: Array, vehicle: tuple, k: int, scratch: tuple) -> None:
 
 
 # Not inlined: numba's inlining of an overload into a kernel that reads its arrays from a StructRef (the task
-# step) dropped that kernel's stores to those arrays (numba issue 10037); this call is off the hot path.
+# step) drops that kernel's stores to those arrays; this call is off the hot path.
 @overload(state_gaps_row)
 def _state_gaps_row(x, vehicle, k, scratch):
     vehicle_gaps = _vehicle_module(vehicle).state_gaps_row
