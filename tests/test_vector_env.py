@@ -165,6 +165,32 @@ def test_randomised_vector_env_equals_sync_vector_env(env_id, randomize, mode):
             np.testing.assert_array_equal(a, b)
 
 
+def test_a_partial_reset_checks_the_gaps_of_its_own_rows():
+    """A reset of some rows judges each given initial state by that row's own vehicle: the same heave offset
+    closes the gap of a row whose design gap is smaller and not of the others, whichever rows are reset
+    together (each row's state checked against its own vehicle row, not row 0 of the batch)."""
+    import dataclasses
+
+    from maglev_env.envs.episodes import Episodes
+
+    episodes = Episodes(6, "5dof", None, {})
+    task = episodes.task
+    task.replace_rows(np.array([4]), [dataclasses.replace(episodes.base_params, z0=0.008)])
+    h, _, _, _ = task.vehicle.gaps(task.x_eq)
+    resting = h.min(axis=1)  # (m) each row's smallest vertical gap at rest
+    assert np.argmin(resting) == 4 and resting[0] - resting[4] > 0.001  # the others stay above 1.5 mm
+    state = np.zeros(10)
+    state[0] = resting[4] - 0.0005  # heave down: row 4's gap closes to 0.5 mm, below the force map's 1 mm
+    rngs = [np.random.default_rng(i) for i in range(6)]
+    for rows in ([4], [0, 4], [5, 4, 1]):
+        before = episodes.buffers.x.copy()
+        with pytest.raises(ValueError, match="closes a gap or leaves the force map"):
+            episodes.reset_rows(np.array(rows), rngs, {"state": state})
+        np.testing.assert_array_equal(episodes.buffers.x, before)  # nothing reset
+    episodes.reset_rows(np.array([5, 0]), rngs, {"state": state})
+    np.testing.assert_array_equal(episodes.buffers.x[[5, 0]], task.x_eq[[5, 0]] + state)
+
+
 def test_randomisation_is_validated():
     with pytest.raises(ValueError, match="cannot randomise 'colour'; valid:"):
         gym.make("Maglev3DOF-v0", randomize={"colour": (0, 1)})

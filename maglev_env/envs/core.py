@@ -296,8 +296,19 @@ class TaskBatch:
         out._refresh_step_data()
         return out
 
-    def observe(self, x: Array) -> Array:
-        return observe(x, self.x_eq, self.scales)
+    def observe(self, x: Array, rows: Array | None = None) -> Array:
+        """:func:`~maglev_env.envs.task.observe` of states ``x``: one per row, or one per row of ``rows``."""
+        if rows is None:
+            return observe(x, self.x_eq, self.scales)
+        scales = type(self.scales)(self.scales.displacement[rows], self.scales.velocity[rows])
+        return observe(x, self.x_eq[rows], scales)
+
+    def vehicle_rows(self, rows: Array) -> Any:
+        """The vehicle batch of ``rows`` (:attr:`vehicle` itself for all rows in order)."""
+        rows = np.asarray(rows, dtype=int)
+        if rows.size == self.n and np.array_equal(rows, np.arange(self.n)):
+            return self.vehicle
+        return self.vehicle.select(rows)
 
     def _expected_shapes(self) -> tuple[tuple[int, ...], ...]:
         """Shapes of a step's state, actuator forces, actions and times for this batch."""

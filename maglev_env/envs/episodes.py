@@ -31,23 +31,32 @@ RESET_OPTIONS = ("state",)
 """Keys a reset's ``options`` may hold (besides the vector env's ``reset_mask``)."""
 
 
-def initial_offset(rng: np.random.Generator, task: TaskBatch, row: int, options: dict[str, Any] | None) -> Array:
-    """Offset of one row's initial state from its equilibrium: ``options["state"]`` or a seeded draw."""
-    nx, nq = task.vehicle.nx, task.vehicle.nq
+def given_offset(task: TaskBatch, options: dict[str, Any] | None) -> Array | None:
+    """The initial offset from the equilibrium a reset's ``options`` give (``options["state"]``, SI), or None
+    (a seeded draw, :func:`initial_offset`); ``ValueError`` for unknown options or a wrong state."""
     options = options or {}
     unknown = sorted(set(options) - set(RESET_OPTIONS))
     if unknown:
         raise ValueError(f"unknown reset options {unknown}; valid: {list(RESET_OPTIONS)}")
-    if "state" in options:
-        offset = np.asarray(options["state"], dtype=float)
-        if offset.shape != (nx,) or not np.all(np.isfinite(offset)):
-            raise ValueError(
-                f"options['state'] must be {nx} finite offsets from the equilibrium (SI), got shape {offset.shape}"
-            )
-        return offset
-    offset = np.zeros(nx)
-    draw = np.clip(rng.normal(0.0, 1.0, nq), -2.0, 2.0) * task.config.initial_perturbation
-    offset[:nq] = draw * task.scales.displacement[row]
+    if "state" not in options:
+        return None
+    nx = task.vehicle.nx
+    offset = np.asarray(options["state"], dtype=float)
+    if offset.shape != (nx,) or not np.all(np.isfinite(offset)):
+        raise ValueError(
+            f"options['state'] must be {nx} finite offsets from the equilibrium (SI), got shape {offset.shape}"
+        )
+    return offset
+
+
+def initial_offset(rng: np.random.Generator, task: TaskBatch, row: int) -> Array:
+    """A seeded offset of one row's initial state from its equilibrium: each coordinate's displacement a
+    normal draw of ``initial_perturbation`` scaled units, clipped at two standard deviations; rates zero."""
+    nq = task.vehicle.nq
+    offset = np.zeros(task.vehicle.nx)
+    draw = rng.normal(0.0, 1.0, nq)
+    scale = task.config.initial_perturbation
+    offset[:nq] = np.minimum(np.maximum(draw, -2.0), 2.0) * scale * task.scales.displacement[row]
     return offset
 
 
@@ -112,22 +121,23 @@ class Episodes:
         force map (nothing changed then but the drawn operating points)."""
         rows = np.asarray(rows, dtype=int)
         task, buffers = self.task, self.buffers
+        given = given_offset(task, options)
         if self.randomize and rows.size:
             task.replace_rows(rows, [draw_params(rngs[i], self.base_params, self.randomize) for i in rows])
         if self.schedule is not None:
             self.schedule.start(task, rows)
-        x = buffers.x.copy()
-        phases = self.phases.copy()
-        for i in rows:
-            x[i] = task.x_eq[i] + initial_offset(rngs[i], task, i, options)
-            phases[i] = task.draw_irregularity(rngs[i])
-        if np.any(task.vehicle.gap_events(x)[rows] > 0):  # (the whole batch: cheaper than a sub-batch)
+        x = np.empty((rows.size, task.vehicle.nx))
+        phases = np.empty((rows.size, *self.phases.shape[1:]))
+        for k, i in enumerate(rows):  # (each row's draws from its own generator: offset, then profile)
+            x[k] = task.x_eq[i] + (initial_offset(rngs[i], task, i) if given is None else given)
+            phases[k] = task.draw_irregularity(rngs[i])
+        if np.any(task.vehicle_rows(rows).gap_events(x) > 0):
             raise ValueError("the initial state closes a gap or leaves the force map; use a smaller offset")
-        self.phases[rows] = phases[rows]
-        buffers.x[rows] = x[rows]
+        self.phases[rows] = phases
+        buffers.x[rows] = x
         buffers.force[rows] = 0.0
         buffers.steps_done[rows] = 0
-        observed = task.observe(buffers.x)[rows]  # (the observation kernel reads row n of every array)
+        observed = task.observe(x, rows)
         buffers.delay[rows] = observed[:, np.newaxis]
         if len(buffers.noise):
             noisy = observed + self.draw_noise(rows, rngs)
