@@ -416,7 +416,10 @@ def test_simulate_refuses_a_step_rk4_cannot_follow_and_stability_shows_where_the
     )
     document = json.loads(proc.stdout)
     assert document["equilibrium_gap_vertical_mm"][0] == pytest.approx(23.05, abs=0.01)  # sunk from 25 mm
-    assert document["equilibrium_gap_lateral_mm"] == [12.7, 12.7]
+    # Centred laterally: the symmetric vehicle rests at its design lateral gap, 12.7 mm. To the root finder's
+    # last bits only: the compiled roll moment of the two mirrored magnets cancels to ~1e-15 (which fused
+    # multiply-adds the compiler picks depends on the CPU), so the slip at rest is ~1e-18 m, not exactly 0.
+    assert document["equilibrium_gap_lateral_mm"] == [pytest.approx(12.7, abs=1e-9)] * 2
 
 
 def test_map_states_a_neutral_sweep_without_rounding_noise():
