@@ -75,9 +75,10 @@ _key_cache_by_package()
 
 
 def data_cache_directory() -> Path | None:
-    """Where derived data (the force maps' fitted cell polynomials) is cached: ``MAGLEV_ENV_CACHE_DIR``, else
-    ``NUMBA_CACHE_DIR`` (an empty one means a cold start for both), else the package's ``__pycache__`` (as
-    numba's own cache), else ``$XDG_CACHE_HOME/maglev_env`` (``~/.cache``); None if none is writable."""
+    """Where derived data (the force maps' fitted cell polynomials, the parsed force tables) is cached:
+    ``MAGLEV_ENV_CACHE_DIR``, else ``NUMBA_CACHE_DIR`` (an empty one means a cold start for both), else the
+    package's ``__pycache__`` (as numba's own cache), else ``$XDG_CACHE_HOME/maglev_env`` (``~/.cache``); None
+    if none is writable."""
     chosen = os.environ.get("MAGLEV_ENV_CACHE_DIR") or os.environ.get("NUMBA_CACHE_DIR")
     home = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "maglev_env"
     for directory in [Path(chosen)] if chosen else [PACKAGE / "__pycache__", home]:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -35,7 +37,7 @@ def fresh_fit(table: ForceTable, monkeypatch) -> np.ndarray:
 
 
 def only_cache_file(folder):
-    (path,) = folder.glob("*.npy")
+    (path,) = folder.glob(f"{static_map.CACHE_PREFIX}*.npy")
     return path
 
 
@@ -87,9 +89,9 @@ def test_a_cache_of_nans_is_refitted(cache_dir, table, monkeypatch, checksum):
     nans = np.full(SplineForceMap(table)._compiled.coefficients.shape, np.nan)
     if checksum == "none":
         np.save(path, nans)
-        problem = "no checksum in front of the coefficients"
+        problem = "no checksum in front of the data"
     else:
-        static_map._save_atomically(path, nans)
+        static_map._save_atomically(path, [nans])
         problem = "non-finite coefficients"
     with pytest.warns(ForceMapCacheWarning, match=problem):
         refitted = SplineForceMap(table)
@@ -101,7 +103,7 @@ def test_a_cache_of_another_shape_is_refitted(cache_dir, table, monkeypatch):
     SplineForceMap(table)
     path = only_cache_file(cache_dir)
     full = SplineForceMap(table)._compiled.coefficients
-    static_map._save_atomically(path, full[:, :, :2].copy())
+    static_map._save_atomically(path, [full[:, :, :2].copy()])
     with pytest.warns(ForceMapCacheWarning, match=r"shape \(13, 11, 2, 4, 4\); expected float64, \(13, 11, 3, 4, 4\)"):
         refitted = SplineForceMap(table)
     np.testing.assert_array_equal(refitted._compiled.coefficients, full)
@@ -168,7 +170,68 @@ def test_the_disk_cache_is_keyed_by_the_table_not_its_path(cache_dir, tmp_path, 
     with monkeypatch.context() as patch:
         patch.setattr(static_map.TensorSplines, "__init__", lambda *a, **k: pytest.fail("fitted, not loaded"))
         make_force_model("tabulated", table=tmp_path / "b.csv")
-    assert len(list(cache_dir.glob("*.npy"))) == 1
+    assert len(list(cache_dir.glob(f"{static_map.CACHE_PREFIX}*.npy"))) == 1
+    assert len(list(cache_dir.glob(f"{static_map.TABLE_CACHE_PREFIX}*.npy"))) == 1
     write_table(tmp_path / "a.csv", scale=2.0)
     make_force_model("tabulated", table=tmp_path / "a.csv")
-    assert len(list(cache_dir.glob("*.npy"))) == 2
+    assert len(list(cache_dir.glob(f"{static_map.CACHE_PREFIX}*.npy"))) == 2
+    assert len(list(cache_dir.glob(f"{static_map.TABLE_CACHE_PREFIX}*.npy"))) == 2
+
+
+def parsed_afresh(path, monkeypatch) -> ForceTable:
+    """The table of the CSV at ``path`` read with no cache anywhere (what every cached read must equal)."""
+    with monkeypatch.context() as patch:
+        patch.setattr(static_map, "data_cache_directory", lambda: None)
+        return ForceTable.from_csv(path)
+
+
+def assert_same_table(a: ForceTable, b: ForceTable) -> None:
+    for name in ("h", "g", "lift", "guidance", "drag"):
+        x, y = getattr(a, name), getattr(b, name)
+        assert (x is None) == (y is None), name
+        if x is not None:
+            np.testing.assert_array_equal(x, y)
+    assert (a.metadata, a.source, a.speed) == (b.metadata, b.source, b.speed)
+
+
+def write_table_with_drag(path) -> None:
+    hh, gg = np.meshgrid(H, G, indexing="ij")
+    lift, guidance = point_dipole_l_corner(hh, gg)
+    rows = np.column_stack([hh.ravel(), gg.ravel(), lift.ravel(), guidance.ravel(), 0.01 * lift.ravel()])
+    header = "# source: a test\n# speed_m_s: 30\nh_m,g_m,lift_N,guidance_N,drag_N"
+    np.savetxt(path, rows, delimiter=",", header=header, comments="", fmt="%.17g")
+
+
+@pytest.mark.parametrize("writer", [write_table, write_table_with_drag])
+def test_a_parsed_table_is_cached_and_equals_the_parse(cache_dir, tmp_path, monkeypatch, writer):
+    """The second read of a CSV comes from the cache, not the parser, and is the parsed table to the bit
+    (grid, forces, drag, comments); another name for the same text reuses the file."""
+    writer(tmp_path / "a.csv")
+    first = ForceTable.from_csv(tmp_path / "a.csv")
+    assert_same_table(first, parsed_afresh(tmp_path / "a.csv", monkeypatch))
+    (tmp_path / "b.csv").write_bytes((tmp_path / "a.csv").read_bytes())
+    with monkeypatch.context() as patch:
+        patch.setattr(ForceTable, "_parse", lambda *a: pytest.fail("parsed, not loaded"))
+        again = ForceTable.from_csv(tmp_path / "b.csv", speed=30.0)
+    assert_same_table(again, dataclasses.replace(parsed_afresh(tmp_path / "b.csv", monkeypatch), speed=30.0))
+    assert len(list(cache_dir.glob(f"{static_map.TABLE_CACHE_PREFIX}*.npy"))) == 1
+
+
+def test_a_damaged_table_cache_is_read_again(cache_dir, tmp_path, monkeypatch):
+    """One flipped bit in the cached forces, and a cache whose checksum holds but whose lift has another
+    shape: each warns, reads the CSV again (equal to a fresh parse) and rewrites the file."""
+    write_table(tmp_path / "a.csv")
+    ForceTable.from_csv(tmp_path / "a.csv")
+    (path,) = cache_dir.glob(f"{static_map.TABLE_CACHE_PREFIX}*.npy")
+    damaged = bytearray(path.read_bytes())
+    damaged[len(damaged) // 2] ^= 0x01
+    path.write_bytes(bytes(damaged))
+    with pytest.warns(ForceMapCacheWarning, match=rf"force-table cache .*{path.name}: checksum mismatch; reading"):
+        got = ForceTable.from_csv(tmp_path / "a.csv")
+    assert_same_table(got, parsed_afresh(tmp_path / "a.csv", monkeypatch))
+    arrays, _ = static_map._read_cache(path)  # (rewritten whole)
+    arrays[2] = arrays[2][:-1].copy()  # lift one row short, behind a checksum of its own
+    static_map._save_atomically(path, arrays)
+    with pytest.warns(ForceMapCacheWarning, match=r"ForceTable.lift has shape \(13, 12\)"):
+        got = ForceTable.from_csv(tmp_path / "a.csv")
+    assert_same_table(got, parsed_afresh(tmp_path / "a.csv", monkeypatch))

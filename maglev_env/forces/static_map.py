@@ -11,14 +11,15 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import json
 import math
 import os
 import tempfile
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
@@ -106,24 +107,37 @@ class ForceTable:
             if not path.is_file():
                 raise ValueError(f"force table {str(path)!r} does not exist")
             text = path.read_text()
+        cached = _table_cache_path(text)
+        parsed = None
+        if cached is not None:
+            parsed = _load_verified(cached, _table_from_arrays, "force-table", "reading the CSV again")
+        if parsed is None:
+            parsed = cls._parse(text, path.name)
+            if cached is not None:
+                _save_atomically(cached, _table_arrays(parsed))
+        return cls(**parsed, speed=speed, source=str(path.name))
+
+    @staticmethod
+    def _parse(text: str, name: str) -> dict:
+        """The grid, forces and provenance comments of a force-table CSV's text (:meth:`from_csv`)."""
         lines = text.splitlines()
         comments = [line[1:].strip() for line in lines if line.startswith("#")]
         body = [line for line in lines if line.strip() and not line.startswith("#")]
         if len(body) < 2:
-            raise ValueError(f"force table {path.name!r} has no header line and data rows")
+            raise ValueError(f"force table {name!r} has no header line and data rows")
         data = _read_columns(body)
         names = data.dtype.names or ()
         missing = [c for c in REQUIRED_COLUMNS if c not in names]
         if missing:
             raise ValueError(
-                f"force table {path.name!r} lacks columns {missing}; required: {list(REQUIRED_COLUMNS)}, "
+                f"force table {name!r} lacks columns {missing}; required: {list(REQUIRED_COLUMNS)}, "
                 f"optional: {list(OPTIONAL_COLUMNS)}; found: {list(names)}"
             )
         h_axis, h_index = np.unique(data["h_m"], return_inverse=True)
         g_axis, g_index = np.unique(data["g_m"], return_inverse=True)
         if data.size != h_axis.size * g_axis.size or np.unique(h_index * g_axis.size + g_index).size != data.size:
             raise ValueError(
-                f"force table {path.name!r} is not a full grid: {data.size} rows for "
+                f"force table {name!r} is not a full grid: {data.size} rows for "
                 f"{h_axis.size} h values x {g_axis.size} g values"
             )
 
@@ -137,16 +151,14 @@ class ForceTable:
             key, sep, value = line.partition(":")
             if sep:
                 metadata[key.strip()] = value.strip()
-        return cls(
-            h=h_axis,
-            g=g_axis,
-            lift=grid("lift_N"),
-            guidance=grid("guidance_N"),
-            drag=grid("drag_N") if "drag_N" in names else None,
-            speed=speed,
-            source=str(path.name),
-            metadata=metadata,
-        )
+        return {
+            "h": h_axis,
+            "g": g_axis,
+            "lift": grid("lift_N"),
+            "guidance": grid("guidance_N"),
+            "drag": grid("drag_N") if "drag_N" in names else None,
+            "metadata": metadata,
+        }
 
     @classmethod
     def from_function(
@@ -188,14 +200,17 @@ class SplineForceMap:
         self.table = table
         breaks = (table.h, table.g)
         cached = self._cache_path()
-        coefficients = _load_verified(cached, self._coefficient_shape()) if cached is not None else None
+        coefficients = None
+        if cached is not None:
+            unpack = _coefficients_of(self._coefficient_shape())
+            coefficients = _load_verified(cached, unpack, "force-map", "refitting the table")
         if coefficients is not None:
             self._compiled = TensorSplines.from_coefficients(coefficients, breaks)
             return
         # Compiled evaluation of scipy's splines, in the order lift, guidance, potential (, drag).
         self._compiled = TensorSplines(list(self._splines.values()), breaks=breaks)
         if cached is not None:
-            _save_atomically(cached, self._compiled.coefficients)
+            _save_atomically(cached, [self._compiled.coefficients])
 
     def _coefficient_shape(self) -> tuple[int, ...]:
         """``(I, J, K, 4, 4)``: cells along h and g, splines (lift, guidance, potential[, drag]), 4 x 4 terms."""
@@ -284,68 +299,133 @@ class SplineForceMap:
 
 
 CACHE_PREFIX = "maglev_env-force-map-"
+TABLE_CACHE_PREFIX = "maglev_env-force-table-"
+"""File-name prefixes of the cached fitted polynomials and of the cached parsed tables (see
+:func:`_load_verified`)."""
 
 
 class ForceMapCacheWarning(RuntimeWarning):
-    """A cached force map failed its checks (damaged, truncated, of another shape): it is refitted and rewritten."""
+    """A cached force map or table failed its checks (damaged, truncated, of another shape): it is made again
+    (refitted or re-read) and rewritten."""
 
 
-def _digest(coefficients: Array) -> Array:
-    """SHA-256 of the coefficients' shape and bytes, as the 32 bytes stored in front of them (~5 ms for 7 MB)."""
-    digest = hashlib.sha256(repr(coefficients.shape).encode())
-    digest.update(np.ascontiguousarray(coefficients, dtype="<f8").data)
+def _digest(arrays: Sequence[Array]) -> Array:
+    """SHA-256 of the arrays' dtypes, shapes and bytes, as the 32 bytes stored in front of them (~5 ms for 7 MB)."""
+    digest = hashlib.sha256()
+    for array in arrays:
+        array = np.ascontiguousarray(array)
+        digest.update(f"{array.dtype.str}{array.shape}".encode())
+        digest.update(array.data)
     return np.frombuffer(digest.digest(), dtype=np.uint8)
 
 
-def _load_verified(path: Path, shape: tuple[int, ...]) -> Array | None:
-    """The cell polynomials cached at ``path`` if the file holds them whole: the stored SHA-256 matches, the
-    shape and dtype are this table's and every value is finite. ``None`` (fit again) if there is no file yet,
-    or, with a :class:`ForceMapCacheWarning` naming the file, if it fails any check."""
+def _load_verified(path: Path, unpack: Callable[[list[Array]], tuple[Any, str]], kind: str, redo: str) -> Any:
+    """What ``unpack`` makes of the arrays cached at ``path`` if the file holds them whole: the stored SHA-256
+    matches, and ``unpack`` (which returns the value, or ``None`` and what is wrong) accepts their dtypes,
+    shapes and values. ``None`` (make it again) if there is no file yet, or, with a
+    :class:`ForceMapCacheWarning` naming the ``kind`` of cache, the file and what will ``redo`` it, if it fails
+    any check."""
     try:
-        coefficients, problem = _read_cache(path, shape)
+        arrays, problem = _read_cache(path)
+        value, problem = unpack(arrays) if arrays is not None else (None, problem)
     except FileNotFoundError:
         return None
     except (OSError, ValueError, EOFError) as error:
-        coefficients, problem = None, f"unreadable ({type(error).__name__}: {error})"
-    if coefficients is None:
-        warnings.warn(
-            f"force-map cache {path}: {problem}; refitting the table and rewriting it", ForceMapCacheWarning, 3
-        )
-    return coefficients
+        value, problem = None, f"unreadable ({type(error).__name__}: {error})"
+    if value is None:
+        warnings.warn(f"{kind} cache {path}: {problem}; {redo} and rewriting it", ForceMapCacheWarning, 3)
+    return value
 
 
-def _read_cache(path: Path, shape: tuple[int, ...]) -> tuple[Array | None, str]:
-    """The coefficients of a cache file, or ``None`` and what is wrong with them (numpy's errors propagate)."""
+def _read_cache(path: Path) -> tuple[list[Array] | None, str]:
+    """The arrays of a cache file if their checksum holds, or ``None`` and what is wrong (numpy's errors
+    propagate)."""
+    arrays = []
     with open(path, "rb") as stream:
         stored = np.lib.format.read_array(stream, allow_pickle=False)
         if stored.dtype != np.uint8 or stored.shape != (32,):
-            return None, "no checksum in front of the coefficients"
-        coefficients = np.lib.format.read_array(stream, allow_pickle=False)
-        if stream.read(1):
-            return None, "bytes after the coefficients"
-    if coefficients.dtype != np.dtype("<f8") or coefficients.shape != shape:
-        return None, f"coefficients of {coefficients.dtype}, shape {coefficients.shape}; expected float64, {shape}"
-    if not np.array_equal(_digest(coefficients), stored):
+            return None, "no checksum in front of the data"
+        while stream.peek(1)[:1]:
+            arrays.append(np.lib.format.read_array(stream, allow_pickle=False))
+    if not np.array_equal(_digest(arrays), stored):
         return None, "checksum mismatch"
-    if not np.all(np.isfinite(coefficients)):
-        return None, "non-finite coefficients"
-    return coefficients, ""
+    return arrays, ""
 
 
-def _save_atomically(path: Path, array: Array) -> None:
-    """Write ``array`` to ``path`` behind its SHA-256 (:func:`_load_verified`), whole or not at all (processes
-    fitting the same table at once race harmlessly), and remove the maps other versions of the package left
-    there (~7 MB each); a cache that cannot be written is skipped."""
+def _coefficients_of(shape: tuple[int, ...]) -> Callable[[list[Array]], tuple[Array | None, str]]:
+    """The unpacking of a cached fit (:func:`_load_verified`): one finite float64 array of ``shape``."""
+
+    def unpack(arrays: list[Array]) -> tuple[Array | None, str]:
+        if len(arrays) != 1:
+            return None, f"{len(arrays)} arrays; expected the coefficients alone"
+        (coefficients,) = arrays
+        if coefficients.dtype != np.dtype("<f8") or coefficients.shape != shape:
+            return None, f"coefficients of {coefficients.dtype}, shape {coefficients.shape}; expected float64, {shape}"
+        if not np.all(np.isfinite(coefficients)):
+            return None, "non-finite coefficients"
+        return coefficients, ""
+
+    return unpack
+
+
+def _table_cache_path(text: str) -> Path | None:
+    """Where the parsed table of a CSV's ``text`` is kept between processes (parsing the shipped 1.2 MB table
+    takes ~40 ms): keyed by the text, this package's sources and the numpy version."""
+    directory = data_cache_directory()
+    if directory is None:
+        return None
+    key = hashlib.sha256(PACKAGE_STAMP)
+    key.update(np.__version__.encode())
+    key.update(text.encode())
+    return directory / f"{TABLE_CACHE_PREFIX}{PACKAGE_STAMP.hex()[:12]}-{key.hexdigest()[:24]}.npy"
+
+
+def _table_arrays(parsed: dict) -> list[Array]:
+    """A parsed table (:meth:`ForceTable._parse`) as the arrays of its cache file: h, g, lift, guidance, the
+    provenance comments as UTF-8 JSON, and the drag if the table has one."""
+    metadata = np.frombuffer(json.dumps(parsed["metadata"]).encode(), dtype=np.uint8)
+    forces = [parsed[name] for name in ("h", "g", "lift", "guidance")]
+    return (
+        [np.asarray(a, dtype="<f8") for a in forces]
+        + [metadata]
+        + ([np.asarray(parsed["drag"], dtype="<f8")] if parsed["drag"] is not None else [])
+    )
+
+
+def _table_from_arrays(arrays: list[Array]) -> tuple[dict | None, str]:
+    """The unpacking of a cached table (:func:`_load_verified`), checked as :class:`ForceTable` checks it."""
+    if len(arrays) not in (5, 6) or arrays[4].dtype != np.uint8:
+        return None, f"{len(arrays)} arrays; expected h, g, lift, guidance, comments[, drag]"
+    h, g, lift, guidance, metadata = arrays[:5]
+    parsed = {"h": h, "g": g, "lift": lift, "guidance": guidance, "drag": arrays[5] if len(arrays) == 6 else None}
+    if any(a.dtype != np.dtype("<f8") for a in parsed.values() if a is not None):
+        return None, "a force array that is not float64"
+    try:
+        parsed["metadata"] = json.loads(metadata.tobytes().decode())
+        ForceTable(**parsed)
+    except ValueError as error:  # (json's and UTF-8's decoding errors are ValueErrors too)
+        return None, str(error)
+    if not isinstance(parsed["metadata"], dict):
+        return None, "comments that are not a mapping"
+    return parsed, ""
+
+
+def _save_atomically(path: Path, arrays: Sequence[Array]) -> None:
+    """Write ``arrays`` to ``path`` behind their SHA-256 (:func:`_load_verified`), whole or not at all
+    (processes making the same data at once race harmlessly), and remove what other versions of the package
+    left there under the same prefix (~7 MB a fit); a cache that cannot be written is skipped."""
     temporary = None
     try:
         handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
         with os.fdopen(handle, "wb") as stream:
-            np.save(stream, _digest(array), allow_pickle=False)
-            np.save(stream, np.ascontiguousarray(array, dtype="<f8"), allow_pickle=False)
+            np.save(stream, _digest(arrays), allow_pickle=False)
+            for array in arrays:
+                np.save(stream, np.ascontiguousarray(array), allow_pickle=False)
         os.chmod(temporary, 0o644)  # (mkstemp's 0600 would hide it from other users of a shared install)
         os.replace(temporary, path)
-        version = path.name[: len(CACHE_PREFIX) + 12]
-        for stale in path.parent.glob(f"{CACHE_PREFIX}*.npy"):
+        prefix = next(p for p in (CACHE_PREFIX, TABLE_CACHE_PREFIX) if path.name.startswith(p))
+        version = path.name[: len(prefix) + 12]
+        for stale in path.parent.glob(f"{prefix}*.npy"):
             if not stale.name.startswith(version):
                 stale.unlink(missing_ok=True)
     except OSError:  # (a full disk, say: no half-written file stays behind)
