@@ -100,7 +100,8 @@ class ForceTable:
 
         Lines starting with ``#`` are provenance comments (kept in ``metadata``). Rows may come in any order
         but must fill a full rectilinear grid: every (h, g) pair exactly once. ``text``: the file's contents,
-        if already read (then parsed as they are; ``path`` only names the table).
+        if already read (then parsed as they are; ``path`` only names the table). The parsed table is kept in
+        the data cache keyed by the text (:func:`_table_cache_path`), so another process reads it without parsing.
         """
         path = Path(path)
         if text is None:
