@@ -235,3 +235,54 @@ def test_a_damaged_table_cache_is_read_again(cache_dir, tmp_path, monkeypatch):
     with pytest.warns(ForceMapCacheWarning, match=r"ForceTable.lift has shape \(13, 12\)"):
         got = ForceTable.from_csv(tmp_path / "a.csv")
     assert_same_table(got, parsed_afresh(tmp_path / "a.csv", monkeypatch))
+
+
+def test_a_cache_file_under_another_tables_name_is_refused(cache_dir, tmp_path, monkeypatch):
+    """Table a's intact cache file copied to the name table b's text keys (a restored or synced cache folder):
+    b's read warns and parses b, not a's forces; the same for a fit's file."""
+    write_table(tmp_path / "a.csv")
+    write_table(tmp_path / "b.csv", scale=2.0)
+    ForceTable.from_csv(tmp_path / "a.csv")
+    (a_file,) = cache_dir.glob(f"{static_map.TABLE_CACHE_PREFIX}*.npy")
+    b_file = static_map._table_cache_path((tmp_path / "b.csv").read_text())
+    b_file.write_bytes(a_file.read_bytes())
+    with pytest.warns(ForceMapCacheWarning, match=rf"{b_file.name}: checksum mismatch"):
+        got = ForceTable.from_csv(tmp_path / "b.csv")
+    assert_same_table(got, parsed_afresh(tmp_path / "b.csv", monkeypatch))
+    for path in cache_dir.glob("*.npy"):
+        path.unlink()
+    SplineForceMap(ForceTable.from_function(point_dipole_l_corner, H, G))
+    (fit_a,) = cache_dir.glob(f"{static_map.CACHE_PREFIX}*.npy")
+    other = ForceTable.from_function(lambda h, g: point_dipole_l_corner(h, 2.0 * g), H, G)
+    unfitted = SplineForceMap.__new__(SplineForceMap)  # (only to name the file other's fit would be cached in)
+    unfitted.table = other
+    unfitted._cache_path().write_bytes(fit_a.read_bytes())  # (the same shape: only the key tells them apart)
+    with pytest.warns(ForceMapCacheWarning, match="checksum mismatch; refitting"):
+        refitted = SplineForceMap(other)
+    np.testing.assert_array_equal(refitted._compiled.coefficients, fresh_fit(other, monkeypatch))
+
+
+def test_a_csv_that_fails_its_checks_is_never_cached(cache_dir, tmp_path):
+    """A table with a hole (an empty lift cell) is refused with the same ValueError at every read, and leaves
+    no cache file (a cached copy would be blamed on the cache at the next read)."""
+    write_table(tmp_path / "holes.csv")
+    lines = (tmp_path / "holes.csv").read_text().splitlines()
+    h, g, _, guidance = lines[5].split(",")
+    lines[5] = f"{h},{g},,{guidance}"
+    (tmp_path / "holes.csv").write_text("\n".join(lines) + "\n")
+    for _ in range(2):
+        with pytest.raises(ValueError, match=r"ForceTable\.lift holds NaN"):
+            ForceTable.from_csv(tmp_path / "holes.csv")
+    assert not list(cache_dir.glob(f"{static_map.TABLE_CACHE_PREFIX}*.npy"))
+
+
+def test_a_header_that_claims_a_huge_array_is_refitted(cache_dir, table, monkeypatch):
+    """A damaged array header asking for ~70 TiB: a warning and a refit, not a MemoryError."""
+    SplineForceMap(table)
+    path = only_cache_file(cache_dir)
+    with open(path, "wb") as stream:
+        np.save(stream, np.zeros(32, dtype=np.uint8))
+        np.lib.format.write_array_header_1_0(stream, {"descr": "<f8", "fortran_order": False, "shape": (10**13,)})
+    with pytest.warns(ForceMapCacheWarning, match="unreadable"):
+        refitted = SplineForceMap(table)
+    np.testing.assert_array_equal(refitted._compiled.coefficients, fresh_fit(table, monkeypatch))

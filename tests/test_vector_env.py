@@ -165,30 +165,41 @@ def test_randomised_vector_env_equals_sync_vector_env(env_id, randomize, mode):
             np.testing.assert_array_equal(a, b)
 
 
-def test_a_partial_reset_checks_the_gaps_of_its_own_rows():
-    """A reset of some rows judges each given initial state by that row's own vehicle: the same heave offset
-    closes the gap of a row whose design gap is smaller and not of the others, whichever rows are reset
-    together (each row's state checked against its own vehicle row, not row 0 of the batch)."""
+def test_a_partial_reset_checks_draws_and_observes_each_row_by_its_own_vehicle():
+    """A reset of some rows, given in any order, takes each row's vehicle, draws and equilibrium, not those of
+    another row: rows 4 and 0 get other design gaps (so their scales, equilibria and gap limits differ), a
+    heave offset that closes only row 4's gap is refused whichever rows come with it, and seeded resets of
+    unsorted rows equal each row's own draw, observed about its own equilibrium (the whole batch's
+    observation, taken apart)."""
+    import copy
     import dataclasses
 
-    from maglev_env.envs.episodes import Episodes
+    from maglev_env.envs.episodes import Episodes, initial_offset
 
     episodes = Episodes(6, "5dof", None, {})
-    task = episodes.task
-    task.replace_rows(np.array([4]), [dataclasses.replace(episodes.base_params, z0=0.008)])
+    task, buffers, base = episodes.task, episodes.buffers, episodes.base_params
+    task.replace_rows(np.array([4, 0]), [dataclasses.replace(base, z0=0.008), dataclasses.replace(base, z0=0.012)])
+    for rows in ([4, 0], [0, 4, 2], [5, 4, 1]):
+        np.testing.assert_array_equal(task.vehicle_rows(np.array(rows)).design_gaps, task.vehicle.design_gaps[rows])
     h, _, _, _ = task.vehicle.gaps(task.x_eq)
     resting = h.min(axis=1)  # (m) each row's smallest vertical gap at rest
-    assert np.argmin(resting) == 4 and resting[0] - resting[4] > 0.001  # the others stay above 1.5 mm
+    assert np.argmin(resting) == 4 and np.sort(resting)[1] - resting[4] > 0.001  # the others stay above 1.5 mm
     state = np.zeros(10)
     state[0] = resting[4] - 0.0005  # heave down: row 4's gap closes to 0.5 mm, below the force map's 1 mm
     rngs = [np.random.default_rng(i) for i in range(6)]
-    for rows in ([4], [0, 4], [5, 4, 1]):
-        before = episodes.buffers.x.copy()
+    for rows in ([4], [4, 1], [0, 4, 5], [5, 0, 4]):
+        before = buffers.x.copy()
         with pytest.raises(ValueError, match="closes a gap or leaves the force map"):
             episodes.reset_rows(np.array(rows), rngs, {"state": state})
-        np.testing.assert_array_equal(episodes.buffers.x, before)  # nothing reset
+        np.testing.assert_array_equal(buffers.x, before)  # nothing reset
     episodes.reset_rows(np.array([5, 0]), rngs, {"state": state})
-    np.testing.assert_array_equal(episodes.buffers.x[[5, 0]], task.x_eq[[5, 0]] + state)
+    np.testing.assert_array_equal(buffers.x[[5, 0]], task.x_eq[[5, 0]] + state)
+    rows = np.array([5, 0, 3, 4])
+    expected = {i: task.x_eq[i] + initial_offset(copy.deepcopy(rngs[i]), task, i) for i in rows}
+    episodes.reset_rows(rows, rngs, None)
+    for i in rows:
+        np.testing.assert_array_equal(buffers.x[i], expected[i])
+    np.testing.assert_array_equal(buffers.delay[rows, 0], task.observe(buffers.x)[rows])
 
 
 def test_randomisation_is_validated():

@@ -112,11 +112,13 @@ class ForceTable:
         parsed = None
         if cached is not None:
             parsed = _load_verified(cached, _table_from_arrays, "force-table", "reading the CSV again")
-        if parsed is None:
+        fresh = parsed is None
+        if fresh:
             parsed = cls._parse(text, path.name)
-            if cached is not None:
-                _save_atomically(cached, _table_arrays(parsed))
-        return cls(**parsed, speed=speed, source=str(path.name))
+        table = cls(**parsed, speed=speed, source=str(path.name))  # (checked before it is cached)
+        if fresh and cached is not None:
+            _save_atomically(cached, _table_arrays(parsed))
+        return table
 
     @staticmethod
     def _parse(text: str, name: str) -> dict:
@@ -310,9 +312,10 @@ class ForceMapCacheWarning(RuntimeWarning):
     (refitted or re-read) and rewritten."""
 
 
-def _digest(arrays: Sequence[Array]) -> Array:
-    """SHA-256 of the arrays' dtypes, shapes and bytes, as the 32 bytes stored in front of them (~5 ms for 7 MB)."""
-    digest = hashlib.sha256()
+def _digest(name: str, arrays: Sequence[Array]) -> Array:
+    """SHA-256 of a cache file's name (which holds its key: a file copied under another table's name fails)
+    and of its arrays' dtypes, shapes and bytes, as the 32 bytes stored in front of them (~5 ms for 7 MB)."""
+    digest = hashlib.sha256(name.encode())
     for array in arrays:
         array = np.ascontiguousarray(array)
         digest.update(f"{array.dtype.str}{array.shape}".encode())
@@ -331,7 +334,7 @@ def _load_verified(path: Path, unpack: Callable[[list[Array]], tuple[Any, str]],
         value, problem = unpack(arrays) if arrays is not None else (None, problem)
     except FileNotFoundError:
         return None
-    except (OSError, ValueError, EOFError) as error:
+    except (OSError, ValueError, EOFError, MemoryError) as error:  # (a damaged header can claim any size)
         value, problem = None, f"unreadable ({type(error).__name__}: {error})"
     if value is None:
         warnings.warn(f"{kind} cache {path}: {problem}; {redo} and rewriting it", ForceMapCacheWarning, 3)
@@ -348,7 +351,7 @@ def _read_cache(path: Path) -> tuple[list[Array] | None, str]:
             return None, "no checksum in front of the data"
         while stream.peek(1)[:1]:
             arrays.append(np.lib.format.read_array(stream, allow_pickle=False))
-    if not np.array_equal(_digest(arrays), stored):
+    if not np.array_equal(_digest(path.name, arrays), stored):
         return None, "checksum mismatch"
     return arrays, ""
 
@@ -419,7 +422,7 @@ def _save_atomically(path: Path, arrays: Sequence[Array]) -> None:
     try:
         handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
         with os.fdopen(handle, "wb") as stream:
-            np.save(stream, _digest(arrays), allow_pickle=False)
+            np.save(stream, _digest(path.name, arrays), allow_pickle=False)
             for array in arrays:
                 np.save(stream, np.ascontiguousarray(array), allow_pickle=False)
         os.chmod(temporary, 0o644)  # (mkstemp's 0600 would hide it from other users of a shared install)
