@@ -134,11 +134,16 @@ def test_an_env_over_an_all_nan_cache_is_the_env_over_a_fresh_fit(cache_dir, mon
         np.testing.assert_array_equal(a, b)
 
 
-def write_table(path, scale: float = 1.0) -> None:
+def write_table(path, scale: float = 1.0, drag: bool = False) -> None:
+    """The point dipole's forces (times ``scale``) as a CSV; with ``drag``, a drag column and two comments."""
     hh, gg = np.meshgrid(H, G, indexing="ij")
     lift, guidance = point_dipole_l_corner(hh, gg)
-    rows = np.column_stack([hh.ravel(), gg.ravel(), scale * lift.ravel(), scale * guidance.ravel()])
-    np.savetxt(path, rows, delimiter=",", header="h_m,g_m,lift_N,guidance_N", comments="", fmt="%.17g")
+    columns = [hh.ravel(), gg.ravel(), scale * lift.ravel(), scale * guidance.ravel()]
+    header = "h_m,g_m,lift_N,guidance_N"
+    if drag:
+        columns.append(0.01 * scale * lift.ravel())
+        header = "# source: a test\n# speed_m_s: 30\n" + header + ",drag_N"
+    np.savetxt(path, np.column_stack(columns), delimiter=",", header=header, comments="", fmt="%.17g")
 
 
 def static_forces(model) -> tuple[np.ndarray, np.ndarray]:
@@ -194,20 +199,13 @@ def assert_same_table(a: ForceTable, b: ForceTable) -> None:
     assert (a.metadata, a.source, a.speed) == (b.metadata, b.source, b.speed)
 
 
-def write_table_with_drag(path) -> None:
-    hh, gg = np.meshgrid(H, G, indexing="ij")
-    lift, guidance = point_dipole_l_corner(hh, gg)
-    rows = np.column_stack([hh.ravel(), gg.ravel(), lift.ravel(), guidance.ravel(), 0.01 * lift.ravel()])
-    header = "# source: a test\n# speed_m_s: 30\nh_m,g_m,lift_N,guidance_N,drag_N"
-    np.savetxt(path, rows, delimiter=",", header=header, comments="", fmt="%.17g")
-
-
-@pytest.mark.parametrize("writer", [write_table, write_table_with_drag])
-def test_a_parsed_table_is_cached_and_equals_the_parse(cache_dir, tmp_path, monkeypatch, writer):
+@pytest.mark.parametrize("drag", [False, True])
+def test_a_parsed_table_is_cached_and_equals_the_parse(cache_dir, tmp_path, monkeypatch, drag):
     """The second read of a CSV comes from the cache, not the parser, and is the parsed table to the bit
     (grid, forces, drag, comments); another name for the same text reuses the file."""
-    writer(tmp_path / "a.csv")
+    write_table(tmp_path / "a.csv", drag=drag)
     first = ForceTable.from_csv(tmp_path / "a.csv")
+    assert (first.drag is not None, bool(first.metadata)) == (drag, drag)
     assert_same_table(first, parsed_afresh(tmp_path / "a.csv", monkeypatch))
     (tmp_path / "b.csv").write_bytes((tmp_path / "a.csv").read_bytes())
     with monkeypatch.context() as patch:
