@@ -288,25 +288,35 @@ def test_every_row_block_steps_when_the_core_count_changes_after_binding(monkeyp
     np.testing.assert_array_equal(run(1), run(None))
 
 
-@pytest.mark.parametrize(("env_id", "clearance"), [("Maglev5DOF-v0", 0.0098), ("Maglev5DOFRamp-v0", 0.0035)])
-def test_a_vector_env_stepped_in_row_blocks_equals_sync_vector_env_in_every_row(monkeypatch, env_id, clearance):
+@pytest.mark.parametrize(
+    ("env_id", "extra"),
+    [
+        ("Maglev5DOF-v0", {"clearance": 0.0098}),
+        ("Maglev5DOFRamp-v0", {"clearance": 0.0035}),
+        ("Maglev3DOF-v0", {"randomize": {"h0": (0.022, 0.028), "g0": (0.011, 0.014)}, "initial_perturbation": 0.1}),
+    ],
+)
+def test_a_vector_env_stepped_in_row_blocks_equals_sync_vector_env_in_every_row(monkeypatch, env_id, extra):
     """From PARALLEL_ROWS rows the task step runs one compiled call per block of rows (here two blocks, as on
     two cores): every row's observation, reward and constraint cost and, on a speed ramp, operating point
     equal the single env's, through a time-limit autoreset (at constant speed a clearance close to the gaps
-    makes the cost non-zero; the ramp starts where its gaps are wide)."""
+    makes the cost non-zero; the ramp starts where its gaps are wide). With randomised design gaps every row
+    has a clearance of its own (three quarters of its gaps): the second block must cost with its own rows'."""
     import maglev_env.envs.core as core
     from maglev_env.physics.stepping import PARALLEL_ROWS
 
     monkeypatch.setattr(core, "threads", lambda: 2)
-    n, kwargs = PARALLEL_ROWS + 16, {"clearance": clearance, "max_episode_steps": 5}
+    n, kwargs = PARALLEL_ROWS + 16, {**extra, "max_episode_steps": 5}
     native = gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
     sync = SyncVectorEnv([lambda: gym.make(env_id, **kwargs) for _ in range(n)])
     np.testing.assert_array_equal(native.reset(seed=5)[0], sync.reset(seed=5)[0])
     rng = np.random.default_rng(3)
-    truncations = 0
-    for _ in range(8):
+    truncations, costly = 0, np.zeros(n, dtype=bool)
+    for step in range(8):
         actions = rng.uniform(-1.0, 1.0, native.action_space.shape).astype(np.float32)
         out_n, out_s = native.step(actions), sync.step(actions)
+        if step == 0:  # (stepped in two blocks; a randomised autoreset rebuilds the task and its calls later)
+            assert len(native.unwrapped.episodes.task._bound_step[1]) == 2
         for a, b in zip(out_n[:4], out_s[:4], strict=True):
             np.testing.assert_array_equal(a, b)
         truncations += int(out_n[3].sum())
@@ -318,6 +328,24 @@ def test_a_vector_env_stepped_in_row_blocks_equals_sync_vector_env_in_every_row(
                 continue
             np.testing.assert_array_equal(info_n[f"_{key}"], info_s[f"_{key}"], err_msg=key)
             np.testing.assert_array_equal(info_n[key], info_s[key], err_msg=key)
-    assert len(native.unwrapped.episodes.task._bound_step[1]) == 2 and truncations >= n // 2
+        costly |= info_s.get("cost", np.zeros(n)) > 0.0
+    assert truncations >= n // 2
     if "Ramp" not in env_id:  # (the second block's rows have costs; the ramp's gaps are wide at its start)
-        assert np.count_nonzero(out_s[4]["cost"][n // 2 :]) > n // 4
+        assert np.count_nonzero(costly[n // 2 :]) > n // 4
+
+
+def test_the_task_arrays_declare_every_per_row_field():
+    """The row blocks of the task step slice exactly TASK_ROW_FIELDS: every field whose length follows the
+    number of envs must be among them (a per-row field left out is read by another row in a later block),
+    and the shared ones must not grow with the batch."""
+    from maglev_env.envs.core import TaskBatch
+    from maglev_env.envs.task import TASK_ROW_FIELDS, TaskArrays, TaskConfig
+    from maglev_env.params import Vehicle3DOFParams
+
+    one, three = (TaskBatch("3dof", [Vehicle3DOFParams()] * n, TaskConfig(), None).task_arrays() for n in (1, 3))
+    per_row = tuple(name for name in TaskArrays._fields if len(getattr(three, name)) == 3 * len(getattr(one, name)))
+    assert per_row == TASK_ROW_FIELDS
+    block = three.rows(1, 3)
+    for name in TaskArrays._fields:
+        expected = getattr(three, name)[1:3] if name in TASK_ROW_FIELDS else getattr(three, name)
+        np.testing.assert_array_equal(getattr(block, name), expected, err_msg=name)

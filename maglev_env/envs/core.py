@@ -19,6 +19,7 @@ from maglev_env.diagnostics.stability import analyse
 from maglev_env.envs.task import (
     OBSERVATION_BOUND,
     ROWS_LAST,
+    TASK_ROW_FIELDS,
     RampTables,
     StepBuffers,
     TaskArrays,
@@ -401,10 +402,12 @@ class TaskBatch:
             vehicle.gap_limits,
             disturbance,
         )
-        t = self._task_arrays
-        task = t._replace(
-            x_eq=t.x_eq[a:b], displacement=t.displacement[a:b], velocity=t.velocity[a:b], force_scale=t.force_scale[a:b]
-        )
+        task = self._task_arrays.rows(a, b)
+        for name in TASK_ROW_FIELDS:  # (the kernel indexes them unchecked)
+            if len(getattr(task, name)) != b - a:
+                raise RuntimeError(
+                    f"TaskArrays.{name} of shape {getattr(task, name).shape} has no row for each of {a}:{b}"
+                )
         rows = StepBuffers(
             *(
                 v[:, a:b] if name in ROWS_LAST else v if name == "noise" and len(v) == 0 else v[a:b]

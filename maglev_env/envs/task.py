@@ -253,6 +253,16 @@ class TaskArrays(NamedTuple):
     clearance: Array
     """``(N, 2)`` the vertical and lateral clearance (m) of the constraint cost (:data:`COST_TERMS`)."""
 
+    def rows(self, a: int, b: int) -> TaskArrays:
+        """Rows ``a:b`` of every per-row field (:data:`TASK_ROW_FIELDS`, views), the shared ones as they are."""
+        return TaskArrays(
+            *(v[a:b] if name in TASK_ROW_FIELDS else v for name, v in zip(self._fields, self, strict=True))
+        )
+
+
+TASK_ROW_FIELDS = ("x_eq", "displacement", "velocity", "force_scale", "clearance")
+"""The :class:`TaskArrays` fields with one row per env; the others (``weights``, ``bounds``) are shared."""
+
 
 class StepBuffers(NamedTuple):
     """The episode state and the step's outputs of N envs, preallocated; :func:`task_step_kernel` updates
