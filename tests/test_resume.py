@@ -222,3 +222,79 @@ def test_load_run_config_is_strict_where_load_config_is_not(run):
     assert load_config(run / "config.yaml", TrainConfig).num_envs == 4  # (a --config may rely on defaults)
     with pytest.raises(ConfigError, match=r"lacks the keys \['name', 'env', 'total_timesteps'"):
         load_run_config(run)
+
+
+def rewrite_record(model_zip: Path, change) -> None:
+    """Edit the JSON ``data`` record inside a saved model (the other entries kept as they are)."""
+    import zipfile
+
+    with zipfile.ZipFile(model_zip) as archive:
+        entries = {name: archive.read(name) for name in archive.namelist()}
+    data = json.loads(entries["data"])
+    change(data)
+    entries["data"] = json.dumps(data).encode()
+    with zipfile.ZipFile(model_zip, "w") as archive:
+        for name, content in entries.items():
+            archive.writestr(name, content)
+
+
+@pytest.mark.parametrize(
+    ("key", "value", "expected"),
+    [
+        ("n_steps", 16, "ppo.n_steps is 16 in it, 32 in meta.json"),
+        ("ent_coef", 0.5, "ppo.ent_coef is 0.5 in it, 0.0 in meta.json"),
+        ("learning_rate", 0.01, "ppo.learning_rate is 0.01 in it, 0.0003 in meta.json"),
+        ("n_envs", 8, "num_envs is 8 in it, 4 in meta.json"),
+        ("seed", 11, "seed is 11 in it, 3 in meta.json"),
+    ],
+)
+def test_a_checkpoint_edited_away_from_its_record_is_refused_naming_both(run, capsys, key, value, expected):
+    """The checkpoint's own hyperparameters, env count and seed must be those the run recorded: one edited inside
+    model_256.zip (or copied in from another run) would otherwise train on with its own while config.yaml and
+    meta.json say otherwise."""
+    checkpoint = run / "checkpoints" / "model_256.zip"
+    rewrite_record(checkpoint, lambda data: data.update({key: value}))
+    message = refused(run, capsys, "--total-timesteps", "384")
+    assert str(checkpoint) in message and expected in message
+
+
+def test_a_checkpoint_of_another_run_is_refused(run, tmp_path, capsys):
+    other = train(TrainConfig.model_validate({**SMOKE, "seed": 4, "name": "other"}), tmp_path / "o", progress=False)
+    shutil.copy(other / "checkpoints" / "model_256.zip", run / "checkpoints" / "model_256.zip")
+    assert "seed is 4 in it, 3 in meta.json" in refused(run, capsys, "--total-timesteps", "384")
+
+
+def test_a_resume_runs_no_code_from_its_checkpoint(run, tmp_path, capsys):
+    """A pickled entry of the checkpoint's record (here its lr_schedule, made to touch a file when unpickled) is
+    rebuilt from the readable fields, never unpickled: the resume trains and the file is never made."""
+    import base64
+    import pathlib
+
+    import cloudpickle
+
+    marker = tmp_path / "ran"
+
+    class Payload:
+        def __reduce__(self):
+            return (pathlib.Path.touch, (marker,))
+
+    payload = base64.b64encode(cloudpickle.dumps(Payload())).decode()
+    checkpoint = run / "checkpoints" / "model_256.zip"
+    rewrite_record(checkpoint, lambda data: data["lr_schedule"].update({":serialized:": payload}))
+    assert main(["train", "--resume", str(run), "--no-progress", "--total-timesteps", "384"]) == 0
+    assert not marker.exists()
+    from stable_baselines3 import PPO
+
+    PPO.load(checkpoint, device="cpu")  # (what SB3's own load does with it: the test can fail)
+    assert marker.exists()
+
+
+def test_a_resume_leaves_the_checkpoint_it_starts_from_as_it_was(run):
+    """The resumed session checkpoints at the next multiple of checkpoint_every (384), not again at its start."""
+    before = snapshot(run / "checkpoints")
+    train(TrainConfig.model_validate({**SMOKE, "total_timesteps": 384}), resume=run, progress=False)
+    after = snapshot(run / "checkpoints")
+    assert {name: after[name] for name in before if name != "latest.json"} == {
+        name: digest for name, digest in before.items() if name != "latest.json"
+    }
+    assert "model_384.zip" in after

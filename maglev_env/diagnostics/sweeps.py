@@ -385,7 +385,7 @@ def _trained_design(
 ) -> LoopDesign:
     """A trained policy's design: its Jacobian at the zero observation (the same at every point)."""
     from maglev_env.evaluation.closed_loop import policy_jacobian, refuse_delay
-    from maglev_env.evaluation.rollout import load_model, trained_name
+    from maglev_env.evaluation.trained import load_model, trained_name
 
     if design_at is not None:
         raise ValueError("a trained policy has no design point (it is the same network at every point)")

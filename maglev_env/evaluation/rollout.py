@@ -7,10 +7,8 @@ from the true state, not the (possibly noisy) observation.
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -20,6 +18,7 @@ import maglev_env
 from maglev_env.baselines import BASELINES
 from maglev_env.envs.core import RESERVED_ENV_KEYS
 from maglev_env.envs.task import observe
+from maglev_env.evaluation.trained import load_model, trained_name
 from maglev_env.forces.base import Array
 from maglev_env.state import display_unit
 
@@ -54,48 +53,6 @@ class PolicyHandle:
         if self.model is not None:
             return self.model
         return BASELINES[self.name].controller(env)
-
-
-TRAINED_ALGORITHMS = ("PPO", "SAC")
-"""The stable-baselines3 algorithms whose saved models a policy path may hold."""
-
-
-def model_algorithm(path: str | Path) -> str:
-    """Which of :data:`TRAINED_ALGORITHMS` saved the ``model.zip`` at ``path`` (read from its ``data`` record,
-    loading nothing): a ``ValueError`` naming the file if it is not such a model."""
-    import zipfile
-
-    try:
-        with zipfile.ZipFile(path) as archive:
-            data = json.loads(archive.read("data"))
-    except (OSError, KeyError, ValueError, zipfile.BadZipFile) as exc:
-        raise ValueError(f"{path}: not a stable-baselines3 model.zip ({type(exc).__name__}: {exc})") from None
-    policy = data.get("policy_class", {}) if isinstance(data, dict) else {}
-    module = policy.get("__module__", "") if isinstance(policy, dict) else ""
-    if module == "stable_baselines3.common.policies" and "clip_range" in data and "n_epochs" in data:
-        return "PPO"
-    if module.startswith("stable_baselines3.sac."):
-        return "SAC"
-    raise ValueError(
-        f"{path}: a stable-baselines3 model of another algorithm (policy from {module or 'an unknown module'}); "
-        f"policies trained with {' or '.join(TRAINED_ALGORITHMS)} are evaluated"
-    )
-
-
-def load_model(path: str | Path) -> Any:
-    """A trained PPO or SAC model from ``model.zip`` (``ValueError`` if the file is missing or holds another)."""
-    path = Path(path)
-    if not path.is_file():
-        raise ValueError(f"policy {str(path)!r} is neither a baseline {list(POLICY_NAMES)} nor an existing model.zip")
-    import stable_baselines3
-
-    algorithm = getattr(stable_baselines3, model_algorithm(path))
-    return algorithm.load(path, device="cpu")
-
-
-def trained_name(model: Any) -> str:
-    """The policy name a trained model goes by in reports: its algorithm's (``ppo``, ``sac``)."""
-    return type(model).__name__.lower()
 
 
 def resolve_policy(policy: str, env_id: str, env_kwargs: dict[str, Any] | None = None) -> PolicyHandle:

@@ -19,7 +19,10 @@ checkpoints and logs, but only once the new configuration has been checked.
 A resume honours ``config.yaml`` or refuses it: ``meta.json`` records the settings the run was started with
 (:data:`TRAINING_KEYS`), and a config that differs in any of them is a ``ValueError`` naming the keys (the
 checkpoint was trained with the recorded ones); the other keys (:data:`RESUMABLE_KEYS`) may change. The
-timestep count is the checkpoint's own. Everything is checked before anything in the folder is written.
+timestep count is the checkpoint's own, and the checkpoint's own hyperparameters, number of environments and
+seed must be the record's (a checkpoint edited, or copied in from another run, is refused, naming both values).
+Everything is checked before anything in the folder is written. Checkpoints are loaded as data
+(:func:`~maglev_env.evaluation.trained.load_model`: nothing in them is unpickled).
 """
 
 from __future__ import annotations
@@ -37,6 +40,7 @@ from pydantic import ValidationError
 
 import maglev_env
 from maglev_env.evaluation.text import format_percent
+from maglev_env.evaluation.trained import load_model
 from maglev_env.io import git_revision, to_json, write_text_atomic
 from maglev_env.training.config import ConfigError, TrainConfig, dump_config, load_config
 
@@ -137,13 +141,13 @@ def _checkpoint_callback(run_dir: Path, every: int) -> Any:
             super().__init__()
             self.next_at = 0
 
-        def _init_callback(self) -> None:
-            self.next_at = (self.num_timesteps // every + 1) * every
+        def _init_callback(self) -> None:  # (the model's count: the callback's own is 0 until training starts)
+            self.next_at = (self.model.num_timesteps // every + 1) * every
 
         def _on_rollout_start(self) -> None:
-            if self.num_timesteps >= self.next_at:
+            if self.model.num_timesteps >= self.next_at:
                 save_checkpoint(self.model, run_dir)
-                self.next_at = (self.num_timesteps // every + 1) * every
+                self.next_at = (self.model.num_timesteps // every + 1) * every
 
         def _on_step(self) -> bool:
             return True
@@ -274,8 +278,9 @@ def training_settings(config: TrainConfig) -> dict[str, Any]:
 
 
 def _checkpoint_settings(model: Any, meta: dict[str, Any], config: TrainConfig) -> dict[str, Any]:
-    """The training settings of a run that recorded none: the checkpoint's own PPO hyperparameters and
-    number of environments, the seed and env id ``meta.json`` gives, the env arguments as ``config`` has them."""
+    """The training settings a checkpoint holds: its own PPO hyperparameters, number of environments and seed;
+    the env id ``meta.json`` gives and the env arguments as ``config`` has them (a model records neither). The
+    record of a run that recorded none, and what a resume checks against the record of one that did."""
     settings = training_settings(config)
     hyper = {name: getattr(model, name) for name in settings["ppo"] if name not in ("policy", "clip_range")}
     policy = model.policy_kwargs
@@ -291,7 +296,7 @@ def _checkpoint_settings(model: Any, meta: dict[str, Any], config: TrainConfig) 
         },
     }
     settings["num_envs"] = model.n_envs
-    settings["seed"] = meta.get("seed", settings["seed"])
+    settings["seed"] = model.seed if model.seed is not None else meta.get("seed", settings["seed"])
     settings["env"]["id"] = meta.get("env", settings["env"]["id"])
     return json.loads(to_json(settings))
 
@@ -322,14 +327,38 @@ def _check_resumable(config: TrainConfig, source: str, trained: dict[str, Any]) 
         )
 
 
-def _load_checkpoint(path: Path, device: str) -> Any:
-    """The PPO model saved at ``path`` (with no environment yet: its own number of envs stays readable)."""
-    from stable_baselines3 import PPO
+CHECKPOINT_KEYS = ("ppo", "num_envs", "seed")
+"""The training keys a checkpoint holds itself (its hyperparameters, number of envs and seed), checked
+against the run's record on a resume."""
 
+
+def _check_checkpoint(checkpoint: Path, held: dict[str, Any], source: Path, trained: dict[str, Any]) -> None:
+    """A ``ValueError`` naming every setting in which the checkpoint differs from the run's training record (a
+    checkpoint edited or copied in from another run would otherwise train on with its own)."""
+    now = _flat({key: held[key] for key in CHECKPOINT_KEYS})
+    then = _flat({key: trained[key] for key in CHECKPOINT_KEYS})
+    changed = sorted(
+        key for key in now.keys() | then.keys() if key not in now or key not in then or now[key] != then[key]
+    )
+    if changed:
+        details = "; ".join(
+            f"{key} is {_shown(now, key)} in it, {_shown(then, key)} in {source.name}" for key in changed
+        )
+        raise ValueError(
+            f"{checkpoint}: {details}. The checkpoint was not trained with this run's settings (edited, or copied "
+            f"from another run): put back the run's own checkpoint, or start a new run"
+        )
+
+
+def _load_checkpoint(path: Path, device: str) -> Any:
+    """The PPO model saved at ``path``, nothing in it unpickled
+    (:func:`~maglev_env.evaluation.trained.load_model`; no environment yet: its own number of envs stays
+    readable)."""
     try:
-        return PPO.load(path, device=device)
-    except Exception as exc:  # (a damaged zip raises anything from BadZipFile to pickle and torch errors)
-        raise ValueError(f"{path}: not a loadable PPO checkpoint ({type(exc).__name__}: {exc})") from None
+        return load_model(path, device=device, algorithm="PPO")
+    except ValueError as exc:
+        reason = str(exc).removeprefix(f"{path}: ")
+        raise ValueError(f"{path}: not a loadable PPO checkpoint ({reason})") from None
 
 
 def _resume(config: TrainConfig, run_dir: Path) -> tuple[Any, dict[str, Any], bool]:
@@ -345,7 +374,12 @@ def _resume(config: TrainConfig, run_dir: Path) -> tuple[Any, dict[str, Any], bo
             f"{run_dir / CHECKPOINTS / LATEST}: says {pointed} timesteps, but {checkpoint.name} holds {done}; "
             f"correct its 'timesteps' (or point it at the checkpoint meant)"
         )
-    trained = meta.get(TRAINING_RECORD) or _checkpoint_settings(model, meta, on_disk)
+    held = _checkpoint_settings(model, meta, on_disk)
+    trained = meta.get(TRAINING_RECORD)
+    if trained is None:
+        trained = held
+    else:
+        _check_checkpoint(checkpoint, held, run_dir / META, trained)
     meta[TRAINING_RECORD] = trained
     _check_resumable(on_disk, str(run_dir / "config.yaml"), trained)
     if config != on_disk:
