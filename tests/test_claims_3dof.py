@@ -70,7 +70,9 @@ NONLINEAR_IDS = [
 
 def _mark(claim_id: str):
     if claim_id in KNOWN_GAPS:
-        return pytest.param(claim_id, marks=pytest.mark.xfail(reason=KNOWN_GAPS[claim_id], strict=True))
+        return pytest.param(
+            claim_id, marks=pytest.mark.xfail(reason=KNOWN_GAPS[claim_id], strict=True, raises=AssertionError)
+        )
     return claim_id
 
 

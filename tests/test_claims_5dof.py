@@ -57,7 +57,9 @@ def test_every_claim_is_checked(claims):
 @pytest.mark.parametrize(
     "claim_id",
     [
-        pytest.param(c, marks=pytest.mark.xfail(reason=KNOWN_GAPS[c], strict=True)) if c in KNOWN_GAPS else c
+        pytest.param(c, marks=pytest.mark.xfail(reason=KNOWN_GAPS[c], strict=True, raises=AssertionError))
+        if c in KNOWN_GAPS
+        else c
         for c in IDS
     ],
 )

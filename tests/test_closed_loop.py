@@ -100,12 +100,24 @@ def test_ppo_jacobian_by_autograd_equals_central_differences():
     np.testing.assert_allclose(jacobian, fd, rtol=1e-4, atol=1e-6)
 
 
-def test_lqr_jacobian_is_minus_its_gain():
+def test_the_lqr_linearization_is_the_derivative_of_its_actions():
+    """The exact (bias, Jacobian) the closed-loop analysis takes from the LQR controller equal central
+    differences of the actions it gives (inside the actuator limits, where it is linear), and -K."""
     env = gym.make("Maglev3DOF-v0")
     controller = LQRController(env)
     bias, jacobian = policy_jacobian(controller, 6)
+    step = 1e-3
+    columns = []
+    for i in range(6):
+        kick = np.zeros((1, 6))
+        kick[0, i] = step
+        up, down = controller.predict(kick, deterministic=True)[0], controller.predict(-kick, deterministic=True)[0]
+        columns.append((up[0].astype(float) - down[0].astype(float)) / (2.0 * step))
+    differences = np.stack(columns, axis=1)
+    scale = np.abs(jacobian).max()
+    np.testing.assert_allclose(jacobian, differences, rtol=1e-4, atol=1e-5 * scale)  # (float32 actions)
+    np.testing.assert_allclose(controller.predict(np.zeros((1, 6)), deterministic=True)[0][0], bias, atol=0.0)
     np.testing.assert_array_equal(jacobian, -controller.design.k)
-    assert not bias.any()
 
 
 def test_closed_loop_refuses_an_observation_delay():

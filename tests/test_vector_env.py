@@ -127,7 +127,9 @@ def test_sb3_adapter_matches_dummy_vec_env(env_id):
     assert ends >= 3
 
 
-def test_sb3_ppo_learns_on_the_adapter_for_a_few_steps():
+def test_sb3_ppo_trains_on_the_adapter_for_a_few_steps():
+    """SB3's PPO runs its rollouts and updates through the adapter: the policy's weights change and it acts on
+    every sub-environment (a smoke test of the plumbing; learning is what the baselines measure)."""
     pytest.importorskip("stable_baselines3")
     from stable_baselines3 import PPO
 
@@ -135,9 +137,12 @@ def test_sb3_ppo_learns_on_the_adapter_for_a_few_steps():
 
     venv = SB3VecEnv(gym.make_vec("Maglev5DOF-v0", num_envs=4, autoreset_mode=AutoresetMode.SAME_STEP))
     model = PPO("MlpPolicy", venv, n_steps=32, batch_size=64, n_epochs=1, seed=0, device="cpu")
+    before = [p.detach().clone() for p in model.policy.parameters()]
     model.learn(total_timesteps=128)
+    assert model.num_timesteps == 128 and model._n_updates == 1
+    assert any(not bool((a == b).all()) for a, b in zip(before, model.policy.parameters(), strict=True))
     action, _ = model.predict(venv.reset(), deterministic=True)
-    assert action.shape == (4, 8)
+    assert action.shape == (4, 8) and np.isfinite(action).all()
 
 
 @pytest.mark.parametrize("mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP])
