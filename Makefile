@@ -42,7 +42,7 @@ tables: install  ## re-make maglev_env/data/image_l_corner.csv with magpylib (mi
 	$(BIN)/python data/scripts/make_image_force_table.py
 
 calibrate: install  ## re-fit maglev_env/data/presets/cai1995_3dof.json against the paper's 3-DOF claims
-	$(BIN)/python agents/calibrate_3dof.py
+	$(BIN)/python tools/calibrate_3dof.py
 
 clean:
 	rm -rf $(VENV) results build dist site *.egg-info

@@ -1,7 +1,7 @@
 """The paper's 3-DOF claims (a1-a4, v = 36 m/s), each checked with a margin.
 
 Every check returns :class:`ClaimResult` rows whose ``margin`` is positive when the claim holds, in
-``margin_unit``; ``margin / margin_scale`` is what the calibration (``agents/calibrate_3dof.py``) balances.
+``margin_unit``; ``margin / margin_scale`` is what the calibration (``tools/calibrate_3dof.py``) balances.
 The same functions feed ``maglev reproduce``, the test suite and the calibration: a claim is written once.
 The eigen-analysis checks are cheap (``linear_claims``); the nonlinear RK4 checks (Figs. 4-7) are not.
 """

@@ -8,7 +8,7 @@ margins below a target (a hinge loss) over the eigen-analysis claims, then check
 the nonlinear RK4 ones) and writes ``maglev_env/data/presets/cai1995_3dof.json`` with the values, the margins and the
 provenance. ``--recheck`` keeps the parameters and only re-records the claims (after a change to the code).
 
-Read top to bottom; run with ``make calibrate`` or ``python agents/calibrate_3dof.py [--quick | --recheck]``.
+Read top to bottom; run with ``make calibrate`` or ``python tools/calibrate_3dof.py [--quick | --recheck]``.
 """
 
 from __future__ import annotations
@@ -121,7 +121,7 @@ def main() -> None:
         "model": "image",
         "terms": model.terms.to_dict(),
         "provenance": {
-            "script": "agents/calibrate_3dof.py",
+            "script": "tools/calibrate_3dof.py",
             "method": "scipy.optimize.differential_evolution minimising the total shortfall of the normalised "
             f"claim margins below {TARGET_MARGIN} over the eigen-analysis claims (a1, a3, a4)",
             "free_parameters": {k: [lo, hi] for k, (lo, hi) in FREE.items()},

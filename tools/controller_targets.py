@@ -5,7 +5,7 @@
 2. The longer run (``runs/maglev5dof``, trained under randomisation and noise): RMS at least as good as LQR's
    on the nominal point, better under domain randomisation and sensor noise.
 
-    python agents/controller_targets.py [--episodes 50] [--out results/targets]
+    python tools/controller_targets.py [--episodes 50] [--out results/targets]
 
 Both runs must exist (``make demo``; ``maglev train --config configs/ppo/maglev5dof.yaml``). Writes
 ``targets.json`` and each comparison's report under ``--out``.

@@ -5,7 +5,7 @@ bars and the failure banner fed from the env (what :func:`indicators` reads). ``
 renderer module with the same interface (e.g. an older ``maglev_env/envs/render.py``) on the same episodes, in
 the same run. Prints one line per measurement; ``--json`` also writes the figures with the configuration.
 
-Run: ``python agents/bench_render.py [--frames 300] [--compare old_render.py --compare-frames 30]``.
+Run: ``python tools/bench_render.py [--frames 300] [--compare old_render.py --compare-frames 30]``.
 """
 
 from __future__ import annotations

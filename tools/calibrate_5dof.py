@@ -8,7 +8,7 @@ the b3 failures are structural (README, "Known gaps"), so a fit would only move 
 
 This script checks every 5-DOF claim with that preset, then cross-checks the two presets (3-DOF claims with
 the 5-DOF preset and 5-DOF claims with the 3-DOF preset) and records everything in
-``maglev_env/data/presets/cai1995_5dof.json``. Run: ``python agents/calibrate_5dof.py`` (about a minute and a half).
+``maglev_env/data/presets/cai1995_5dof.json``. Run: ``python tools/calibrate_5dof.py`` (about a minute and a half).
 """
 
 from __future__ import annotations
@@ -68,7 +68,7 @@ def main() -> None:
         "model": "image",
         "terms": TERMS.to_dict(),
         "provenance": {
-            "script": "agents/calibrate_5dof.py",
+            "script": "tools/calibrate_5dof.py",
             "method": "formula values (tau = kappa mu0 sigma d / (2 k), kappa = 1), checked against the 5-DOF "
             "claims; no fit",
             "maglev_env_version": maglev_env.__version__,
