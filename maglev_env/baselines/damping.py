@@ -10,7 +10,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 from maglev_env.diagnostics.stability import analyse
-from maglev_env.diagnostics.sweeps import builder_for
+from maglev_env.vehicles import vehicle_spec
 
 MAX_DAMPING_RATIO = 2.0
 """The largest damping ratio the parameters accept."""
@@ -26,7 +26,7 @@ def required_damping_ratio(params: Any, force_model: Any, *, decay_rate: float =
     Brent's method on the spectral abscissa as a function of zeta; it assumes the abscissa falls through
     ``-decay_rate`` once (true for the paper's operating points; a sweep would show otherwise).
     """
-    build = builder_for(params)
+    build = vehicle_spec(params).build
 
     def margin(zeta: float) -> float:
         return analyse(build(dataclasses.replace(params, zeta=zeta), force_model))[0].spectral_abscissa + decay_rate
