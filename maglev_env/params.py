@@ -21,6 +21,9 @@ PAPER_MAGNET = (50.8 * MM, 25.4 * MM, 6.35 * MM)
 """The paper's permanent magnet, length x width x thickness (m): the magnet of the shipped force tables."""
 MAX_MAGNET_SIZE = 0.5
 """Largest magnet side accepted (m): a bound against a value given in mm where m are meant."""
+MIN_GRAVITY, MAX_GRAVITY = 0.1, 100.0
+"""Gravitational accelerations accepted (m/s^2): from below a small moon's to ten times the Earth's. The
+vehicle's mass is the lift over ``m g``, so a vanishing g would make it astronomically heavy."""
 GUIDEWAY_SPAN_OFFSET = 152.4 * MM
 """The constant in the paper's ``W = 152.4 + S - 2 g0`` (mm): the inner faces of the two vertical legs are
 ``152.4 mm + S`` apart (3 S for the paper's S = 76.2 mm)."""
@@ -131,7 +134,7 @@ class CommonParams:
     reference_sheet_thickness: float = 6.35 * MM
     """Sheet thickness (m) at which the design gaps are the equilibrium (with ``mass=None``)."""
     gravity: float = STANDARD_GRAVITY
-    """Gravitational acceleration (m/s^2)."""
+    """Gravitational acceleration (m/s^2), in [0.1, 100]."""
 
     def __post_init__(self) -> None:
         _check("speed", self.speed, 0.0, 1000.0, unit="m/s")
@@ -145,7 +148,7 @@ class CommonParams:
         _check("reference_speed", self.reference_speed, 0.0, 1000.0, unit="m/s")
         _check("reference_sheet_conductivity", self.reference_sheet_conductivity, 0.0, 1.0e9, unit="S/m")
         _check("reference_sheet_thickness", self.reference_sheet_thickness, 0.0, 0.1, unit="m")
-        _check("gravity", self.gravity, 0.0, 100.0, unit="m/s^2")
+        _check("gravity", self.gravity, MIN_GRAVITY, MAX_GRAVITY, low_open=False, unit="m/s^2")
 
     def replace(self, **changes: object) -> CommonParams:
         """A copy with some fields changed (validated again)."""

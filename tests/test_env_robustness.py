@@ -253,3 +253,88 @@ def test_a_first_compile_says_so_once_on_stderr_and_a_warm_start_is_silent(tmp_p
     assert all(run.returncode == 0 for run in runs), runs[0].stderr[-2000:]
     assert runs[0].stderr.count("maglev_env: compiling the physics kernels") == 1
     assert "compiling" not in runs[1].stderr
+
+
+NONSENSE = [
+    ({"gravity": 1e-300}, r"gravity = 1e-300 m/s\^2 is out of range; allowed: \[0\.1, 100\] m/s\^2"),
+    ({"preset": 0}, r"preset must be None \(the vehicle's default\), a force preset name"),
+    ({"preset": False}, "preset must be None"),
+    ({"preset": ""}, "preset must be None"),
+    ({"preset": 1.5}, "preset must be None"),
+    ({"vehicle": 0}, r"vehicle must be one of \['3dof', '5dof'\], got 0"),
+    ({"randomize": 0}, r"randomize must be a dict \{parameter: \(low, high\)\} or None, got 0"),
+    ({"randomize": False}, "randomize must be a dict"),
+    ({"randomize": ""}, "randomize must be a dict"),
+    ({"randomize": []}, "randomize must be a dict"),
+    ({"randomize": ()}, "randomize must be a dict"),
+    ({"randomize": {"zeta": (True, True)}}, r"randomize\['zeta'\] must be two numbers \(low, high\), got \(True"),
+    ({"randomize": {"zeta": "01"}}, r"randomize\['zeta'\] must be two numbers"),
+    ({"randomize": {"zeta": (0.0,)}}, r"randomize\['zeta'\] must be two numbers"),
+    ({"randomize": {1: (0.0, 1.0), "zeta": (0.0, 0.01)}}, "cannot randomise 1; valid:"),
+]
+
+
+@pytest.mark.parametrize(("kwargs", "message"), NONSENSE)
+@pytest.mark.parametrize("vector", [False, True])
+def test_nonsense_arguments_are_refused_by_make_and_make_vec(kwargs, message, vector):
+    with pytest.raises(ValueError, match=message):
+        if vector:
+            gym.make_vec("Maglev5DOF-v0", num_envs=2, **kwargs)
+        else:
+            gym.make("Maglev5DOF-v0", **kwargs)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"num_envs": True}, "num_envs must be a positive integer, got True"),
+        ({"num_envs": False}, "num_envs must be a positive integer, got False"),
+        ({"num_envs": 2, "max_episode_steps": True}, "max_episode_steps must be a positive integer or None, got True"),
+    ],
+)
+def test_make_vec_refuses_a_bool_for_a_count(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        gym.make_vec("Maglev5DOF-v0", **kwargs)
+
+
+def test_an_empty_randomisation_and_a_default_preset_are_still_accepted():
+    for kwargs in ({"randomize": None}, {"randomize": {}}, {"preset": None}, {"preset": "cai1995_5dof"}):
+        gym.make("Maglev5DOF-v0", **kwargs).close()
+
+
+WIDE = np.finfo(np.longdouble).max > np.finfo(np.float64).max
+"""Whether this platform's longdouble holds values float64 cannot (x86: 80-bit extended precision)."""
+
+
+def _beyond_float64(shape: tuple[int, ...], where: tuple) -> np.ndarray:
+    action = np.zeros(shape, dtype=np.longdouble)
+    action[where] = np.finfo(np.longdouble).max / 2
+    return action
+
+
+@pytest.mark.skipif(not WIDE, reason="longdouble is float64 here")
+@pytest.mark.parametrize("where", [(Ellipsis,), (0,), (-1,)])
+@pytest.mark.parametrize("sign", [1, -1])
+def test_a_longdouble_action_beyond_float64_is_refused_and_nothing_steps(where, sign):
+    env = gym.make("Maglev3DOF-v0").unwrapped
+    env.reset(seed=3)
+    before = env.state
+    with pytest.raises(ValueError, match=r"action holds NaN or infinite values \(or beyond float64's range\)"):
+        env.step(sign * _beyond_float64(env.action_space.shape, where))
+    np.testing.assert_array_equal(env.state, before)
+    step = env.step(np.full(env.action_space.shape, 0.5, np.longdouble))  # (in range: stepped as float64)
+    twin = gym.make("Maglev3DOF-v0").unwrapped
+    twin.reset(seed=3)
+    np.testing.assert_array_equal(step[0], twin.step(np.full(env.action_space.shape, 0.5, np.float32))[0])
+
+
+@pytest.mark.skipif(not WIDE, reason="longdouble is float64 here")
+@pytest.mark.parametrize("where", [(Ellipsis,), (1,), (2, 0)])
+def test_the_vector_env_refuses_a_longdouble_action_beyond_float64_naming_the_rows(where):
+    venv = gym.make_vec("Maglev5DOF-v0", num_envs=3)
+    venv.reset(seed=3)
+    before = venv.unwrapped.state
+    rows = [0, 1, 2] if where == (Ellipsis,) else [where[0]]
+    with pytest.raises(ValueError, match=re.escape(f"(or beyond float64's range) in rows {rows}")):
+        venv.step(_beyond_float64(venv.action_space.shape, where))
+    np.testing.assert_array_equal(venv.unwrapped.state, before)

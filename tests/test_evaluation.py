@@ -188,3 +188,31 @@ def test_a_saved_model_is_evaluated_with_its_own_algorithm(tmp_path):
     (tmp_path / "not-a-model.zip").write_text("weights")
     with pytest.raises(ValueError, match=r"not a stable-baselines3 model\.zip"):
         resolve_policy(str(tmp_path / "not-a-model.zip"), "Maglev5DOF-v0")
+
+
+@pytest.mark.parametrize("scenario", ["x/../../../escaped", "..", ".", "", "a/b", "/abs", "a b"])
+def test_compare_refuses_a_scenario_name_that_is_not_one_file_name(tmp_path, capsys, scenario):
+    out = tmp_path / "outer" / "inner" / "out"
+    out.mkdir(parents=True)
+    config = tmp_path / "compare.yaml"
+    document = {"env": {"id": "Maglev3DOF-v0"}, "episodes": 1, "policies": ["zero"], "scenarios": {scenario: {}}}
+    config.write_text(json.dumps(document))  # (JSON is YAML)
+    before = {p for p in tmp_path.rglob("*") if out not in (p, *p.parents)}
+    with pytest.raises(SystemExit) as info:
+        main(["compare", "--config", str(config), "--out", str(out), "--json"])
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert str(config) in err and "scenarios:" in err and "allowed: 1 to 100 letters, digits" in err, err
+    assert {p for p in tmp_path.rglob("*") if out not in (p, *p.parents)} == before
+    assert list(out.iterdir()) == []
+
+
+def test_compare_checks_scenario_names_of_a_config_made_in_code(tmp_path):
+    from maglev_env.evaluation.compare import compare
+    from maglev_env.training.config import CompareConfig, ConfigError, ScenarioSpec
+
+    config = CompareConfig(env={"id": "Maglev3DOF-v0"}, episodes=1, policies=["zero"])
+    config = config.model_copy(update={"scenarios": {"../x": ScenarioSpec()}})  # (not validated)
+    with pytest.raises(ConfigError, match=r"scenarios: '\.\./x' would leave the output folder \(--out\)"):
+        compare(config, tmp_path / "out")
+    assert not (tmp_path / "out").exists()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import pytest
 
@@ -57,3 +58,15 @@ def test_params_are_frozen():
     p = Vehicle3DOFParams()
     with pytest.raises(AttributeError):
         p.h0 = 0.01  # type: ignore[misc]
+
+
+@pytest.mark.parametrize("gravity", [1e-300, 0.0, 0.05, -9.81, 100.5, 1e300])
+def test_gravity_outside_its_physical_range_is_refused(gravity):
+    message = f"gravity = {gravity!r} m/s^2 is out of range; allowed: [0.1, 100] m/s^2"
+    with pytest.raises(ValueError, match=re.escape(message)):
+        Vehicle3DOFParams(gravity=gravity)
+
+
+@pytest.mark.parametrize("gravity", [0.1, 1.62, 9.80665, 100.0])
+def test_gravity_inside_its_range_is_accepted(gravity):
+    assert Vehicle3DOFParams(gravity=gravity).gravity == gravity

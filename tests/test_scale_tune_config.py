@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import subprocess
 import sys
 from pathlib import Path
 
@@ -53,3 +54,102 @@ def test_tune_without_ray_names_the_extra(monkeypatch, capsys, tmp_path):
         main(["tune", "--config", str(REPO / "configs" / "tune" / "maglev5dof-smoke.yaml"), "--out", str(tmp_path)])
     assert info.value.code == 2
     assert 'pip install -e ".[ray]"' in capsys.readouterr().err
+
+
+def _tree(root: Path, skip: Path) -> set[str]:
+    """Every path under ``root`` outside ``skip`` (what a command may not touch)."""
+    return {str(p.relative_to(root)) for p in root.rglob("*") if skip not in (p, *p.parents)}
+
+
+@pytest.mark.parametrize("name", ["..", ".", "", "a/b", "../escaped", "x/../../../escaped", "a\\b", "a b"])
+def test_a_tune_name_that_is_not_one_folder_name_is_refused(monkeypatch, capsys, tmp_path, name):
+    monkeypatch.setitem(sys.modules, "ray", None)  # (were the name accepted, no Ray: nothing would be run)
+    out = tmp_path / "parent" / "out"
+    out.mkdir(parents=True)
+    (tmp_path / "parent" / "ray").mkdir()  # (what a tune named '..' would have deleted)
+    config = tmp_path / "tune.yaml"
+    config.write_text(yaml.safe_dump({"name": name, "search": {"ppo.n_epochs": {"kind": "int", "low": 2, "high": 3}}}))
+    before = _tree(tmp_path, out)
+    with pytest.raises(SystemExit) as info:
+        main(["tune", "--config", str(config), "--out", str(out)])
+    assert info.value.code == 2
+    err = capsys.readouterr().err
+    assert str(config) in err and "name:" in err and "letters, digits" in err, err
+    assert _tree(tmp_path, out) == before and list(out.iterdir()) == []
+
+
+def test_every_name_under_out_follows_one_rule(tmp_path):
+    for model, document in [
+        (TrainConfig, {"name": "a/../b"}),
+        (TrainConfig, {"name": "..."}),
+        (TuneConfig, {"name": "..", "search": {"ppo.n_epochs": {"kind": "int", "low": 2, "high": 3}}}),
+        (TuneConfig, {"train": {"name": ".."}, "search": {"ppo.n_epochs": {"kind": "int", "low": 2, "high": 3}}}),
+    ]:
+        path = tmp_path / "c.yaml"
+        path.write_text(yaml.safe_dump(document))
+        with pytest.raises(ConfigError, match=r"would leave the output folder \(--out\); allowed: 1 to 100 letters"):
+            load_config(path, model)
+    assert TrainConfig(name="run-1.a_b").name == "run-1.a_b"
+    for name in ("", "a b", "caf\u00e9", "n" * 101, "a:b"):
+        with pytest.raises(ValueError, match="cannot be a file or folder name under --out; allowed: 1 to 100 letters"):
+            TrainConfig(name=name)
+    with pytest.raises(ValueError, match="at most 95 characters"):
+        TuneConfig(name="n" * 96, search={"ppo.n_epochs": {"kind": "int", "low": 2, "high": 3}})
+
+
+BOMB = "env:\n  kwargs:\n    a: &a [lol, lol, lol, lol, lol, lol, lol, lol, lol]\n" + "".join(
+    f"    {chr(c + 1)}: &{chr(c + 1)} [{','.join([f'*{chr(c)}'] * 9)}]\n" for c in range(ord("a"), ord("i"))
+)
+"""A billion laughs: 9 ** 9 strings from 9 levels of 9 aliases in under 650 bytes, where a training config takes
+any value (the environment's arguments)."""
+
+BOUNDED_LOAD = """
+import resource, sys, time
+from maglev_env.training.config import ConfigError, TrainConfig, dump_config, load_config
+with open("/proc/self/status") as status:
+    used = next(int(line.split()[1]) for line in status if line.startswith("VmSize")) * 1024
+resource.setrlimit(resource.RLIMIT_AS, (used + 512 * 2**20, resource.RLIM_INFINITY))
+start = time.perf_counter()
+try:
+    config = load_config(sys.argv[1], TrainConfig)
+except ConfigError as exc:
+    print(f"{time.perf_counter() - start:.3f}", exc, sep="\\n")
+else:
+    print(f"{time.perf_counter() - start:.3f}", "accepted", sep="\\n")
+    dump_config(config)  # (what maglev train writes next)
+"""
+"""Load a config (and, accepted, dump it as ``maglev train`` does) in a process of 512 MiB more address space
+than its imports take: a config that expands past that fails there, not on the machine."""
+
+
+@pytest.mark.parametrize(
+    ("document", "message"),
+    [
+        (BOMB, "more than 10000 values with its aliases (*name) expanded"),
+        ("x: &x 1\na: [" + ", ".join(["*x"] * 101) + "]\n", "more than 100 aliases"),
+        ("a: &a [*a]\n", "a recursive structure"),
+        ("a: " + "[" * 60 + "]" * 60 + "\n", "nested more than 50 deep"),
+        ("seed: " + "9" * 5000 + "\n", "a value that cannot be read"),
+    ],
+)
+def test_a_yaml_bomb_is_refused_fast_in_bounded_memory(tmp_path, document, message):
+    path = tmp_path / "bomb.yaml"
+    path.write_text(document)
+    assert len(BOMB) < 650
+    run = subprocess.run(
+        [sys.executable, "-c", BOUNDED_LOAD, str(path)], capture_output=True, text=True, timeout=60, check=False
+    )
+    assert run.returncode == 0, run.stderr[-2000:]
+    elapsed, text = run.stdout.split("\n", 1)
+    assert float(elapsed) < 1.0
+    assert str(path) in text and message in text, text
+
+
+def test_a_config_file_is_size_limited_and_utf8(tmp_path):
+    big, latin = tmp_path / "big.yaml", tmp_path / "latin.yaml"
+    big.write_text("# " + "x" * 300_000 + "\n")
+    latin.write_bytes("name: caf\xe9\n".encode("latin-1"))
+    with pytest.raises(ConfigError, match="larger than 256 KiB"):
+        load_config(big, TrainConfig)
+    with pytest.raises(ConfigError, match="not UTF-8 text"):
+        load_config(latin, TrainConfig)

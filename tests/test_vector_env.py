@@ -354,3 +354,68 @@ def test_the_task_arrays_declare_every_per_row_field():
     for name in TaskArrays._fields:
         expected = getattr(three, name)[1:3] if name in TASK_ROW_FIELDS else getattr(three, name)
         np.testing.assert_array_equal(getattr(block, name), expected, err_msg=name)
+
+
+def _sb3_pair():
+    """The SB3 adapter and a ``DummyVecEnv`` over ``N`` single envs of the same id."""
+    pytest.importorskip("stable_baselines3")
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from maglev_env.envs.sb3 import SB3VecEnv
+
+    native = SB3VecEnv(gym.make_vec("Maglev3DOF-v0", num_envs=N, autoreset_mode=AutoresetMode.SAME_STEP))
+    return native, DummyVecEnv([lambda: gym.make("Maglev3DOF-v0") for _ in range(N)])
+
+
+@pytest.mark.parametrize("indices", [None, 0, 2, -1, -N, [0, 2], (1,), range(N), [2, 0, 1], np.array([1, 1]), []])
+def test_sb3_adapter_reads_attributes_per_index_as_dummy_vec_env(indices):
+    from stable_baselines3.common.monitor import Monitor
+
+    native, dummy = _sb3_pair()
+    assert native.get_attr("render_mode", indices) == dummy.get_attr("render_mode", indices)
+    assert native.env_is_wrapped(Monitor, indices) == dummy.env_is_wrapped(Monitor, indices)
+    assert len(native.get_attr("config", indices)) == len(dummy.get_attr("render_mode", indices))
+
+
+@pytest.mark.parametrize("indices", [N, -N - 1, [0, N], [5]])
+def test_sb3_adapter_refuses_indices_out_of_range_as_dummy_vec_env(indices):
+    native, dummy = _sb3_pair()
+    with pytest.raises(IndexError):
+        dummy.get_attr("render_mode", indices)
+    for call in (lambda: native.get_attr("render_mode", indices), lambda: native.env_is_wrapped(object, indices)):
+        with pytest.raises(IndexError, match=r"out of range for 3 envs; valid: 0\.\.2 \(or -3\.\.-1\)"):
+            call()
+        with pytest.raises(ValueError):  # (and a ValueError, as every bad argument)
+            call()
+
+
+@pytest.mark.parametrize("indices", [True, "0", 1.0, [0.0], [None]])
+def test_sb3_adapter_refuses_indices_that_are_not_env_numbers(indices):
+    native, _ = _sb3_pair()
+    with pytest.raises(ValueError, match="indices must be None, an int or a sequence of ints"):
+        native.get_attr("render_mode", indices)
+
+
+@pytest.mark.parametrize("indices", [0, [0, 2], [0, 0, 1], -1, []])
+def test_sb3_adapter_refuses_to_set_or_call_on_some_envs_only(indices):
+    native, _ = _sb3_pair()
+    calls = []
+    native.venv.probe = lambda *args, **kwargs: calls.append((args, kwargs)) or "done"
+    with pytest.raises(ValueError, match=r"acts on all 3 envs at once; pass indices=None"):
+        native.set_attr("max_episode_steps", 7, indices)
+    with pytest.raises(ValueError, match=r"env_method\('probe'\) with indices"):
+        native.env_method("probe", indices=indices)
+    assert native.venv.max_episode_steps == 500 and calls == []
+
+
+def test_sb3_adapter_sets_and_calls_on_all_envs_once():
+    native, dummy = _sb3_pair()
+    calls = []
+    native.venv.probe = lambda *args, **kwargs: calls.append((args, kwargs)) or "done"
+    for indices in (None, range(N), [2, 1, 0]):
+        native.set_attr("max_episode_steps", 7, indices)
+        dummy.set_attr("probe_value", 7, indices)
+        assert native.venv.max_episode_steps == 7
+        assert native.env_method("probe", 1, key=2, indices=indices) == ["done"] * N
+        assert len(dummy.env_method("close", indices=indices)) == N
+    assert calls == [((1,), {"key": 2})] * 3  # (once per call: the method acts on every sub-env)

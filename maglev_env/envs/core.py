@@ -53,7 +53,7 @@ def split_kwargs(vehicle: str, kwargs: dict[str, Any]) -> tuple[CommonParams, Ta
     params_cls = vehicle_spec(vehicle).params
     param_names = [f.name for f in dataclasses.fields(params_cls)]
     task_names = TaskConfig.field_names()
-    unknown = sorted(set(kwargs) - set(param_names) - set(task_names))
+    unknown = sorted(set(kwargs) - set(param_names) - set(task_names), key=repr)  # (keys of any type)
     if unknown:
         raise ValueError(
             f"unknown arguments {unknown}; valid: vehicle, preset, render_mode, randomize, "
@@ -65,21 +65,27 @@ def split_kwargs(vehicle: str, kwargs: dict[str, Any]) -> tuple[CommonParams, Ta
 
 
 def validate_randomization(vehicle: str, spec: dict[str, Any] | None) -> dict[str, tuple[float, float]]:
-    """``{parameter: (low, high)}`` of per-episode uniform draws; names and ranges checked (SI)."""
-    if not spec:
+    """``{parameter: (low, high)}`` of per-episode uniform draws; names and ranges checked (SI). ``None`` or ``{}``:
+    none; anything else that is not such a dict (``0``, ``[]``, a bool or a string bound) is a ``ValueError``."""
+    if spec is None:
         return {}
     if not isinstance(spec, dict):
-        raise ValueError(f"randomize must be a dict {{parameter: (low, high)}}, got {type(spec).__name__}")
+        raise ValueError(f"randomize must be a dict {{parameter: (low, high)}} or None, got {spec!r}")
     params_cls = vehicle_spec(vehicle).params
     valid = sorted(f.name for f in dataclasses.fields(params_cls) if f.type in ("float", float))
+    unknown = [name for name in spec if name not in valid]
+    if unknown:
+        raise ValueError(f"cannot randomise {unknown[0]!r}; valid: {valid}")
+
+    def real(value: object) -> bool:
+        return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool)
+
     out = {}
     for name in sorted(spec):
-        if name not in valid:
-            raise ValueError(f"cannot randomise {name!r}; valid: {valid}")
-        try:
-            low, high = (float(v) for v in spec[name])
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"randomize[{name!r}] must be (low, high), got {spec[name]!r}") from exc
+        bounds = spec[name]
+        if not (isinstance(bounds, (list, tuple, np.ndarray)) and len(bounds) == 2 and all(map(real, bounds))):
+            raise ValueError(f"randomize[{name!r}] must be two numbers (low, high), got {bounds!r}")
+        low, high = (float(v) for v in bounds)
         if not (np.isfinite(low) and np.isfinite(high) and low <= high):
             raise ValueError(f"randomize[{name!r}] must be finite with low <= high, got ({low}, {high})")
         params_cls(**{name: low})  # the bounds themselves must be valid values

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -24,11 +25,27 @@ from maglev_env.envs.core import (
 )
 from maglev_env.envs.ramp import SpeedSchedule
 from maglev_env.envs.task import OBSERVATION_BOUND, StepBuffers, step_buffers
-from maglev_env.forces.base import Array
+from maglev_env.forces.base import Array, ForceModel
 from maglev_env.params import ParameterError
+from maglev_env.vehicles import VEHICLES
 
 RESET_OPTIONS = ("state",)
 """Keys a reset's ``options`` may hold (besides the vector env's ``reset_mask``)."""
+
+
+def check_vehicle_and_preset(vehicle: object, preset: object) -> None:
+    """``ValueError`` unless ``vehicle`` is a vehicle name and ``preset`` is None (the vehicle's own), a force
+    preset name or path, or a force model: any other value (``0``, ``""``) would silently mean the default."""
+    if not isinstance(vehicle, str) or vehicle not in VEHICLES:
+        raise ValueError(f"vehicle must be one of {sorted(VEHICLES)}, got {vehicle!r}")
+    if preset is None or isinstance(preset, ForceModel) or (isinstance(preset, (str, Path)) and str(preset)):
+        return
+    from maglev_env.forces.registry import preset_names
+
+    raise ValueError(
+        f"preset must be None (the vehicle's default), a force preset name {preset_names()}, a path to a preset "
+        f".json or a force model, got {preset!r}"
+    )
 
 
 def given_offset(task: TaskBatch, options: dict[str, Any] | None) -> Array | None:
@@ -65,6 +82,7 @@ class Episodes:
     the compiled agent step (:class:`~maglev_env.envs.task.StepBuffers`)."""
 
     def __init__(self, n: int, vehicle: str, preset: str | None, kwargs: dict[str, Any]) -> None:
+        check_vehicle_and_preset(vehicle, preset)
         kwargs = dict(kwargs)
         randomize = kwargs.pop("randomize", None)
         params, config = split_kwargs(vehicle, kwargs)

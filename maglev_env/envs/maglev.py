@@ -19,7 +19,7 @@ COST_KEYS = tuple(f"cost/{name}" for name in COST_TERMS)
 
 def validated_action(action: Any, shape: tuple[int, ...]) -> np.ndarray:
     """Float64 copy of ``action`` (one env's, or a vector env's batch) clipped to [-1, 1]; ``ValueError`` for a
-    wrong shape, dtype or NaN."""
+    wrong shape or dtype, or for values that are NaN or infinite as float64 (also a longdouble beyond its range)."""
     array = np.asarray(action)
     if array.dtype.kind not in "fiu":
         raise ValueError(
@@ -27,11 +27,13 @@ def validated_action(action: Any, shape: tuple[int, ...]) -> np.ndarray:
         )
     if array.shape != shape:
         raise ValueError(f"action has shape {array.shape}; expected {shape}")
-    finite = np.isfinite(array)
+    with np.errstate(over="ignore"):  # (an overflow is the infinity refused below)
+        out = array.astype(np.float64)
+    finite = np.isfinite(out)
     if not finite.all():
+        beyond = " (or beyond float64's range)" if array.dtype.itemsize > 8 else ""
         where = f" in rows {np.flatnonzero(~finite.all(axis=-1)).tolist()}" if array.ndim > 1 else f": {array!r}"
-        raise ValueError(f"action holds NaN or infinite values{where}; expected finite values in [-1, 1]")
-    out = array.astype(np.float64)
+        raise ValueError(f"action holds NaN or infinite values{beyond}{where}; expected finite values in [-1, 1]")
     np.maximum(out, -1.0, out=out)
     return np.minimum(out, 1.0, out=out)
 
@@ -279,7 +281,8 @@ class MaglevEnv(gym.Env):
         if not self._was_reset:  # (before a reset no parameters are drawn and no guideway profile is seeded)
             raise ResetNeeded("Cannot call step() before reset(): call reset(seed=...) first")
         array = np.asarray(action)
-        if array.shape != self._action_shape or array.dtype.kind not in "fiu":
+        dtype = array.dtype  # (wider than float64: a longdouble beyond its range, checked before it is cast)
+        if array.shape != self._action_shape or dtype.kind not in "fiu" or dtype.itemsize > 8:
             validated_action(array, self._action_shape)  # (raises the ValueError that says what is wrong)
         if self.episodes.step(array[np.newaxis], self._rngs) >= 0:
             validated_action(array, self._action_shape)  # (a NaN: nothing was stepped)

@@ -7,12 +7,11 @@ seeds from :meth:`seed` used at the next reset. Requires the ``train`` extra.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 from gymnasium.vector import AutoresetMode
-from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvObs, VecEnvStepReturn
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
 from maglev_env.envs.vector import MaglevVectorEnv
 
@@ -98,20 +97,69 @@ class SB3VecEnv(VecEnv):
     def close(self) -> None:
         self.venv.close()
 
-    def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
-        return [getattr(self.venv, attr_name) for _ in self._get_indices(indices)]
+    # The sub-environments of the native vector env are rows of one batch: they share its attributes and
+    # methods. Reading them (get_attr, env_is_wrapped) serves any indices; setting an attribute or calling a
+    # method acts on every row at once, so those take only all the envs (and call the method once).
 
-    def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        """The vector env's attribute ``attr_name`` (shared by its sub-envs) once per index, as ``DummyVecEnv``."""
+        value = getattr(self.venv, attr_name)
+        return [value for _ in self._get_indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        """Set ``attr_name`` of the vector env, which is every sub-env's: ``indices`` must be all the envs."""
+        self._all_envs(indices, f"set_attr({attr_name!r})")
         setattr(self.venv, attr_name, value)
 
-    def env_method(self, method_name: str, *method_args: Any, indices: Any = None, **method_kwargs: Any) -> list[Any]:
+    def env_method(
+        self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any
+    ) -> list[Any]:
+        """Call the vector env's method once (it acts on every sub-env) and return its result once per env;
+        ``indices`` must be all the envs."""
         method = getattr(self.venv, method_name)
-        return [method(*method_args, **method_kwargs) for _ in self._get_indices(indices)]
+        count = self._all_envs(indices, f"env_method({method_name!r})")
+        result = method(*method_args, **method_kwargs)
+        return [result] * count
 
-    def env_is_wrapped(self, wrapper_class: type, indices: Any = None) -> list[bool]:
+    def env_is_wrapped(self, wrapper_class: type, indices: VecEnvIndices = None) -> list[bool]:
+        """False once per index: the sub-envs are rows of the native vector env, never wrapped."""
         return [False for _ in self._get_indices(indices)]
 
-    def _get_indices(self, indices: Any) -> Sequence[int]:
+    def _get_indices(self, indices: VecEnvIndices) -> list[int]:
+        """``indices`` as SB3's ``VecEnv`` reads them (None: every env; an int; an iterable of ints), each in
+        ``-num_envs..num_envs - 1`` (a negative one counts from the end, as a list index); else
+        :class:`IndicesError`."""
+        n = self.num_envs
         if indices is None:
-            return range(self.num_envs)
-        return [indices] if isinstance(indices, int) else indices
+            return list(range(n))
+        items = [indices] if _is_index(indices) else None
+        if items is None and not isinstance(indices, (str, bytes)):
+            try:
+                items = list(indices)
+            except TypeError:
+                items = None
+        if items is None or not all(_is_index(i) for i in items):
+            raise IndicesError(f"indices must be None, an int or a sequence of ints (env numbers), got {indices!r}")
+        outside = [int(i) for i in items if not -n <= i < n]
+        if outside:
+            raise IndicesError(f"indices {outside} are out of range for {n} envs; valid: 0..{n - 1} (or -{n}..-1)")
+        return [int(i) % n for i in items]
+
+    def _all_envs(self, indices: VecEnvIndices, call: str) -> int:
+        """How many envs ``indices`` name, if it names each env once; else a ``ValueError``."""
+        chosen = self._get_indices(indices)
+        if sorted(chosen) != list(range(self.num_envs)):
+            raise ValueError(
+                f"{call} with indices {indices!r}: the native vector env's sub-environments share its attributes "
+                f"and methods, so it acts on all {self.num_envs} envs at once; pass indices=None (every env)"
+            )
+        return len(chosen)
+
+
+class IndicesError(IndexError, ValueError):
+    """Bad ``indices`` for :class:`SB3VecEnv`: an ``IndexError`` as ``DummyVecEnv`` raises for one out of
+    range, and a ``ValueError`` as every bad argument here."""
+
+
+def _is_index(value: object) -> bool:
+    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)

@@ -25,6 +25,11 @@ FAILURE_NAMES = np.array([None, *FAILURES[1:]], dtype=object)
 """``info["failure"]`` by failure code (None: the episode goes on)."""
 
 
+def _is_integer(value: object) -> bool:
+    """An integer and not a bool (``True`` is an ``int`` to Python, but no count of anything)."""
+    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+
+
 class MaglevVectorEnv(VectorEnv):
     """N :class:`~maglev_env.envs.maglev.MaglevEnv` in one batch (same arguments, plus ``num_envs``,
     ``max_episode_steps`` and ``autoreset_mode``)."""
@@ -41,11 +46,9 @@ class MaglevVectorEnv(VectorEnv):
         render_mode: str | None = None,
         **kwargs: Any,
     ) -> None:
-        if not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+        if not _is_integer(num_envs) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
-        if max_episode_steps is not None and (
-            not isinstance(max_episode_steps, (int, np.integer)) or max_episode_steps < 1
-        ):
+        if max_episode_steps is not None and (not _is_integer(max_episode_steps) or max_episode_steps < 1):
             raise ValueError(f"max_episode_steps must be a positive integer or None, got {max_episode_steps!r}")
         if render_mode is not None:
             raise ValueError(f"render_mode {render_mode!r} is not supported yet; valid: None")
@@ -183,7 +186,7 @@ class MaglevVectorEnv(VectorEnv):
                 f"sub-environments {np.flatnonzero(self._needs_reset).tolist()} ended; with autoreset_mode=DISABLED "
                 "reset them first: reset(options={'reset_mask': mask})"
             )
-        if actions.dtype.kind not in "fiu":
+        if actions.dtype.kind not in "fiu" or actions.dtype.itemsize > 8:  # (> 8: a longdouble, checked as float64)
             validated_action(actions, self.action_space.shape)  # (raises the ValueError that says what is wrong)
         n, buffers = self.num_envs, self._buffers
         resetting = self._needs_reset.copy() if self.autoreset_mode == AutoresetMode.NEXT_STEP else np.zeros(n, bool)

@@ -24,7 +24,7 @@ from maglev_env.evaluation.text import format_number, format_percent, gain_margi
 from maglev_env.forces.base import Array
 from maglev_env.io import git_revision, to_json, write_text_atomic
 from maglev_env.state import display_unit
-from maglev_env.training.config import CompareConfig, ConfigError, dump_config
+from maglev_env.training.config import CompareConfig, ConfigError, check_run_name, dump_config
 
 LABELS = {name: style.label for name, style in POLICIES.items()}
 COLOURS = {name: style.colour for name, style in POLICIES.items()}
@@ -85,6 +85,11 @@ def targets(results: dict[str, dict[str, Any]], evaluations: dict[str, Evaluatio
 
 def compare(config: CompareConfig, out: str | Path, *, progress: bool = True) -> dict[str, Any]:
     """Run every policy on every scenario and write the report into ``out``; returns ``results.json``'s content."""
+    for scenario in config.scenarios:  # (names become file names: checked even for a config made in code)
+        try:
+            check_run_name(scenario)
+        except ValueError as exc:
+            raise ConfigError(f"scenarios: {exc}") from None
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     document: dict[str, Any] = {

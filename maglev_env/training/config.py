@@ -1,7 +1,10 @@
 """Typed YAML configurations for training and comparison.
 
-``yaml.safe_load`` (nothing is eval'ed) then pydantic models with ``extra="forbid"``: an unknown or
+YAML read by a bounded ``yaml.SafeLoader`` (nothing is eval'ed; file size, aliases, nesting and the document's
+expanded size are limited: :func:`read_yaml`) then pydantic models with ``extra="forbid"``: an unknown or
 misspelt key, a wrong type or an out-of-range value is a :class:`ConfigError` naming the key and the file.
+Every name that becomes a file or folder name under ``--out`` (run, tune and scenario names) is checked by
+:func:`check_run_name` before any path is built.
 Environment keyword arguments (``env.kwargs``, ``scenarios.*.kwargs``) are checked by the environment
 itself when it is built (``maglev train`` builds it before writing anything), whose validation names the bad
 argument; the keys that the commands set themselves (:data:`RESERVED_ENV_KEYS`) are refused here.
@@ -9,11 +12,12 @@ argument; the keys that the commands set themselves (:data:`RESERVED_ENV_KEYS`) 
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal, NoReturn
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from maglev_env.envs.core import RESERVED_ENV_KEYS
 
@@ -27,6 +31,29 @@ def _check_env_kwargs(value: dict[str, Any]) -> dict[str, Any]:
 
 class ConfigError(ValueError):
     """A configuration file that cannot be used; the message names the file and the key."""
+
+
+MAX_NAME_LENGTH = 100
+"""Longest run, tune or scenario name (characters): it becomes part of a file name (at most 255 bytes)."""
+NAME_RULE = f"1 to {MAX_NAME_LENGTH} letters, digits, '_', '.' or '-' (no path separators), not only dots"
+"""What :func:`check_run_name` allows, for messages and docs."""
+_NAME = re.compile(r"[A-Za-z0-9_.-]+")
+
+
+def check_run_name(value: object) -> str:
+    """``value`` if it can be one file or folder name under ``--out`` (:data:`NAME_RULE`), else ``ValueError``:
+    a name with a separator or only dots would put the run's files outside ``--out``."""
+    if not isinstance(value, str):
+        raise ValueError(f"a name must be a string of {NAME_RULE}, got {value!r}")
+    if "/" in value or "\\" in value or set(value) == {"."}:
+        raise ValueError(f"{value!r} would leave the output folder (--out); allowed: {NAME_RULE}")
+    if not (0 < len(value) <= MAX_NAME_LENGTH and _NAME.fullmatch(value)):
+        raise ValueError(f"{value!r} cannot be a file or folder name under --out; allowed: {NAME_RULE}")
+    return value
+
+
+RunName = Annotated[str, AfterValidator(check_run_name)]
+"""A config string that names a file or folder under ``--out`` (checked by :func:`check_run_name`)."""
 
 
 class _Strict(BaseModel):
@@ -87,8 +114,8 @@ class PPOSpec(_Strict):
 class TrainConfig(_Strict):
     """``maglev train --config``: what to train, for how long, and what to keep."""
 
-    name: str = Field("run", pattern=r"^[A-Za-z0-9_.-]+$")
-    """Run folder name under ``--out`` (letters, digits, ``_.-``; not only dots)."""
+    name: RunName = "run"
+    """Run folder name under ``--out`` (:data:`NAME_RULE`)."""
 
     env: EnvSpec = Field(default_factory=EnvSpec)
     num_envs: int = Field(16, ge=1, le=65536)
@@ -101,13 +128,6 @@ class TrainConfig(_Strict):
     """Torch intra-op threads: 1 is fastest for small MLPs on few cores."""
     tensorboard: bool = True
     device: Literal["cpu", "auto"] = "cpu"
-
-    @field_validator("name")
-    @classmethod
-    def _not_only_dots(cls, value: str) -> str:
-        if set(value) == {"."}:
-            raise ValueError(f"name {value!r} would leave the output folder; use letters or digits")
-        return value
 
 
 class ScenarioSpec(_Strict):
@@ -132,7 +152,8 @@ class CompareConfig(_Strict):
     policies: list[str] = Field(default_factory=lambda: ["zero", "passive-damping", "lqr", "ppo"])
     ppo_model: str | None = None
     """Path of a trained ``model.zip`` (relative paths from the working directory); needed if ``ppo`` is listed."""
-    scenarios: dict[str, ScenarioSpec] = Field(default_factory=lambda: {"nominal": ScenarioSpec()})
+    scenarios: dict[RunName, ScenarioSpec] = Field(default_factory=lambda: {"nominal": ScenarioSpec()}, min_length=1)
+    """Conditions by name; a name is part of the plots' file names (:data:`NAME_RULE`)."""
     history_episode: int = Field(0, ge=0)
     """Which episode's time histories to plot."""
 
@@ -188,6 +209,8 @@ class AshaSpec(_Strict):
     """Only the best 1 / reduction_factor of the trials at a rung go on to the next."""
 
 
+BEST_SUFFIX = "-best"
+"""A tune's best configuration trains as ``<name>-best``."""
 TUNE_METRICS = {"mean_return": "max", "failure_rate": "min"}
 """What a tune optimises (of the seeded evaluation after each round, averaged over the seeds) and its sense."""
 
@@ -195,8 +218,8 @@ TUNE_METRICS = {"mean_return": "max", "failure_rate": "min"}
 class TuneConfig(_Strict):
     """``maglev tune --config``: a Ray Tune search (Optuna) over the PPO config of ``maglev train``."""
 
-    name: str = Field("tune", pattern=r"^[A-Za-z0-9_.-]+$")
-    """Folder under ``--out``; the best configuration is trained as ``<name>-best``."""
+    name: RunName = "tune"
+    """Folder under ``--out`` (:data:`NAME_RULE`); the best configuration is trained as ``<name>-best``."""
     train: TrainConfig = Field(default_factory=TrainConfig)
     """The configuration every trial starts from (every key of ``maglev train --config``)."""
     search: dict[str, SearchDimension]
@@ -215,6 +238,16 @@ class TuneConfig(_Strict):
     """Trials at once (each takes one CPU)."""
     search_seed: int = Field(0, ge=0)
     """Seed of Optuna's sampler."""
+
+    @field_validator("name")
+    @classmethod
+    def _room_for_best(cls, value: str) -> str:
+        if len(value) + len(BEST_SUFFIX) > MAX_NAME_LENGTH:
+            raise ValueError(
+                f"{value!r} is too long: at most {MAX_NAME_LENGTH - len(BEST_SUFFIX)} characters, as the best "
+                f"configuration is trained as '<name>{BEST_SUFFIX}'"
+            )
+        return value
 
     @field_validator("seeds")
     @classmethod
@@ -257,7 +290,10 @@ def set_dotted(document: dict[str, Any], key: str, value: Any) -> dict[str, Any]
 def _format_errors(error: ValidationError) -> str:
     lines = []
     for item in error.errors():
-        key = ".".join(str(part) for part in item["loc"]) or "(top level)"
+        loc = item["loc"]
+        if loc[-1:] == ("[key]",):  # (a bad name as a mapping key: the mapping's key, the name in the message)
+            loc = loc[:-2]
+        key = ".".join(str(part) for part in loc) or "(top level)"
         if item["type"] == "extra_forbidden":
             lines.append(f"  {key}: unknown key")
         else:
@@ -277,16 +313,100 @@ def missing_keys(data: dict[str, Any], model: type[_Strict], prefix: str = "") -
     return missing
 
 
+MAX_CONFIG_BYTES = 256 * 1024
+"""Largest configuration file read (bytes); the shipped ones are about 2 kB."""
+MAX_YAML_ALIASES = 100
+"""Most YAML aliases (``*name``) in a configuration; the shipped ones use none."""
+MAX_YAML_VALUES = 10_000
+"""Most values (scalars, lists and mappings) a configuration may hold with every alias expanded: a small file
+of nested aliases (a "billion laughs") would otherwise expand to gigabytes when it is validated."""
+MAX_YAML_DEPTH = 50
+"""Deepest nesting of lists and mappings in a configuration."""
+
+
+class _YAMLTooLarge(yaml.MarkedYAMLError):
+    """A YAML document beyond the limits of :class:`_BoundedLoader` (with the line it was found at)."""
+
+
+class _BoundedLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that refuses, while it composes the document (before any value is built), more than
+    :data:`MAX_YAML_ALIASES` aliases, nesting deeper than :data:`MAX_YAML_DEPTH`, an alias inside what it
+    refers to, and more than :data:`MAX_YAML_VALUES` values with the aliases expanded."""
+
+    def __init__(self, stream: str) -> None:
+        super().__init__(stream)
+        self._expanded: dict[int, int] = {}  # id(node): its value count with every alias expanded
+        self._aliases = 0
+        self._depth = 0
+
+    def _refuse(self, problem: str, mark: Any = None) -> NoReturn:
+        raise _YAMLTooLarge(problem=problem, problem_mark=mark or self.peek_event().start_mark)
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        alias = self.check_event(yaml.AliasEvent)
+        if alias:
+            self._aliases += 1
+            if self._aliases > MAX_YAML_ALIASES:
+                self._refuse(f"more than {MAX_YAML_ALIASES} aliases (*name); write the values out")
+        elif self._depth >= MAX_YAML_DEPTH:
+            self._refuse(f"lists or mappings nested more than {MAX_YAML_DEPTH} deep")
+        self._depth += 1
+        try:
+            node = super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+        if alias:  # (the node it refers to is complete, and counted, unless the alias is inside it)
+            if id(node) not in self._expanded:
+                self._refuse("an alias refers to a list or mapping that holds it (a recursive structure)")
+            return node
+        if isinstance(node, yaml.SequenceNode):
+            children = node.value
+        elif isinstance(node, yaml.MappingNode):
+            children = [item for pair in node.value for item in pair]
+        else:
+            children = []
+        size = 1 + sum(self._expanded[id(child)] for child in children)
+        if size > MAX_YAML_VALUES:
+            self._refuse(f"more than {MAX_YAML_VALUES} values with its aliases (*name) expanded", node.start_mark)
+        self._expanded[id(node)] = size
+        return node
+
+
+def read_yaml(path: Path) -> Any:
+    """The YAML document in ``path`` (:class:`_BoundedLoader`: safe and bounded), or :class:`ConfigError` for a
+    file beyond :data:`MAX_CONFIG_BYTES`, not UTF-8, not YAML or beyond the loader's limits."""
+    try:
+        with path.open("rb") as stream:
+            raw = stream.read(MAX_CONFIG_BYTES + 1)
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot be read: {exc.strerror or exc}") from None
+    if len(raw) > MAX_CONFIG_BYTES:
+        raise ConfigError(f"{path}: larger than {MAX_CONFIG_BYTES // 1024} KiB; a configuration is a few kB of YAML")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start}); save it as UTF-8") from None
+    loader = _BoundedLoader(text)
+    loader.name = str(path)  # (for the line marks of its messages)
+    try:
+        return loader.get_single_data()
+    except _YAMLTooLarge as exc:
+        raise ConfigError(f"{path}: refused: {exc}") from None
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML: {exc}") from None
+    except ValueError as exc:  # (a scalar that cannot be converted, e.g. an integer of over 4300 digits)
+        raise ConfigError(f"{path}: a value that cannot be read: {exc}") from None
+    finally:
+        loader.dispose()
+
+
 def load_config(path: str | Path, model: type[_Strict], *, complete: bool = False) -> Any:
     """Read ``path`` (YAML) into ``model``; :class:`ConfigError` naming every bad key. ``complete``: every key
     must be written out (a resolved configuration, as :func:`dump_config` writes it); no defaults fill in."""
     path = Path(path)
     if not path.is_file():
         raise ConfigError(f"config file {str(path)!r} does not exist")
-    try:
-        data = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML: {exc}") from None
+    data = read_yaml(path)
     if data is None:
         if complete:
             raise ConfigError(f"{path}: empty; it must hold the resolved {model.__name__} (every key written out)")

@@ -25,7 +25,17 @@ import numpy as np
 
 import maglev_env
 from maglev_env.io import git_revision, to_json, write_text_atomic
-from maglev_env.training.config import TUNE_METRICS, SearchDimension, TrainConfig, TuneConfig, dump_config, set_dotted
+from maglev_env.training.config import (
+    BEST_SUFFIX,
+    TUNE_METRICS,
+    ConfigError,
+    SearchDimension,
+    TrainConfig,
+    TuneConfig,
+    check_run_name,
+    dump_config,
+    set_dotted,
+)
 
 STATE = "ray"
 """Ray Tune's experiment folder inside the tune's folder."""
@@ -98,6 +108,10 @@ def tune_ppo(
     config: TuneConfig, out: str | Path = "runs/tune", *, address: str | None = None, verbose: int = 1
 ) -> dict[str, Any]:
     """Run (or resume) the tune ``config`` into ``<out>/<name>``; returns ``best.json``'s content."""
+    try:  # (the name is a folder under out: checked even for a config made in code, before any path is built)
+        check_run_name(config.name)
+    except ValueError as exc:
+        raise ConfigError(f"name: {exc}") from None
     from ray import tune
     from ray.tune.schedulers import ASHAScheduler
     from ray.tune.search import ConcurrencyLimiter
@@ -160,7 +174,7 @@ def _write_best(config: TuneConfig, root: Path, results: Any, metric: str, mode:
     best = ranked[0]
     values = {key: best.config[key] for key in config.search}
     trained = trial_config(config.train, values).model_copy(
-        update={"name": f"{config.name}-best", "seed": config.seeds[0]}
+        update={"name": f"{config.name}{BEST_SUFFIX}", "seed": config.seeds[0]}
     )
     write_text_atomic(root / "best.yaml", dump_config(trained))
     trials = [
