@@ -150,3 +150,33 @@ def test_cli_closed_loop_map_refusals(capsys, argv, message):
         main(["map", "--sweep", "h0=20:30:5", *argv])
     assert info.value.code == 2
     assert message in capsys.readouterr().err
+
+
+def test_a_stored_closed_loop_map_resumes_and_refuses_a_chunk_of_another_size(tmp_path, monkeypatch):
+    """A closed-loop map kept in a store reads back as computed (its design, TaskConfig and gains as data); a
+    chunk written for slot 0 holding one point instead of two is computed again, not merged."""
+    from maglev_env.diagnostics import sweeps
+    from maglev_env.scale import ChunkStore, Scale, chunk_bounds
+    from maglev_env.scale.backend import ChunkStoreWarning
+
+    design = loop_design("lqr", BASE, design_at={"h0": 25 * MM})
+    axes = {"h0": np.array([3.0, 20.0, 25.0, 30.0]) * MM}
+    expected = closed_loop_map(BASE, axes, design)
+    scale = Scale(chunk_size=2, store=tmp_path / "s")
+
+    def same(loop) -> None:
+        np.testing.assert_array_equal(loop.closed_loop_abscissa, expected.closed_loop_abscissa)
+        np.testing.assert_array_equal(loop.spectral_radius, expected.spectral_radius)
+        np.testing.assert_array_equal(loop.open_loop.eigenvalues, expected.open_loop.eigenvalues)
+        np.testing.assert_array_equal(loop.design.gain, design.gain)
+        assert loop.design.config == design.config and loop.design.design_point == design.design_point
+
+    same(closed_loop_map(BASE, axes, design, scale=scale))
+    with monkeypatch.context() as patch:
+        patch.setattr(sweeps, "_loop_chunk", lambda *a: pytest.fail("computed, not loaded"))
+        same(closed_loop_map(BASE, axes, design, scale=scale))
+    key = json.loads((tmp_path / "s" / "manifest.json").read_text())["key"]
+    store = ChunkStore(tmp_path / "s", key, chunk_bounds(4, 2), {})
+    store.save(0, closed_loop_map(BASE, {"h0": axes["h0"][:1]}, design))
+    with pytest.warns(ChunkStoreWarning, match="1 items, its slot holds 2"):
+        same(closed_loop_map(BASE, axes, design, scale=scale))

@@ -91,6 +91,15 @@ def test_an_error_in_a_task_is_the_functions_own():
         run_chunks(fail_on, (2, 4), chunk_bounds(6, 2), Backend("ray"))
 
 
+def test_a_worker_of_other_sources_is_refused(monkeypatch):
+    """This process's source digest made another's: every worker's result is refused, none merged."""
+    from maglev_env import _jit
+
+    monkeypatch.setattr(_jit, "PACKAGE_STAMP", b"other sources")
+    with pytest.raises(BackendError, match=r"from other sources .* install the same code on every node"):
+        run_chunks(fail_on, (9, 9), chunk_bounds(2, 1), Backend("ray"))
+
+
 def test_an_interrupted_map_resumes_on_ray(tmp_path, capsys, monkeypatch):
     """A local map stopped after two of its chunks; the same command on Ray computes only the others and prints
     the map of one uninterrupted local run."""
@@ -110,12 +119,12 @@ def test_an_interrupted_map_resumes_on_ray(tmp_path, capsys, monkeypatch):
     with pytest.raises(KeyboardInterrupt):
         main([*argv, "--chunks", str(store)])
     monkeypatch.setattr(sweeps, "_map_chunk", real)
-    assert sorted(p.name for p in store.glob("chunk-*.pkl")) == ["chunk-000000.pkl", "chunk-000001.pkl"]
+    assert sorted(p.name for p in store.glob("chunk-*.npz")) == ["chunk-000000.npz", "chunk-000001.npz"]
     assert sorted(p.name for p in store.glob("chunk-*.sha256")) == ["chunk-000000.sha256", "chunk-000001.sha256"]
     stamps = {p: p.stat().st_mtime_ns for p in store.glob("chunk-*")}
     assert main([*argv, "--chunks", str(store), "--backend", "ray"]) == 0
     assert json.loads(capsys.readouterr().out) == expected
-    assert len(list(store.glob("chunk-*.pkl"))) == len(list(store.glob("chunk-*.sha256"))) == 6  # 22 points by 4
+    assert len(list(store.glob("chunk-*.npz"))) == len(list(store.glob("chunk-*.sha256"))) == 6  # 22 points by 4
     assert {p: p.stat().st_mtime_ns for p in stamps} == stamps  # the finished chunks were not computed again
     # Another job in the same folder is refused, not mixed in.
     with pytest.raises(SystemExit) as info:

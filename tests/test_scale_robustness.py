@@ -79,3 +79,38 @@ def test_cli_robustness_refusals(capsys, extra, message):
         main(["robustness", "--policy", "lqr", "--env", "Maglev3DOF-v0", *extra])
     assert info.value.code == 2
     assert message in capsys.readouterr().err
+
+
+def edited_preset(path, circulation: float | None = None):
+    """A copy of the shipped 3-DOF preset at ``path`` (its circulation changed if given)."""
+    from maglev_env.forces.registry import data_file
+
+    document = json.loads(data_file("presets/cai1995_3dof.json").read_text())
+    if circulation is not None:
+        document["terms"]["circulation"] = circulation
+    path.write_text(json.dumps(document))
+    return str(path)
+
+
+def test_stored_episodes_resume_and_an_edited_env_preset_is_another_job(tmp_path, monkeypatch):
+    """Evaluations and robustness runs in a store come back as computed (the chunks read as data); after the
+    env's preset was edited the same call is refused, not answered with the old episodes."""
+    from maglev_env.scale import Backend, BackendError, Scale
+    from maglev_env.scale import episodes as episodes_module
+    from maglev_env.scale.episodes import evaluate_chunked
+
+    kwargs, drawn = {"preset": edited_preset(tmp_path / "mine.json")}, {"h0": (0.02, 0.03)}
+    jobs = {
+        "evaluate": lambda scale: evaluate_chunked("zero", "Maglev3DOF-v0", 3, 4, kwargs, scale=scale).summary(),
+        "robustness": lambda scale: robustness("zero", "Maglev3DOF-v0", drawn, 3, 4, kwargs, scale=scale),
+    }
+    for name, job in jobs.items():
+        scale = Scale(Backend(), chunk_size=2, store=tmp_path / name)
+        first = job(scale)
+        with monkeypatch.context() as patch:
+            patch.setattr(episodes_module, "evaluate", lambda *a, **k: pytest.fail("computed, not loaded"))
+            assert json.dumps(job(scale), sort_keys=True) == json.dumps(first, sort_keys=True)
+    edited_preset(tmp_path / "mine.json", circulation=0.9)
+    for name, job in jobs.items():
+        with pytest.raises(BackendError, match="another job"):
+            job(Scale(Backend(), chunk_size=2, store=tmp_path / name))

@@ -17,7 +17,7 @@ from maglev_env.params import CommonParams, grid_points
 from maglev_env.physics.base import BatchedSystem
 from maglev_env.physics.equilibrium import find_equilibrium
 from maglev_env.physics.linearize import state_matrix
-from maglev_env.scale.backend import Scale, job_key
+from maglev_env.scale.backend import Scale, job_key, model_fingerprint
 from maglev_env.vehicles import vehicle_spec
 
 
@@ -113,7 +113,8 @@ def analyse_grid(
     names, grid = grid_of(base, axes)
     if scale is None:
         return analyse_points(base, names, grid, force_model)
-    key = job_key("stability_map", base, names, grid.tobytes(), _model_key(force_model))
+    model = _model_key(force_model, base)
+    key = None if model is None else job_key("stability_map", base, names, grid.tobytes(), model)
     parts = scale.run(
         _map_chunk,
         (base, names, grid, force_model),
@@ -122,6 +123,7 @@ def analyse_grid(
         key=key,
         description={"job": "stability map", "axes": names, "points": len(grid)},
         what="map",
+        count=lambda part: len(part.values),
     )
     return concatenate(parts)
 
@@ -132,11 +134,11 @@ overhead at a few per cent of a chunk's work (``maglev bench --scale`` measures 
 stays near one per cent while 10^5 points still make tens of tasks to spread over a cluster."""
 
 
-def _model_key(force_model: str | Path | EDSForceModel | None) -> str:
-    """What names a force model in a job key: its preset name or path, or a loaded model's name and tables."""
-    if force_model is None or isinstance(force_model, (str, Path)):
-        return repr(force_model)
-    return f"{type(force_model).__name__}:{getattr(force_model, 'name', '')}"
+def _model_key(force_model: str | Path | EDSForceModel | None, base: CommonParams) -> str | None:
+    """What names a force model in a job key: the content fingerprint of the model the job resolves
+    (``None``: the vehicle's default preset; a preset name or path: read as it is now), ``None`` for a model
+    without one (:func:`~maglev_env.scale.backend.model_fingerprint`)."""
+    return model_fingerprint(force_model, vehicle_spec(base).default_preset)
 
 
 def grid_of(base: CommonParams, axes: dict[str, Sequence[float] | Array]) -> tuple[list[str], Array]:
@@ -430,7 +432,8 @@ def closed_loop_map(
         return _loop_chunk(shared, (0, len(grid)))
     gain = b"" if design.gain is None else np.ascontiguousarray(design.gain).tobytes()
     identity = (design.policy, design.mode, design.config, design.added_zeta, design.design_point)
-    key = job_key("closed_loop_map", base, names, grid.tobytes(), _model_key(force_model), identity, gain)
+    model = _model_key(force_model, base)
+    key = None if model is None else job_key("closed_loop_map", base, names, grid.tobytes(), model, identity, gain)
     parts = scale.run(
         _loop_chunk,
         shared,
@@ -439,6 +442,7 @@ def closed_loop_map(
         key=key,
         description={"job": "closed-loop map", "policy": design.policy, "axes": names, "points": len(grid)},
         what="closed-loop map",
+        count=lambda part: len(part.closed_loop_abscissa),
     )
     return ClosedLoopMap(
         concatenate([p.open_loop for p in parts]),

@@ -25,6 +25,8 @@ Per magnet, with local gaps ``h`` (vertical) and ``g`` (lateral), all batch-firs
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 from dataclasses import asdict, dataclass, fields
 from typing import NamedTuple
@@ -369,6 +371,29 @@ class EDSForceModel:
             f"EDSForceModel(name={self.name!r}, table={self.static_map.table.source!r}, "
             f"speed_law={self.speed_law!r}, drag_model={self.drag_model!r}, terms={self.terms})"
         )
+
+    def fingerprint(self) -> str:
+        """A SHA-256 of what decides this model's forces: the table's numbers (h, g, lift, guidance and drag,
+        each with its dtype and shape; its speed), the speed law, the drag model and the motion terms; not its
+        name or the table's file name, so a corrected file is another model and a renamed one the same."""
+        table = self.static_map.table
+        digest = hashlib.sha256(b"EDSForceModel\0")
+        for name in ("h", "g", "lift", "guidance", "drag"):
+            values = getattr(table, name)
+            if values is None:
+                digest.update(f"{name}:none\0".encode())
+                continue
+            array = np.ascontiguousarray(values)
+            digest.update(f"{name}:{array.dtype.str}:{array.shape}\0".encode())
+            digest.update(array.tobytes())
+        settings = {
+            "speed": None if table.speed is None else float(table.speed).hex(),
+            "speed_law": self.speed_law,
+            "drag_model": self.drag_model,
+            "terms": {name: float(value).hex() for name, value in self.terms.to_dict().items()},
+        }
+        digest.update(json.dumps(settings, sort_keys=True).encode())
+        return digest.hexdigest()
 
     def valid_gaps(self) -> tuple[tuple[float, float], tuple[float, float]]:
         return self.static_map.valid_gaps()

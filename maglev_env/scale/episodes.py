@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from maglev_env.evaluation.rollout import Evaluation, PolicyHandle, check_episodes, evaluate, load_model, resolve_policy
-from maglev_env.scale.backend import Scale, job_key
+from maglev_env.scale.backend import Scale, job_key, model_fingerprint
 
 EPISODE_CHUNK = 64
 """Episodes per chunk on a backend: one vector env of this many sub-environments per task."""
@@ -39,7 +39,7 @@ def evaluate_chunked(
     if scale is None:
         return evaluate(handle, env_id, episodes, seed, progress=progress)
     small, weights = portable(handle)
-    key = job_key("evaluate", small.name, small.env_kwargs, small.design, weights, env_id, episodes, seed)
+    key = episodes_key("evaluate", small, weights, env_id, episodes, seed)
     parts = scale.run(
         _episode_chunk,
         (small, env_id, int(seed)),
@@ -48,8 +48,29 @@ def evaluate_chunked(
         key=key,
         description={"job": "evaluate", "policy": handle.name, "env": env_id, "episodes": episodes, "seed": seed},
         what=f"evaluate {handle.name}",
+        count=lambda part: part.episodes,
     )
     return merge(parts, seed)
+
+
+def env_model_fingerprint(env_id: str, env_kwargs: dict[str, Any]) -> str | None:
+    """The content fingerprint of the force model the env ``env_id`` built with ``env_kwargs`` steps with: its
+    ``preset`` (a name or path, read as it is now), or its vehicle's default preset, as the env resolves it."""
+    from maglev_env import ENV_IDS
+    from maglev_env.vehicles import vehicle_spec
+
+    merged = {**ENV_IDS.get(env_id, {}), **env_kwargs}
+    spec = vehicle_spec(merged.get("vehicle", "3dof"))  # (the env's default vehicle)
+    return model_fingerprint(merged.get("preset") or None, spec.default_preset)
+
+
+def episodes_key(job: str, handle: PolicyHandle, weights: str, env_id: str, *parts: Any) -> str | None:
+    """The :func:`~maglev_env.scale.backend.job_key` of episodes of a :func:`portable` ``handle`` on ``env_id``:
+    the policy, its env kwargs with the content of their force model, its design and weights, and ``parts``."""
+    model = env_model_fingerprint(env_id, handle.env_kwargs)
+    if model is None:
+        return None
+    return job_key(job, handle.name, handle.env_kwargs, model, handle.design, weights, env_id, *parts)
 
 
 def _model_digest(handle: PolicyHandle) -> str:

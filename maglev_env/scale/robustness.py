@@ -19,8 +19,8 @@ import numpy as np
 import maglev_env
 from maglev_env.evaluation.rollout import PolicyHandle, make_vector_env, resolve_policy
 from maglev_env.io import git_revision
-from maglev_env.scale.backend import Scale, job_key
-from maglev_env.scale.episodes import EPISODE_CHUNK, episodes_of, portable
+from maglev_env.scale.backend import Scale
+from maglev_env.scale.episodes import EPISODE_CHUNK, episodes_key, episodes_of, portable
 from maglev_env.state import display_unit
 
 CONFIDENCE = 0.95
@@ -50,7 +50,7 @@ def robustness(
     shared = (small, env_id, int(seed))
     if scale is None:
         scale = Scale(chunk_size=samples)
-    key = job_key("robustness", small.name, small.env_kwargs, small.design, weights, env_id, samples, seed)
+    key = episodes_key("robustness", small, weights, env_id, samples, seed)
     description = {"job": "robustness", "policy": handle.name, "env": env_id, "samples": samples, "seed": seed}
     parts = scale.run(
         _sample_chunk,
@@ -60,6 +60,7 @@ def robustness(
         key=key,
         description=description,
         what=f"robustness {handle.name}",
+        count=lambda part: len(part["failure"]),
     )
     per = {name: np.concatenate([p[name] for p in parts]) for name in parts[0] if name != "dofs"}
     return _document(handle, env_id, kwargs, int(samples), int(seed), per, parts[0]["dofs"])
