@@ -216,3 +216,12 @@ def test_compare_checks_scenario_names_of_a_config_made_in_code(tmp_path):
     with pytest.raises(ConfigError, match=r"scenarios: '\.\./x' would leave the output folder \(--out\)"):
         compare(config, tmp_path / "out")
     assert not (tmp_path / "out").exists()
+
+
+def test_compare_refuses_scenario_names_that_differ_only_in_case(tmp_path):
+    from maglev_env.training.config import CompareConfig, ConfigError, load_config
+
+    config = tmp_path / "compare.yaml"
+    config.write_text(json.dumps({"env": {"id": "Maglev3DOF-v0"}, "scenarios": {"noise": {}, "Noise": {}}}))
+    with pytest.raises(ConfigError, match=r"'noise' and 'Noise' differ only in case"):
+        load_config(config, CompareConfig)

@@ -246,6 +246,8 @@ def rewrite_record(model_zip: Path, change) -> None:
         ("learning_rate", 0.01, "ppo.learning_rate is 0.01 in it, 0.0003 in meta.json"),
         ("n_envs", 8, "num_envs is 8 in it, 4 in meta.json"),
         ("seed", 11, "seed is 11 in it, 3 in meta.json"),
+        ("clip_range_vf", 0.001, "clip_range_vf is 0.001 in it, None in a run of meta.json's settings"),
+        ("sde_sample_freq", 7, "sde_sample_freq is 7 in it, -1 in a run of meta.json's settings"),
     ],
 )
 def test_a_checkpoint_edited_away_from_its_record_is_refused_naming_both(run, capsys, key, value, expected):
@@ -298,3 +300,21 @@ def test_a_resume_leaves_the_checkpoint_it_starts_from_as_it_was(run):
         name: digest for name, digest in before.items() if name != "latest.json"
     }
     assert "model_384.zip" in after
+
+
+def test_a_checkpoint_with_network_arguments_of_its_own_is_refused(run, capsys):
+    """A network argument the run's settings do not give (here the optimiser's) is a setting of its own too."""
+    checkpoint = run / "checkpoints" / "model_256.zip"
+    rewrite_record(checkpoint, lambda data: data["policy_kwargs"].update({"optimizer_kwargs": {"eps": 0.5}}))
+    message = refused(run, capsys, "--total-timesteps", "384")
+    assert "policy_kwargs is {" in message and "'optimizer_kwargs': {'eps': 0.5}" in message
+
+
+def test_train_checks_the_name_of_a_config_made_in_code(tmp_path):
+    """The run folder's name is checked before any path is built (with --overwrite a bad one would delete there)."""
+    config = TrainConfig.model_validate(SMOKE).model_copy(update={"name": "../escaped"})
+    (tmp_path / "escaped").mkdir()
+    (tmp_path / "escaped" / "keep.txt").write_text("mine")
+    with pytest.raises(ConfigError, match="would leave the output folder"):
+        train(config, tmp_path / "out", overwrite=True, progress=False)
+    assert (tmp_path / "escaped" / "keep.txt").read_text() == "mine" and not (tmp_path / "out").exists()

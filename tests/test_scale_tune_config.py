@@ -103,6 +103,9 @@ BOMB = "env:\n  kwargs:\n    a: &a [lol, lol, lol, lol, lol, lol, lol, lol, lol]
 """A billion laughs: 9 ** 9 strings from 9 levels of 9 aliases in under 650 bytes, where a training config takes
 any value (the environment's arguments)."""
 
+LONG_STRING_ALIASES = "env:\n  kwargs:\n    s: &s " + "x" * 200_000 + "\n    t: [" + ", ".join(["*s"] * 99) + "]\n"
+"""A 200 kB string and 99 aliases of it: 20 MB once expanded, in a file under the size limit."""
+
 BOUNDED_LOAD = """
 import resource, sys, time
 from maglev_env.training.config import ConfigError, TrainConfig, dump_config, load_config
@@ -130,6 +133,8 @@ than its imports take: a config that expands past that fails there, not on the m
         ("a: &a [*a]\n", "a recursive structure"),
         ("a: " + "[" * 60 + "]" * 60 + "\n", "nested more than 50 deep"),
         ("seed: " + "9" * 5000 + "\n", "a value that cannot be read"),
+        (LONG_STRING_ALIASES, "more than 10000 values with its aliases"),
+        ("seed: 1\nnum_envs: 4\nseed: 2\n", "the key 'seed' is given twice"),
     ],
 )
 def test_a_yaml_bomb_is_refused_fast_in_bounded_memory(tmp_path, document, message):

@@ -143,6 +143,7 @@ def test_the_closed_loop_map_loads_a_policy_as_data(saved, tmp_path):
         ),
         (lambda d: d["policy_kwargs"].update({"optimizer_class": "<class 'evil.Adam'>"}), "which is not data"),
         (lambda d: d["action_space"].update({":type:": "<class 'gymnasium.spaces.dict.Dict'>"}), "a Box is expected"),
+        (lambda d: d["action_space"].update({"low": "[-1.2345678 -1. -1. -1.]"}), "written rounded (-1.2345678)"),
     ],
 )
 def test_an_entry_that_only_unpickling_could_restore_is_refused_by_name(saved, tmp_path, change, fragment):
@@ -155,3 +156,22 @@ def test_an_entry_that_only_unpickling_could_restore_is_refused_by_name(saved, t
 def test_a_model_of_another_algorithm_is_refused_where_one_is_needed(saved):
     with pytest.raises(ValueError, match=r"sac\.zip: a SAC model, where a PPO model is needed"):
         load_model(saved["sac"], algorithm="PPO")
+
+
+@pytest.mark.parametrize("train_freq", [(4, "step"), (2, "episode"), (300, "step")])
+def test_an_off_policy_models_training_frequency_is_read_without_running_its_pickle(tmp_path, train_freq):
+    from stable_baselines3 import SAC
+
+    env = gym.make("Maglev3DOF-v0")
+    SAC("MlpPolicy", env, buffer_size=10, train_freq=train_freq, seed=0, device="cpu").save(tmp_path / "sac.zip")
+    loaded = load_model(tmp_path / "sac.zip")
+    assert (loaded.train_freq.frequency, loaded.train_freq.unit.value) == train_freq
+    assert loaded.train_freq == SAC.load(tmp_path / "sac.zip", device="cpu").train_freq
+
+
+def test_a_stable_baselines3_that_unpickles_its_weights_is_refused(saved, monkeypatch):
+    import stable_baselines3
+
+    monkeypatch.setattr(stable_baselines3, "__version__", "2.7.1")
+    with pytest.raises(ValueError, match=r"needs stable-baselines3 >= 2\.8 \(this is 2\.7\.1"):
+        load_model(saved["ppo"])

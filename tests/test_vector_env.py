@@ -396,7 +396,7 @@ def test_sb3_adapter_refuses_indices_that_are_not_env_numbers(indices):
         native.get_attr("render_mode", indices)
 
 
-@pytest.mark.parametrize("indices", [0, [0, 2], [0, 0, 1], -1, []])
+@pytest.mark.parametrize("indices", [0, [0, 2], [0, 0, 1], -1])
 def test_sb3_adapter_refuses_to_set_or_call_on_some_envs_only(indices):
     native, _ = _sb3_pair()
     calls = []
@@ -419,3 +419,6 @@ def test_sb3_adapter_sets_and_calls_on_all_envs_once():
         assert native.env_method("probe", 1, key=2, indices=indices) == ["done"] * N
         assert len(dummy.env_method("close", indices=indices)) == N
     assert calls == [((1,), {"key": 2})] * 3  # (once per call: the method acts on every sub-env)
+    native.set_attr("max_episode_steps", 9, [])  # (no env: nothing set, nothing called, as DummyVecEnv)
+    assert native.env_method("probe", indices=[]) == dummy.env_method("close", indices=[]) == []
+    assert native.venv.max_episode_steps == 7 and len(calls) == 3

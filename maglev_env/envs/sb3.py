@@ -107,19 +107,19 @@ class SB3VecEnv(VecEnv):
         return [value for _ in self._get_indices(indices)]
 
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
-        """Set ``attr_name`` of the vector env, which is every sub-env's: ``indices`` must be all the envs."""
-        self._all_envs(indices, f"set_attr({attr_name!r})")
-        setattr(self.venv, attr_name, value)
+        """Set ``attr_name`` of the vector env, which is every sub-env's: ``indices`` must be all the envs (or
+        none, which sets nothing, as ``DummyVecEnv``)."""
+        if self._all_envs(indices, f"set_attr({attr_name!r})"):
+            setattr(self.venv, attr_name, value)
 
     def env_method(
         self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any
     ) -> list[Any]:
-        """Call the vector env's method once (it acts on every sub-env) and return its result once per env;
-        ``indices`` must be all the envs."""
+        """Call the vector env's method once (it acts on every sub-env) and return its result once per env (the
+        same object); ``indices`` must be all the envs (or none: no call, ``[]``, as ``DummyVecEnv``)."""
         method = getattr(self.venv, method_name)
         count = self._all_envs(indices, f"env_method({method_name!r})")
-        result = method(*method_args, **method_kwargs)
-        return [result] * count
+        return [method(*method_args, **method_kwargs)] * count if count else []
 
     def env_is_wrapped(self, wrapper_class: type, indices: VecEnvIndices = None) -> list[bool]:
         """False once per index: the sub-envs are rows of the native vector env, never wrapped."""
@@ -146,9 +146,9 @@ class SB3VecEnv(VecEnv):
         return [int(i) % n for i in items]
 
     def _all_envs(self, indices: VecEnvIndices, call: str) -> int:
-        """How many envs ``indices`` name, if it names each env once; else a ``ValueError``."""
+        """How many envs ``indices`` name, if it names each env once or none; else a ``ValueError``."""
         chosen = self._get_indices(indices)
-        if sorted(chosen) != list(range(self.num_envs)):
+        if chosen and sorted(chosen) != list(range(self.num_envs)):
             raise ValueError(
                 f"{call} with indices {indices!r}: the native vector env's sub-environments share its attributes "
                 f"and methods, so it acts on all {self.num_envs} envs at once; pass indices=None (every env)"

@@ -9,14 +9,17 @@ fields SB3 writes beside each pickle, so none is unpickled; an entry it cannot r
 
 What is rebuilt: the MlpPolicy class of the algorithm, ``Box`` spaces, constant schedules (learning rate,
 clip range), the policy's keyword arguments (network sizes, an activation from :data:`ACTIVATIONS`), the
-default rollout or replay buffer class. What is not restored, since a loaded model predicts (and a resumed
-PPO run starts fresh episodes): the last observations and episode statistics of the run that saved it, an
-off-policy model's action noise, and SAC's training frequency (set to SB3's default, one step).
+default rollout or replay buffer class, an off-policy model's training frequency (read from the opcodes of
+its pickle, which runs nothing). What is not restored, since a loaded model predicts (and a resumed PPO run
+starts fresh episodes): the last observations and episode statistics of the run that saved it, and an
+off-policy model's action noise. Needs stable-baselines3 >= 2.8 (:data:`MIN_SB3`).
 """
 
 from __future__ import annotations
 
+import base64
 import json
+import pickletools
 import re
 import zipfile
 from pathlib import Path
@@ -33,6 +36,12 @@ ACTIVATIONS = ("Tanh", "ReLU", "ELU", "LeakyReLU", "SiLU", "GELU", "Sigmoid", "S
 RUN_STATE = ("_last_obs", "_last_episode_starts", "_last_original_obs", "ep_info_buffer", "ep_success_buffer")
 """What a model records of the run that saved it; a load starts without it (SB3 then starts afresh)."""
 SERIALIZED = ":serialized:"
+MIN_SB3 = (2, 8)
+"""The first stable-baselines3 that reads a model's weights as tensors only (``torch.load(weights_only=True)``)."""
+
+
+def _version(text: str) -> tuple[int, ...]:
+    return tuple(int(part) for part in re.findall(r"\d+", text)[:2])
 
 
 class UntrustedModelError(ValueError):
@@ -82,6 +91,11 @@ def load_model(path: str | Path, *, device: str = "cpu", algorithm: str | None =
         raise ValueError(f"{path}: a {name} model, where a {algorithm} model is needed")
     import stable_baselines3
 
+    if _version(stable_baselines3.__version__) < MIN_SB3:
+        raise ValueError(
+            f"{path}: loading a model as data needs stable-baselines3 >= {'.'.join(map(str, MIN_SB3))} (this is "
+            f"{stable_baselines3.__version__}, which unpickles what it loads): pip install -U stable-baselines3"
+        )
     cls = getattr(stable_baselines3, name)
     replacements = rebuilt_entries(cls, read_record(path), path)
     try:
@@ -122,7 +136,7 @@ def _rebuilt(cls: type, key: str, entry: dict[str, Any], path: Path) -> Any:
     if key == "policy_kwargs":
         return _policy_kwargs(entry, path)
     if key == "train_freq" and entry.get(":type:") == "<class 'stable_baselines3.common.type_aliases.TrainFreq'>":
-        return 1
+        return _train_freq(entry, path)
     raise UntrustedModelError(
         f"{path}: its record holds a pickled {key!r} ({entry.get(':type:', 'of unknown type')}), which only "
         "unpickling could restore, running code from the file; this package loads models without that. Load it "
@@ -143,13 +157,37 @@ def _known_class(expected: type, entry: dict[str, Any], key: str, path: Path) ->
     return expected
 
 
+def _train_freq(entry: dict[str, Any], path: Path) -> tuple[int, str]:
+    """An off-policy model's ``(frequency, unit)``, read from the opcodes of its pickled ``TrainFreq`` (a
+    frequency and ``"step"`` or ``"episode"``) without executing them."""
+    try:
+        ops = list(pickletools.genops(base64.b64decode(entry[SERIALIZED])))
+    except (ValueError, TypeError):
+        raise _refused(path, "train_freq", "not a readable pickle") from None
+    numbers = [arg for op, arg, _ in ops if "INT" in op.name and isinstance(arg, int) and not isinstance(arg, bool)]
+    units = [arg for op, arg, _ in ops if isinstance(arg, str) and arg in ("step", "episode")]
+    if len(numbers) != 1 or len(units) != 1:
+        raise _refused(path, "train_freq", f"a TrainFreq of {len(numbers)} integers and units {units}")
+    return numbers[0], units[0]
+
+
+FLOAT_DIGITS = 8
+"""Significant digits numpy prints of a float32 array (SB3 writes a space's bounds so): a bound printed with
+this many may have been rounded, and is refused rather than read back as another number."""
+
+
 def _numbers(text: Any, key: str, path: Path) -> np.ndarray:
     if not isinstance(text, str) or "..." in text:
         raise _refused(path, key, f"not readable as numbers ({str(text)[:80]!r})")
+    tokens = text.replace("[", " ").replace("]", " ").split()
     try:
-        return np.array([float(v) for v in text.replace("[", " ").replace("]", " ").split()])
+        values = np.array([float(v) for v in tokens])
     except ValueError:
         raise _refused(path, key, f"not readable as numbers ({text[:80]!r})") from None
+    rounded = [t for t in tokens if len(re.sub(r"^[-+]?0*|[.]|e.*$", "", t.lower()).rstrip("0")) >= FLOAT_DIGITS]
+    if rounded:
+        raise _refused(path, key, f"a Box whose bounds were written rounded ({rounded[0]}); rebuild it exactly")
+    return values
 
 
 def _box(entry: dict[str, Any], key: str, path: Path) -> Any:

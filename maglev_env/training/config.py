@@ -153,9 +153,22 @@ class CompareConfig(_Strict):
     ppo_model: str | None = None
     """Path of a trained ``model.zip`` (relative paths from the working directory); needed if ``ppo`` is listed."""
     scenarios: dict[RunName, ScenarioSpec] = Field(default_factory=lambda: {"nominal": ScenarioSpec()}, min_length=1)
-    """Conditions by name; a name is part of the plots' file names (:data:`NAME_RULE`)."""
+    """Conditions by name; a name is part of the plots' file names (:data:`NAME_RULE`; names that differ only in
+    case are refused: on some file systems they are one file)."""
     history_episode: int = Field(0, ge=0)
     """Which episode's time histories to plot."""
+
+    @field_validator("scenarios")
+    @classmethod
+    def _distinct_file_names(cls, value: dict[str, ScenarioSpec]) -> dict[str, ScenarioSpec]:
+        folded: dict[str, str] = {}
+        for name in value:
+            if name.lower() in folded:
+                raise ValueError(
+                    f"{folded[name.lower()]!r} and {name!r} differ only in case (one file on some systems)"
+                )
+            folded[name.lower()] = name
+        return value
 
     @field_validator("policies")
     @classmethod
@@ -320,6 +333,9 @@ MAX_YAML_ALIASES = 100
 MAX_YAML_VALUES = 10_000
 """Most values (scalars, lists and mappings) a configuration may hold with every alias expanded: a small file
 of nested aliases (a "billion laughs") would otherwise expand to gigabytes when it is validated."""
+SCALAR_CHARS = 64
+"""A long string counts as one value per this many characters toward :data:`MAX_YAML_VALUES` (so aliases of
+a long string are bounded too)."""
 MAX_YAML_DEPTH = 50
 """Deepest nesting of lists and mappings in a configuration."""
 
@@ -331,7 +347,8 @@ class _YAMLTooLarge(yaml.MarkedYAMLError):
 class _BoundedLoader(yaml.SafeLoader):
     """``yaml.SafeLoader`` that refuses, while it composes the document (before any value is built), more than
     :data:`MAX_YAML_ALIASES` aliases, nesting deeper than :data:`MAX_YAML_DEPTH`, an alias inside what it
-    refers to, and more than :data:`MAX_YAML_VALUES` values with the aliases expanded."""
+    refers to, a key given twice in one mapping, and more than :data:`MAX_YAML_VALUES` values with the aliases
+    expanded."""
 
     def __init__(self, stream: str) -> None:
         super().__init__(stream)
@@ -365,7 +382,13 @@ class _BoundedLoader(yaml.SafeLoader):
             children = [item for pair in node.value for item in pair]
         else:
             children = []
-        size = 1 + sum(self._expanded[id(child)] for child in children)
+        if isinstance(node, yaml.MappingNode):
+            keys = [key.value for key, _ in node.value if isinstance(key, yaml.ScalarNode)]
+            repeated = sorted({key for key in keys if keys.count(key) > 1})
+            if repeated:  # (PyYAML keeps the last silently: a run would train on another value than it shows)
+                self._refuse(f"the key {repeated[0]!r} is given twice in one mapping", node.start_mark)
+        own = 1 + len(node.value) // SCALAR_CHARS if isinstance(node, yaml.ScalarNode) else 1
+        size = own + sum(self._expanded[id(child)] for child in children)
         if size > MAX_YAML_VALUES:
             self._refuse(f"more than {MAX_YAML_VALUES} values with its aliases (*name) expanded", node.start_mark)
         self._expanded[id(node)] = size

@@ -42,7 +42,7 @@ import maglev_env
 from maglev_env.evaluation.text import format_percent
 from maglev_env.evaluation.trained import load_model
 from maglev_env.io import git_revision, to_json, write_text_atomic
-from maglev_env.training.config import ConfigError, TrainConfig, dump_config, load_config
+from maglev_env.training.config import ConfigError, TrainConfig, check_run_name, dump_config, load_config
 
 CHECKPOINTS = "checkpoints"
 LATEST = "latest.json"
@@ -94,6 +94,22 @@ def make_training_env(config: TrainConfig, seed: int) -> Any:
     return env
 
 
+def model_arguments(config: TrainConfig) -> dict[str, Any]:
+    """The keyword arguments of SB3's ``PPO`` that ``config`` sets (hyperparameters, network, seed); every
+    other setting is SB3's default."""
+    ppo = config.ppo
+    return {
+        **ppo.model_dump(exclude={"policy"}),
+        "policy_kwargs": {
+            "net_arch": list(ppo.policy.net_arch),
+            "activation_fn": _activations()[ppo.policy.activation],
+            "log_std_init": ppo.policy.log_std_init,
+            "ortho_init": ppo.policy.ortho_init,
+        },
+        "seed": config.seed,
+    }
+
+
 def build_model(config: TrainConfig, env: Any, run_dir: Path) -> Any:
     from stable_baselines3 import PPO
 
@@ -103,22 +119,40 @@ def build_model(config: TrainConfig, env: Any, run_dir: Path) -> Any:
             f"ppo.batch_size ({ppo.batch_size}) must divide the rollout size ppo.n_steps * num_envs "
             f"({ppo.n_steps} * {config.num_envs} = {ppo.n_steps * config.num_envs})"
         )
-    activation = _activations()[ppo.policy.activation]
     return PPO(
         "MlpPolicy",
         env,
-        **ppo.model_dump(exclude={"policy"}),
-        policy_kwargs={
-            "net_arch": list(ppo.policy.net_arch),
-            "activation_fn": activation,
-            "log_std_init": ppo.policy.log_std_init,
-            "ortho_init": ppo.policy.ortho_init,
-        },
+        **model_arguments(config),
         tensorboard_log=str(run_dir / "tensorboard") if config.tensorboard else None,
-        seed=config.seed,
         device=config.device,
         verbose=0,
     )
+
+
+UNCHECKED_ARGUMENTS = ("self", "policy", "env", "tensorboard_log", "verbose", "device", "_init_setup_model")
+"""``PPO`` arguments that say where and how loudly a run trains, not what it learns: left out of the check of a
+checkpoint against its run's settings."""
+
+
+def _constructor_settings(model: Any) -> dict[str, Any]:
+    """Every setting of a PPO model that its constructor takes (but :data:`UNCHECKED_ARGUMENTS`), comparable:
+    schedules by their value, the default rollout buffer by its class."""
+    import inspect
+
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.buffers import RolloutBuffer
+
+    out: dict[str, Any] = {}
+    for name in inspect.signature(PPO.__init__).parameters:
+        if name in UNCHECKED_ARGUMENTS:
+            continue
+        value = getattr(model, name) if hasattr(model, name) else getattr(model, f"_{name}")
+        if callable(value) and not isinstance(value, type):
+            value = float(value(1.0))
+        if name == "rollout_buffer_class" and value is None:
+            value = RolloutBuffer
+        out[name] = value
+    return out
 
 
 def _activations() -> dict[str, type]:
@@ -332,21 +366,31 @@ CHECKPOINT_KEYS = ("ppo", "num_envs", "seed")
 against the run's record on a resume."""
 
 
-def _check_checkpoint(checkpoint: Path, held: dict[str, Any], source: Path, trained: dict[str, Any]) -> None:
+def _check_checkpoint(
+    checkpoint: Path, model: Any, held: dict[str, Any], source: Path, trained: dict[str, Any]
+) -> None:
     """A ``ValueError`` naming every setting in which the checkpoint differs from the run's training record (a
-    checkpoint edited or copied in from another run would otherwise train on with its own)."""
+    checkpoint edited or copied in from another run would otherwise train on with its own): the recorded keys
+    as the record has them, every other constructor setting against what the record's configuration builds."""
+    from stable_baselines3 import PPO
+
     now = _flat({key: held[key] for key in CHECKPOINT_KEYS})
     then = _flat({key: trained[key] for key in CHECKPOINT_KEYS})
     changed = sorted(
         key for key in now.keys() | then.keys() if key not in now or key not in then or now[key] != then[key]
     )
-    if changed:
-        details = "; ".join(
-            f"{key} is {_shown(now, key)} in it, {_shown(then, key)} in {source.name}" for key in changed
-        )
+    details = [f"{key} is {_shown(now, key)} in it, {_shown(then, key)} in {source.name}" for key in changed]
+    built = PPO("MlpPolicy", None, **model_arguments(TrainConfig.model_validate(trained)), _init_setup_model=False)
+    have, want = _constructor_settings(model), _constructor_settings(built)
+    details += [
+        f"{name} is {have[name]!r} in it, {want[name]!r} in a run of {source.name}'s settings"
+        for name in sorted(have)
+        if name not in trained["ppo"] and name != "seed" and have[name] != want[name]
+    ]
+    if details:
         raise ValueError(
-            f"{checkpoint}: {details}. The checkpoint was not trained with this run's settings (edited, or copied "
-            f"from another run): put back the run's own checkpoint, or start a new run"
+            f"{checkpoint}: {'; '.join(details)}. The checkpoint was not trained with this run's settings (edited, "
+            "or copied from another run): put back the run's own checkpoint, or start a new run"
         )
 
 
@@ -379,7 +423,7 @@ def _resume(config: TrainConfig, run_dir: Path) -> tuple[Any, dict[str, Any], bo
     if trained is None:
         trained = held
     else:
-        _check_checkpoint(checkpoint, held, run_dir / META, trained)
+        _check_checkpoint(checkpoint, model, held, run_dir / META, trained)
     meta[TRAINING_RECORD] = trained
     _check_resumable(on_disk, str(run_dir / "config.yaml"), trained)
     if config != on_disk:
@@ -405,6 +449,10 @@ def train(
     """
     import torch
 
+    try:  # (the name is a folder under out: checked even for a config made in code, before any path is built)
+        check_run_name(config.name)
+    except ValueError as exc:
+        raise ConfigError(f"name: {exc}") from None
     torch.set_num_threads(config.torch_threads)
     if resume is not None:
         run_dir = Path(resume)
