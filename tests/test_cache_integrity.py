@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import os
+import signal
+import stat
 
 import gymnasium as gym
 import numpy as np
@@ -269,7 +273,7 @@ def test_a_csv_that_fails_its_checks_is_never_cached(cache_dir, tmp_path):
     lines[5] = f"{h},{g},,{guidance}"
     (tmp_path / "holes.csv").write_text("\n".join(lines) + "\n")
     for _ in range(2):
-        with pytest.raises(ValueError, match=r"ForceTable\.lift holds NaN"):
+        with pytest.raises(ValueError, match=r"holes\.csv', line 6: the lift_N field is empty"):
             ForceTable.from_csv(tmp_path / "holes.csv")
     assert not list(cache_dir.glob(f"{static_map.TABLE_CACHE_PREFIX}*.npy"))
 
@@ -284,3 +288,48 @@ def test_a_header_that_claims_a_huge_array_is_refitted(cache_dir, table, monkeyp
     with pytest.warns(ForceMapCacheWarning, match="unreadable"):
         refitted = SplineForceMap(table)
     np.testing.assert_array_equal(refitted._compiled.coefficients, fresh_fit(table, monkeypatch))
+
+
+@contextlib.contextmanager
+def deadline(seconds: int):
+    """Fail (instead of hanging the suite) if the block takes longer than ``seconds``: an open of a FIFO waits
+    for a writer for ever, and SIGALRM's handler interrupts it."""
+
+    def expire(signum, frame):
+        raise RuntimeError(f"still blocked after {seconds} s")  # (not an OSError: the cache reader catches those)
+
+    previous = signal.signal(signal.SIGALRM, expire)
+    signal.alarm(seconds)
+    try:
+        yield
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, previous)
+
+
+def test_a_fifo_in_place_of_a_fit_cache_is_refitted_not_waited_on(cache_dir, table, monkeypatch):
+    """A FIFO where the fitted polynomials' file was is never opened for reading: a warning, a refit equal to the
+    fresh fit, and a regular file in its place."""
+    SplineForceMap(table)
+    path = only_cache_file(cache_dir)
+    path.unlink()
+    os.mkfifo(path)
+    with deadline(30), pytest.warns(ForceMapCacheWarning, match=rf"{path.name}: unreadable .*not a regular file"):
+        refitted = SplineForceMap(table)
+    np.testing.assert_array_equal(refitted._compiled.coefficients, fresh_fit(table, monkeypatch))
+    assert stat.S_ISREG(path.stat().st_mode)
+    assert_loaded_without_fit(table, monkeypatch)
+
+
+def test_a_fifo_in_place_of_a_table_cache_is_read_again_not_waited_on(cache_dir, tmp_path, monkeypatch):
+    """The same for a parsed table's cache file: the CSV is parsed again (equal to a fresh parse) and cached."""
+    write_table(tmp_path / "a.csv", drag=True)
+    ForceTable.from_csv(tmp_path / "a.csv")
+    (path,) = cache_dir.glob(f"{static_map.TABLE_CACHE_PREFIX}*.npy")
+    path.unlink()
+    os.mkfifo(path)
+    problem = rf"force-table cache .*{path.name}: unreadable .*not a regular file"
+    with deadline(30), pytest.warns(ForceMapCacheWarning, match=problem):
+        got = ForceTable.from_csv(tmp_path / "a.csv")
+    assert_same_table(got, parsed_afresh(tmp_path / "a.csv", monkeypatch))
+    assert stat.S_ISREG(path.stat().st_mode)

@@ -400,3 +400,82 @@ def test_a_warm_start_needs_no_scipy_fit(tmp_path):
     runs.append(subprocess.run([sys.executable, "-c", code], env=environ, capture_output=True, text=True, check=True))
     assert runs[0].stdout.strip() == "['scipy.interpolate', 'scipy.optimize']"  # the first process fits
     assert runs[1].stdout.strip() == "[]"
+
+
+def shipped_lines() -> list[str]:
+    from maglev_env.forces.registry import IMAGE_TABLE, data_file
+
+    return data_file(IMAGE_TABLE).read_text().splitlines()
+
+
+def comments_without_hash(lines: list[str]) -> list[str]:
+    return [line.lstrip("# ") if line.startswith("#") else line for line in lines]
+
+
+def write_bytes(path, content: bytes):
+    path.write_bytes(content)
+    return path
+
+
+BAD_CSVS = {
+    # The shipped 1.2 MB table whose comment lines lost their '#' (after the header line).
+    "comments without '#'": (lambda: "\n".join(comments_without_hash(shipped_lines())).encode(), 2, "1 field where"),
+    # The same comments before the header: the first comment is taken for the header.
+    "a comment for a header": (
+        lambda: "\n".join(
+            comments_without_hash(shipped_lines()[1:12]) + shipped_lines()[:1] + shipped_lines()[12:]
+        ).encode(),
+        1,
+        "lacks columns",
+    ),
+    "one 1 MB line": (lambda: b"h_m,g_m,lift_N,guidance_N\n" + b"0.01," * 200_000 + b"\n0.01,0.01,1,1\n", 2, "fields"),
+    "latin-1": (lambda: "h_m,g_m,lift_N,guidance_N\n# caf\xe9\n".encode("latin-1") + b"1,1,1,1\n" * 16, 2, "0xe9"),
+    "binary": (lambda: b"h_m,g_m,lift_N,guidance_N\n" + bytes(range(256)) * 4000, 3, "not UTF-8"),
+    "a word for a number": (lambda: b"h_m,g_m,lift_N,guidance_N\n1,1,1,1\n1,2,one,1\n", 3, "lift_N field is not a"),
+    "an empty field": (lambda: b"# c\nh_m,g_m,lift_N,guidance_N\n1,1,1,1\n\n1,2,1,\n", 5, "guidance_N field is empty"),
+    "a duplicated column": (lambda: b"h_m,g_m,lift_N,guidance_N,h_m\n1,1,1,1,1\n", 1, "names a column twice"),
+}
+
+
+@pytest.mark.parametrize("case", BAD_CSVS)
+@pytest.mark.parametrize("reader", ["ForceTable.from_csv", "make_force_model"])
+def test_a_bad_csv_gives_a_short_error_naming_the_file_and_line(tmp_path, monkeypatch, case, reader):
+    """A ValueError (not a bare UnicodeDecodeError, not numpy's list of every bad row: 842 kB once) naming the
+    file, the first bad line's number, an excerpt of it cut at 80 characters, and what a table must be; under
+    500 characters for files of up to 1.2 MB. Read directly, or through the registry (which decodes the bytes)."""
+    monkeypatch.setenv("MAGLEV_ENV_CACHE_DIR", str(tmp_path / "cache"))
+    make, line, fragment = BAD_CSVS[case]
+    path = write_bytes(tmp_path / "bad.csv", make())
+    with pytest.raises(ValueError) as caught:
+        if reader == "ForceTable.from_csv":
+            ForceTable.from_csv(path)
+        else:
+            make_force_model("tabulated", table=path)
+    message = str(caught.value)
+    assert type(caught.value) is ValueError, message
+    assert len(message) < 500, (len(message), message[:1000])
+    assert str(path) in message and f"line {line}:" in message and fragment in message, message
+    assert "h_m, g_m, lift_N, guidance_N[, drag_N]" in message and "UTF-8" in message and "'#'" in message
+
+
+def test_a_csv_that_is_not_a_regular_file_is_refused_without_blocking(tmp_path):
+    """A FIFO (whose read would wait for a writer for ever) or a folder in place of a CSV is a ValueError."""
+    import os
+    import signal
+
+    def expire(signum, frame):
+        raise RuntimeError("blocked reading the CSV")
+
+    os.mkfifo(tmp_path / "fifo.csv")
+    (tmp_path / "folder.csv").mkdir()
+    previous = signal.signal(signal.SIGALRM, expire)
+    signal.alarm(30)
+    try:
+        for name, kind in (("fifo.csv", "a FIFO"), ("folder.csv", "a folder")):
+            with pytest.raises(ValueError, match=f"cannot be read \\(not a regular file \\({kind}\\)\\)"):
+                ForceTable.from_csv(tmp_path / name)
+            with pytest.raises(ValueError, match="not a regular file"):
+                make_force_model("tabulated", table=tmp_path / name)
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, previous)

@@ -21,7 +21,7 @@ import numpy as np
 
 from maglev_env.forces.base import ForceModel
 from maglev_env.forces.model import EDSForceModel, MotionTerms
-from maglev_env.forces.static_map import ForceTable, SplineForceMap, point_dipole_l_corner
+from maglev_env.forces.static_map import ForceTable, SplineForceMap, decode_csv, point_dipole_l_corner, read_csv
 from maglev_env.units import MM
 
 IMAGE_TABLE = "image_l_corner.csv"
@@ -48,11 +48,10 @@ class _TableFile:
 
 
 def _spline_map_from_csv(path: str) -> SplineForceMap:
-    """The map of the CSV at ``path`` as the file is now: a rewritten file is read again (cached by content)."""
-    if not Path(path).is_file():
-        raise ValueError(f"force table {path!r} does not exist")
-    content = Path(path).read_bytes()  # (~2 ms for the 1.2 MB image table)
-    return _spline_map_of(_TableFile(path, hashlib.sha256(content).hexdigest(), content.decode()))
+    """The map of the CSV at ``path`` as the file is now: a rewritten file is read again (cached by content). A
+    file that is missing, not a regular file or not UTF-8 text is a short ``ValueError`` (:func:`decode_csv`)."""
+    content = read_csv(Path(path))  # (~2 ms for the 1.2 MB image table)
+    return _spline_map_of(_TableFile(path, hashlib.sha256(content).hexdigest(), decode_csv(content, path)))
 
 
 @functools.lru_cache(maxsize=8)

@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
-from maglev_env._jit import PACKAGE_STAMP, data_cache_directory
+from maglev_env._jit import PACKAGE_STAMP, data_cache_directory, open_regular_file
 from maglev_env.forces.base import Array
 from maglev_env.forces.bicubic import SplineData, TensorSplines
 from maglev_env.units import MM, MU0
@@ -33,6 +33,11 @@ if TYPE_CHECKING:  # (scipy.interpolate costs ~0.5 s to import: only a fit needs
 
 REQUIRED_COLUMNS = ("h_m", "g_m", "lift_N", "guidance_N")
 OPTIONAL_COLUMNS = ("drag_N",)
+CSV_FORMAT = (
+    "expected UTF-8 text: comment lines starting with '#', a header line naming the columns "
+    "h_m, g_m, lift_N, guidance_N[, drag_N], then one line of numbers per (h, g) point"
+)
+"""What a force-table CSV must be (every error reading one ends with it)."""
 
 
 class StaticForces(NamedTuple):
@@ -105,16 +110,14 @@ class ForceTable:
         """
         path = Path(path)
         if text is None:
-            if not path.is_file():
-                raise ValueError(f"force table {str(path)!r} does not exist")
-            text = path.read_text()
+            text = decode_csv(read_csv(path), path)
         cached = _table_cache_path(text)
         parsed = None
         if cached is not None:
             parsed = _load_verified(cached, _table_from_arrays, "force-table", "reading the CSV again")
         fresh = parsed is None
         if fresh:
-            parsed = cls._parse(text, path.name)
+            parsed = cls._parse(text, str(path))
         table = cls(**parsed, speed=speed, source=str(path.name))  # (checked before it is cached)
         if fresh and cached is not None:
             _save_atomically(cached, _table_arrays(parsed))
@@ -122,20 +125,14 @@ class ForceTable:
 
     @staticmethod
     def _parse(text: str, name: str) -> dict:
-        """The grid, forces and provenance comments of a force-table CSV's text (:meth:`from_csv`)."""
+        """The grid, forces and provenance comments of a force-table CSV's text (:meth:`from_csv`); a
+        ``ValueError`` naming the file (``name``), the line and an excerpt of it if the text is not such a table."""
         lines = text.splitlines()
         comments = [line[1:].strip() for line in lines if line.startswith("#")]
-        body = [line for line in lines if line.strip() and not line.startswith("#")]
+        body = [(number, line) for number, line in enumerate(lines, 1) if line.strip() and not line.startswith("#")]
         if len(body) < 2:
-            raise ValueError(f"force table {name!r} has no header line and data rows")
-        data = _read_columns(body)
-        names = data.dtype.names or ()
-        missing = [c for c in REQUIRED_COLUMNS if c not in names]
-        if missing:
-            raise ValueError(
-                f"force table {name!r} lacks columns {missing}; required: {list(REQUIRED_COLUMNS)}, "
-                f"optional: {list(OPTIONAL_COLUMNS)}; found: {list(names)}"
-            )
+            raise ValueError(f"force table {name!r} has no header line and data rows; {CSV_FORMAT}")
+        data = _read_columns(body, name)
         h_axis, h_index = np.unique(data["h_m"], return_inverse=True)
         g_axis, g_index = np.unique(data["g_m"], return_inverse=True)
         if data.size != h_axis.size * g_axis.size or np.unique(h_index * g_axis.size + g_index).size != data.size:
@@ -159,7 +156,7 @@ class ForceTable:
             "g": g_axis,
             "lift": grid("lift_N"),
             "guidance": grid("guidance_N"),
-            "drag": grid("drag_N") if "drag_N" in names else None,
+            "drag": grid("drag_N") if "drag_N" in (data.dtype.names or ()) else None,
             "metadata": metadata,
         }
 
@@ -173,17 +170,76 @@ class ForceTable:
         return cls(h=np.asarray(h, float), g=np.asarray(g, float), lift=lift, guidance=guidance, source=source)
 
 
-def _read_columns(lines: list[str]) -> np.ndarray:
-    """A header line and numeric rows as a structured array: numpy's fast reader, or ``genfromtxt`` (missing
-    fields become NaN, which the table's checks then name) for anything it refuses."""
-    names = [name.strip().strip("\"'").strip().replace(" ", "_") for name in lines[0].split(",")]  # as genfromtxt
+def read_csv(path: Path) -> bytes:
+    """The bytes of a force-table CSV; a ``ValueError`` if there is none or it is not a regular file (a FIFO would
+    block the read for ever)."""
     try:
-        values = np.loadtxt(lines[1:], delimiter=",", ndmin=2)
+        with open_regular_file(path) as stream:
+            return stream.read()
+    except FileNotFoundError:
+        raise ValueError(f"force table {str(path)!r} does not exist") from None
+    except OSError as error:
+        raise ValueError(f"force table {str(path)!r} cannot be read ({error.strerror or error})") from None
+
+
+def decode_csv(content: bytes, path: str | Path) -> str:
+    """A force-table CSV's bytes as text (UTF-8, a byte-order mark allowed); a short ``ValueError`` naming the
+    line and byte that are not UTF-8 (a latin-1 or binary file) instead of a bare ``UnicodeDecodeError``."""
+    try:
+        return content.decode("utf-8-sig")
+    except UnicodeDecodeError as error:
+        start = content.rfind(b"\n", 0, error.start) + 1
+        line = content[start : start + 2 * EXCERPT].split(b"\n")[0].decode("utf-8", "backslashreplace")
+        number = content.count(b"\n", 0, error.start) + 1
+        problem = f"byte {error.start - start + 1} (0x{content[error.start]:02x}) is not UTF-8 text"
+        raise _line_error(str(path), number, line, problem) from None
+
+
+EXCERPT = 80
+"""Characters of a bad line quoted in a CSV's error (a 1 MB line would make a 1 MB message)."""
+
+
+def _line_error(name: str, number: int, line: str, problem: str) -> ValueError:
+    excerpt = line if len(line) <= EXCERPT else line[:EXCERPT] + "..."
+    return ValueError(f"force table {name!r}, line {number}: {problem}: {excerpt!r}; {CSV_FORMAT}")
+
+
+def _read_columns(body: list[tuple[int, str]], name: str) -> np.ndarray:
+    """The header line and numeric rows (with their line numbers) as a structured array: numpy's fast reader,
+    or, for a file it refuses, a line-by-line read that names the first bad line (an empty field is one)."""
+    number, header = body[0]
+    names = [field.strip().strip("\"'").strip().replace(" ", "_") for field in header.split(",")]  # as genfromtxt
+    missing = [column for column in REQUIRED_COLUMNS if column not in names]
+    if missing:
+        raise _line_error(name, number, header, f"the header lacks columns {missing}")
+    if len(set(names)) != len(names):
+        raise _line_error(name, number, header, "the header names a column twice")
+    rows = body[1:]
+    try:
+        values = np.loadtxt([line for _, line in rows], delimiter=",", ndmin=2)
     except ValueError:
-        return np.genfromtxt(lines, delimiter=",", names=True, dtype=float)
-    if values.shape[1] != len(names) or len(set(names)) != len(names):
-        return np.genfromtxt(lines, delimiter=",", names=True, dtype=float)
+        values = None
+    if values is None or values.shape[1] != len(names):
+        values = np.array([_numbers(number, line, names, name) for number, line in rows])
     return np.rec.fromarrays(values.T, names=names)
+
+
+def _numbers(number: int, line: str, names: list[str], name: str) -> list[float]:
+    """One data line's numbers (an inline ``#`` comment dropped, as numpy's reader does)."""
+    fields = line.split("#", 1)[0].split(",")
+    if len(fields) != len(names):
+        count = f"{len(fields)} field" + "s" * (len(fields) != 1)
+        raise _line_error(name, number, line, f"{count} where the header has {len(names)}")
+    values = []
+    for column, text in zip(names, fields, strict=True):
+        try:
+            if "_" in text:  # (float() reads "1_000"; numpy's reader does not)
+                raise ValueError(text)
+            values.append(float(text))
+        except ValueError:
+            what = "empty" if not text.strip() else "not a number"
+            raise _line_error(name, number, line, f"the {column} field is {what}") from None
+    return values
 
 
 FORCES, POTENTIAL, FORCES_AND_POTENTIAL, DRAG = slice(0, 2), slice(2, 3), slice(0, 3), slice(3, 4)
@@ -345,7 +401,7 @@ def _read_cache(path: Path) -> tuple[list[Array] | None, str]:
     """The arrays of a cache file if their checksum holds, or ``None`` and what is wrong (numpy's errors
     propagate)."""
     arrays = []
-    with open(path, "rb") as stream:
+    with open_regular_file(path) as stream:  # (a FIFO is refused, not waited on)
         stored = np.lib.format.read_array(stream, allow_pickle=False)
         if stored.dtype != np.uint8 or stored.shape != (32,):
             return None, "no checksum in front of the data"
