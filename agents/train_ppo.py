@@ -13,7 +13,7 @@ from pathlib import Path
 import gymnasium as gym
 import torch
 
-from maglev_env.evaluation.closed_loop import closed_loop
+from maglev_env.control.closed_loop import closed_loop
 from maglev_env.evaluation.rollout import PolicyHandle, evaluate, resolve_policy
 from maglev_env.training.config import TrainConfig, load_config
 from maglev_env.training.ppo import build_model, make_training_env

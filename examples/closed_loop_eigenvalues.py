@@ -14,7 +14,7 @@ import gymnasium as gym
 import numpy as np
 
 import maglev_env  # noqa: F401 (registers the ids)
-from maglev_env.evaluation.closed_loop import closed_loop
+from maglev_env.control.closed_loop import closed_loop
 
 
 class DampingInjection:

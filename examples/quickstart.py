@@ -11,7 +11,7 @@ import gymnasium as gym
 import numpy as np
 
 import maglev_env  # noqa: F401 (registers the ids)
-from maglev_env.baselines import BASELINES
+from maglev_env.control import BASELINES
 
 
 def run_episode(env: gym.Env, policy, seed: int) -> tuple[int, str | None, float, float]:

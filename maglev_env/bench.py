@@ -428,7 +428,8 @@ def scale_benchmark(points: int = 100_000, quick: bool = False, address: str | N
     """Map throughput in this process and on Ray (local, or the cluster at ``address``) at ``points`` operating
     points of the 3-DOF vehicle, the per-task overhead of Ray (empty tasks) and the chunk size that keeps it
     under :data:`SCALE_OVERHEAD_SHARE` of a chunk's work; and a closed-loop map's rate (scheduled LQR)."""
-    from maglev_env.diagnostics.sweeps import LOOP_CHUNK, MAP_CHUNK, analyse_grid, closed_loop_map, loop_design
+    from maglev_env.control.loop_map import LOOP_CHUNK, closed_loop_map, loop_design
+    from maglev_env.diagnostics.sweeps import MAP_CHUNK, analyse_grid
     from maglev_env.params import Vehicle3DOFParams
     from maglev_env.scale import Backend, Scale, chunk_bounds, ensure_ray, run_chunks
 

@@ -26,7 +26,7 @@ from maglev_env.units import DEG, MM
 from maglev_env.vehicles import VEHICLES
 
 BASELINE_NAMES = ("zero", "passive-damping", "lqr", "lqr-held")
-"""The baselines ``--policy`` takes by name (:data:`maglev_env.baselines.BASELINES`; a test keeps them equal:
+"""The baselines ``--policy`` takes by name (:data:`maglev_env.control.BASELINES`; a test keeps them equal:
 importing the baselines here would load scipy for ``maglev --help``)."""
 
 MODELS = tuple(VEHICLES)
@@ -577,7 +577,7 @@ def _closed_loop_map(args: argparse.Namespace, axes: dict[str, np.ndarray], base
     """``maglev map --policy``: the open- and closed-loop stability of a controller over the sweep."""
     import dataclasses
 
-    from maglev_env.diagnostics.sweeps import closed_loop_map, loop_design, task_config_of
+    from maglev_env.control.loop_map import closed_loop_map, loop_design, task_config_of
 
     design_at = None if args.design_at is None else parse_design_at(args.design_at)
     if design_at is not None:

@@ -6,6 +6,8 @@ Translations in metres, rotations in radians.
 
 from __future__ import annotations
 
+from maglev_env.units import DEG, MM
+
 DOF_3DOF = ("heave", "slip", "roll")
 """3-DOF coordinates: heave z (up), slip y (toward magnet 2's wall), roll phi (from +y toward +z)."""
 DOF_5DOF = ("heave", "slip", "roll", "pitch", "yaw")
@@ -21,6 +23,4 @@ def is_rotation(dof: str) -> bool:
 
 def display_unit(dof: str) -> tuple[float, str]:
     """``(SI value of one display unit, unit name)``: degrees for angles, millimetres for translations."""
-    from maglev_env.units import DEG, MM
-
     return (DEG, "deg") if is_rotation(dof) else (MM, "mm")

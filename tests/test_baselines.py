@@ -8,7 +8,7 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import maglev_env
-from maglev_env.baselines import BASELINES, LQRController, ZeroController
+from maglev_env.control import BASELINES, LQRController, ZeroController
 
 ENV_IDS = sorted(maglev_env.ENV_IDS)
 CONSTANT_SPEED_IDS = sorted(i for i, kw in maglev_env.ENV_IDS.items() if "ramp_end_speed" not in kw)
@@ -70,7 +70,7 @@ def test_zero_controller_batches():
 
 
 def test_required_passive_damping_brackets_the_papers_thresholds():
-    from maglev_env.baselines import required_damping_for_env
+    from maglev_env.control import required_damping_for_env
     from maglev_env.diagnostics import analyse
     from maglev_env.physics import build_vehicle_3dof
 
@@ -88,8 +88,8 @@ def test_required_passive_damping_brackets_the_papers_thresholds():
 def test_one_table_names_every_policy_for_every_front_end():
     """The CLI's --policy names, the rollouts' names, the comparison's styles and the config's allowed set all
     come from (or equal) the one policy table."""
-    from maglev_env.baselines import POLICIES
     from maglev_env.cli import BASELINE_NAMES
+    from maglev_env.control import POLICIES
     from maglev_env.evaluation.compare import COLOURS, LABELS
     from maglev_env.evaluation.rollout import POLICY_NAMES
     from maglev_env.training.config import CompareConfig

@@ -10,7 +10,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from maglev_env.diagnostics.sweeps import analyse_grid, closed_loop_map, loop_design
+from maglev_env.control.loop_map import closed_loop_map, loop_design
+from maglev_env.diagnostics.sweeps import analyse_grid
 from maglev_env.envs.task import TaskConfig
 from maglev_env.evaluation.rollout import Evaluation, evaluate
 from maglev_env.params import Vehicle3DOFParams
@@ -168,7 +169,18 @@ class OutsideRecord:
         np.float64,
         {"nested": [OutsideRecord()]},
     ],
-    ids=repr,
+    ids=[
+        "object",
+        "dataclass-outside",
+        "function",
+        "bytes",
+        "set",
+        "object-array",
+        "structured-array",
+        "datetime-array",
+        "type",
+        "nested-dataclass-outside",
+    ],
 )
 def test_what_is_not_data_is_refused_when_written(value):
     with pytest.raises(CodecError):

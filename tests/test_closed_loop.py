@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 import maglev_env
-from maglev_env.baselines import LQRController, ZeroController
+from maglev_env.control import LQRController, ZeroController
+from maglev_env.control.closed_loop import closed_loop, discrete_plant, gain_margin, policy_jacobian
 from maglev_env.diagnostics import linearize
-from maglev_env.evaluation.closed_loop import closed_loop, discrete_plant, gain_margin, policy_jacobian
 
 ENV_IDS = sorted(maglev_env.ENV_IDS)
 CONSTANT_SPEED_IDS = sorted(i for i, kw in maglev_env.ENV_IDS.items() if "ramp_end_speed" not in kw)

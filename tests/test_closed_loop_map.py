@@ -8,11 +8,12 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from maglev_env.baselines import LQRController, ZeroController
-from maglev_env.baselines.damping import DESIGN_DECAY_RATE
 from maglev_env.cli import main
-from maglev_env.diagnostics.sweeps import NO_EQUILIBRIUM, closed_loop_map, loop_design
-from maglev_env.evaluation.closed_loop import closed_loop, discrete_plant, discrete_plants
+from maglev_env.control import LQRController, ZeroController
+from maglev_env.control.closed_loop import closed_loop, discrete_plant, discrete_plants
+from maglev_env.control.damping import DESIGN_DECAY_RATE
+from maglev_env.control.loop_map import closed_loop_map, loop_design
+from maglev_env.diagnostics.sweeps import NO_EQUILIBRIUM
 from maglev_env.params import Vehicle3DOFParams, Vehicle5DOFParams
 from maglev_env.units import MM
 
@@ -155,7 +156,7 @@ def test_cli_closed_loop_map_refusals(capsys, argv, message):
 def test_a_stored_closed_loop_map_resumes_and_refuses_a_chunk_of_another_size(tmp_path, monkeypatch):
     """A closed-loop map kept in a store reads back as computed (its design, TaskConfig and gains as data); a
     chunk written for slot 0 holding one point instead of two is computed again, not merged."""
-    from maglev_env.diagnostics import sweeps
+    from maglev_env.control import loop_map
     from maglev_env.scale import ChunkStore, Scale, chunk_bounds
     from maglev_env.scale.backend import ChunkStoreWarning
 
@@ -173,7 +174,7 @@ def test_a_stored_closed_loop_map_resumes_and_refuses_a_chunk_of_another_size(tm
 
     same(closed_loop_map(BASE, axes, design, scale=scale))
     with monkeypatch.context() as patch:
-        patch.setattr(sweeps, "_loop_chunk", lambda *a: pytest.fail("computed, not loaded"))
+        patch.setattr(loop_map, "_loop_chunk", lambda *a: pytest.fail("computed, not loaded"))
         same(closed_loop_map(BASE, axes, design, scale=scale))
     key = json.loads((tmp_path / "s" / "manifest.json").read_text())["key"]
     store = ChunkStore(tmp_path / "s", key, chunk_bounds(4, 2), {})

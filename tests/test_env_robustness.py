@@ -261,7 +261,7 @@ NONSENSE = [
     ({"preset": False}, "preset must be None"),
     ({"preset": ""}, "preset must be None"),
     ({"preset": 1.5}, "preset must be None"),
-    ({"vehicle": 0}, r"vehicle must be one of \['3dof', '5dof'\], got 0"),
+    ({"vehicle": 0}, r"unknown vehicle 0; valid: \['3dof', '5dof'\]"),
     ({"randomize": 0}, r"randomize must be a dict \{parameter: \(low, high\)\} or None, got 0"),
     ({"randomize": False}, "randomize must be a dict"),
     ({"randomize": ""}, "randomize must be a dict"),

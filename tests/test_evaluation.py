@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 import maglev_env
-from maglev_env.baselines import LQRController, ZeroController, lqr_design
 from maglev_env.cli import main
+from maglev_env.control import LQRController, ZeroController, lqr_design
 from maglev_env.diagnostics import analyse
 from maglev_env.evaluation.rollout import SETTLING_BAND, Evaluation, evaluate, resolve_policy
 

@@ -15,21 +15,48 @@ def loaded_after(statement: str) -> set[str]:
     return set(proc.stdout.split())
 
 
-def test_the_controllers_load_no_scale_out_and_no_analysis_above_them():
-    """Importing the classical controllers loads neither the chunked batch work (nor Ray) nor the maps, the
-    evaluation or the training code that use them."""
-    modules = loaded_after("import maglev_env.baselines")
-    above = ("maglev_env.scale", "maglev_env.diagnostics.sweeps", "maglev_env.evaluation", "maglev_env.training")
-    assert not sorted(m for m in modules if m.startswith(above) or m == "ray" or m.startswith("ray."))
+SCALE_OUT = ("maglev_env.scale", "ray")
+ABOVE_CONTROL = ("maglev_env.evaluation", "maglev_env.training", "maglev_env.analysis", "maglev_env.cli")
+
+
+@pytest.mark.parametrize(
+    ("module", "not_loaded"),
+    [
+        ("maglev_env.control", (*SCALE_OUT, *ABOVE_CONTROL, "maglev_env.diagnostics.sweeps")),
+        ("maglev_env.control.loop_map", (*SCALE_OUT, *ABOVE_CONTROL)),
+        ("maglev_env.diagnostics.sweeps", (*SCALE_OUT, *ABOVE_CONTROL, "maglev_env.control", "maglev_env.envs")),
+        ("maglev_env.envs", (*SCALE_OUT, *ABOVE_CONTROL, "maglev_env.control")),
+    ],
+)
+def test_a_layer_loads_nothing_above_it(module, not_loaded):
+    """The controllers load no maps; the maps (open or closed loop) take a Scale but load no scale-out code
+    (nor Ray); the open-loop maps load no environment; nothing loads the evaluation, training or CLI above it."""
+    modules = loaded_after(f"import {module}")
+    assert not sorted(m for m in modules if m.startswith(not_loaded)), module
 
 
 @pytest.mark.parametrize(
     "order",
     [
-        ("maglev_env.baselines", "maglev_env.diagnostics.sweeps"),
-        ("maglev_env.diagnostics.sweeps", "maglev_env.baselines"),
-        ("maglev_env.evaluation.trained", "maglev_env.training.ppo"),
+        ("maglev_env.control", "maglev_env.diagnostics.sweeps"),
+        ("maglev_env.diagnostics.sweeps", "maglev_env.control"),
+        ("maglev_env.control.trained", "maglev_env.training.ppo"),
     ],
 )
 def test_modules_import_in_either_order(order):
+    """Two modules that meet import in both orders (a circle between them would fail one)."""
     loaded_after("; ".join(f"import {name}" for name in order))
+
+
+def package_modules() -> list[str]:
+    import pkgutil
+
+    import maglev_env
+
+    return sorted(m.name for m in pkgutil.walk_packages(maglev_env.__path__, "maglev_env."))
+
+
+@pytest.mark.parametrize("module", package_modules())
+def test_every_module_imports_alone(module):
+    """Each module imports first in a fresh interpreter: an import circle fails whichever module starts it."""
+    loaded_after(f"import {module}")

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 import maglev_env
-from maglev_env.baselines import BASELINES
-from maglev_env.baselines.damping import operating_points_along, passive_damping_kwargs, required_damping_ratio
-from maglev_env.baselines.lqr import lqr_design
+from maglev_env.control import BASELINES
+from maglev_env.control.damping import operating_points_along, passive_damping_kwargs, required_damping_ratio
+from maglev_env.control.lqr import lqr_design
 from maglev_env.diagnostics import analyse
 from maglev_env.envs import MaglevEnv
 from maglev_env.envs.ramp import speed_profile

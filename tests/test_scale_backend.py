@@ -206,11 +206,13 @@ def test_a_job_key_covers_the_package_sources(monkeypatch):
 
 def test_a_job_key_covers_the_default_presets_content(monkeypatch):
     """No preset named: the key is the vehicle's default preset's, by content."""
-    from maglev_env.diagnostics import sweeps
     from maglev_env.forces import registry
 
-    before = sweeps._model_key(None, BASE)
-    assert before == sweeps._model_key("cai1995_3dof", BASE) == sweeps._model_key(load_preset("cai1995_3dof"), BASE)
+    def key(model):
+        return Scale().job_key("map", force_model=model, vehicle=BASE)
+
+    before = key(None)
+    assert before == key("cai1995_3dof") == key(load_preset("cai1995_3dof"))
     real = registry.read_preset
 
     def edited(name):
@@ -218,7 +220,7 @@ def test_a_job_key_covers_the_default_presets_content(monkeypatch):
         return {**document, "terms": {**document["terms"], "circulation": 0.5}}
 
     monkeypatch.setattr(registry, "read_preset", edited)
-    assert sweeps._model_key(None, BASE) != before
+    assert key(None) != before
 
 
 def swap(store: ChunkStore, a: int, b: int) -> None:

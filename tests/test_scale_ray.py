@@ -14,8 +14,9 @@ import numpy as np
 import pytest
 
 from maglev_env.cli import main
+from maglev_env.control.loop_map import closed_loop_map, loop_design
 from maglev_env.diagnostics import sweeps
-from maglev_env.diagnostics.sweeps import analyse_grid, closed_loop_map, loop_design
+from maglev_env.diagnostics.sweeps import analyse_grid
 from maglev_env.params import Vehicle3DOFParams
 from maglev_env.scale import Backend, BackendError, Scale, chunk_bounds, run_chunks
 from maglev_env.units import MM

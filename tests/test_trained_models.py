@@ -16,7 +16,7 @@ import pytest
 
 import maglev_env  # noqa: F401
 from maglev_env.cli import main
-from maglev_env.evaluation.trained import UntrustedModelError, load_model
+from maglev_env.control.trained import UntrustedModelError, load_model
 
 pytest.importorskip("stable_baselines3")
 cloudpickle = pytest.importorskip("cloudpickle")
@@ -113,7 +113,7 @@ def test_maglev_evaluate_runs_no_code_from_a_model(saved, tmp_path, capsys, entr
 
 def test_the_closed_loop_map_loads_a_policy_as_data(saved, tmp_path):
     """The closed-loop map of a trained policy loads it through the same loader (no code from the file)."""
-    from maglev_env.diagnostics.sweeps import loop_design
+    from maglev_env.control.loop_map import loop_design
     from maglev_env.params import Vehicle3DOFParams
 
     marker = tmp_path / "ran"

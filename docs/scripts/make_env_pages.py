@@ -18,7 +18,7 @@ import numpy as np
 from PIL import Image
 
 import maglev_env
-from maglev_env.baselines import BASELINES
+from maglev_env.control import BASELINES
 from maglev_env.evaluation.rollout import evaluate
 from maglev_env.vehicles import vehicle_spec
 

@@ -20,6 +20,7 @@ import numpy as np
 from maglev_env._jit import on_all_cores
 from maglev_env.forces.base import Array
 from maglev_env.physics.base import BatchedSystem
+from maglev_env.physics.equilibrium import find_equilibrium
 from maglev_env.physics.linearize import state_matrix
 
 KINDS = ("stable", "flutter", "divergence")
@@ -153,8 +154,6 @@ def participation(vectors: Array, nq: int, scales: Array) -> Array:
 
 def analyse(system: BatchedSystem, x0: Array | None = None) -> list[StabilityReport]:
     """Linearise at ``x0`` (default: the equilibrium) and report modes for every row."""
-    from maglev_env.physics.equilibrium import find_equilibrium
-
     x0 = find_equilibrium(system) if x0 is None else x0
     a = state_matrix(system, x0)
     return reports_from_matrices(a, system.dof_names, system.dof_scales)

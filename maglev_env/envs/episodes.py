@@ -26,6 +26,7 @@ from maglev_env.envs.core import (
 from maglev_env.envs.ramp import SpeedSchedule
 from maglev_env.envs.task import OBSERVATION_BOUND, StepBuffers, step_buffers
 from maglev_env.forces.base import Array, ForceModel
+from maglev_env.forces.registry import preset_names
 from maglev_env.params import ParameterError
 from maglev_env.vehicles import VEHICLES
 
@@ -37,11 +38,9 @@ def check_vehicle_and_preset(vehicle: object, preset: object) -> None:
     """``ValueError`` unless ``vehicle`` is a vehicle name and ``preset`` is None (the vehicle's own), a force
     preset name or path, or a force model: any other value (``0``, ``""``) would silently mean the default."""
     if not isinstance(vehicle, str) or vehicle not in VEHICLES:
-        raise ValueError(f"vehicle must be one of {sorted(VEHICLES)}, got {vehicle!r}")
+        raise ValueError(f"unknown vehicle {vehicle!r}; valid: {sorted(VEHICLES)}")
     if preset is None or isinstance(preset, ForceModel) or (isinstance(preset, (str, Path)) and str(preset)):
         return
-    from maglev_env.forces.registry import preset_names
-
     raise ValueError(
         f"preset must be None (the vehicle's default), a force preset name {preset_names()}, a path to a preset "
         f".json or a force model, got {preset!r}"

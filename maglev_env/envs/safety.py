@@ -16,12 +16,12 @@ import gymnasium as gym
 import numpy as np
 from gymnasium.vector import VectorWrapper
 
+from maglev_env.envs.maglev import MaglevEnv
+from maglev_env.envs.vector import MaglevVectorEnv
+
 
 def _cost_env(env: Any) -> None:
     """``ValueError`` unless ``env`` wraps a maglev environment (which puts the cost in ``info``)."""
-    from maglev_env.envs.maglev import MaglevEnv
-    from maglev_env.envs.vector import MaglevVectorEnv
-
     if not isinstance(env.unwrapped, (MaglevEnv, MaglevVectorEnv)):
         raise ValueError(
             "the safety step wraps a maglev environment (its info carries the cost), "

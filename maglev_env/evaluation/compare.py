@@ -17,8 +17,8 @@ import gymnasium as gym
 import numpy as np
 
 import maglev_env
-from maglev_env.baselines import POLICIES
-from maglev_env.evaluation.closed_loop import ClosedLoop, closed_loop
+from maglev_env.control import POLICIES
+from maglev_env.control.closed_loop import ClosedLoop, closed_loop
 from maglev_env.evaluation.rollout import Evaluation, PolicyHandle, evaluate, resolve_policy
 from maglev_env.evaluation.text import format_number, format_percent, gain_margin_text
 from maglev_env.forces.base import Array

@@ -15,15 +15,15 @@ import gymnasium as gym
 import numpy as np
 
 import maglev_env
-from maglev_env.baselines import BASELINES
+from maglev_env.control import BASELINES
+from maglev_env.control.trained import load_model, trained_name
 from maglev_env.envs.core import RESERVED_ENV_KEYS
 from maglev_env.envs.task import observe
-from maglev_env.evaluation.trained import load_model, trained_name
 from maglev_env.forces.base import Array
 from maglev_env.state import display_unit
 
 POLICY_NAMES = tuple(BASELINES)
-"""Baselines by name (:data:`~maglev_env.baselines.BASELINES`); anything else is a path to a trained
+"""Baselines by name (:data:`~maglev_env.control.BASELINES`); anything else is a path to a trained
 stable-baselines3 ``model.zip``."""
 SETTLING_BAND = 0.01
 """Settled: every scaled displacement within this band (1 % of the gap it closes) from then on."""

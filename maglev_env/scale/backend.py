@@ -35,8 +35,10 @@ from typing import Any
 
 import maglev_env
 from maglev_env import _jit
+from maglev_env.forces.registry import resolve_force_model
 from maglev_env.io import to_json, write_bytes_atomic, write_text_atomic
 from maglev_env.scale.codec import CodecError, pack, unpack
+from maglev_env.vehicles import vehicle_spec
 
 BACKENDS = ("local", "ray")
 """Backend names (``--backend``)."""
@@ -112,8 +114,6 @@ def model_fingerprint(model: Any, default_preset: str) -> str | None:
     """The content fingerprint of the force model a job runs with ``model`` (``None``: ``default_preset``; a
     preset name or path: resolved as the vehicles resolve it, reading the files as they are now; a model:
     itself); ``None`` for a model without a ``fingerprint`` method, whose results no store can keep."""
-    from maglev_env.forces.registry import resolve_force_model
-
     resolved = resolve_force_model(default_preset if model is None else model)
     fingerprint = getattr(resolved, "fingerprint", None)
     return fingerprint() if callable(fingerprint) else None
@@ -414,6 +414,13 @@ class Scale:
     chunk_size: int | None = None
     store: Path | None = None
     progress: bool = False
+
+    def job_key(self, *parts: Any, force_model: Any, vehicle: Any) -> str | None:
+        """The :func:`job_key` of a job of ``parts`` on ``force_model`` (``None``: the default preset of
+        ``vehicle``'s kind, a parameter set) by its content (:func:`model_fingerprint`); ``None`` for a model
+        without a fingerprint (a job no store can keep). A method, so the jobs' modules import no scale code."""
+        model = model_fingerprint(force_model, vehicle_spec(vehicle).default_preset)
+        return None if model is None else job_key(*parts, model)
 
     def run(
         self,

@@ -14,8 +14,10 @@ from typing import Any
 
 import numpy as np
 
+from maglev_env import ENV_IDS
 from maglev_env.evaluation.rollout import Evaluation, PolicyHandle, check_episodes, evaluate, load_model, resolve_policy
 from maglev_env.scale.backend import Scale, job_key, model_fingerprint
+from maglev_env.vehicles import vehicle_spec
 
 EPISODE_CHUNK = 64
 """Episodes per chunk on a backend: one vector env of this many sub-environments per task."""
@@ -56,9 +58,6 @@ def evaluate_chunked(
 def env_model_fingerprint(env_id: str, env_kwargs: dict[str, Any]) -> str | None:
     """The content fingerprint of the force model the env ``env_id`` built with ``env_kwargs`` steps with: its
     ``preset`` (a name or path, read as it is now), or its vehicle's default preset, as the env resolves it."""
-    from maglev_env import ENV_IDS
-    from maglev_env.vehicles import vehicle_spec
-
     merged = {**ENV_IDS.get(env_id, {}), **env_kwargs}
     spec = vehicle_spec(merged.get("vehicle", "3dof"))  # (the env's default vehicle)
     return model_fingerprint(merged.get("preset") or None, spec.default_preset)

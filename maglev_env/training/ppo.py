@@ -22,7 +22,7 @@ checkpoint was trained with the recorded ones); the other keys (:data:`RESUMABLE
 timestep count is the checkpoint's own, and the checkpoint's own hyperparameters, number of environments and
 seed must be the record's (a checkpoint edited, or copied in from another run, is refused, naming both values).
 Everything is checked before anything in the folder is written. Checkpoints are loaded as data
-(:func:`~maglev_env.evaluation.trained.load_model`: nothing in them is unpickled).
+(:func:`~maglev_env.control.trained.load_model`: nothing in them is unpickled).
 """
 
 from __future__ import annotations
@@ -39,8 +39,10 @@ import numpy as np
 from pydantic import ValidationError
 
 import maglev_env
+from maglev_env.control.lqr import task_of
+from maglev_env.control.trained import load_model
+from maglev_env.envs.maglev import REWARD_KEYS
 from maglev_env.evaluation.text import format_percent
-from maglev_env.evaluation.trained import load_model
 from maglev_env.io import git_revision, to_json, write_text_atomic
 from maglev_env.training.config import ConfigError, TrainConfig, check_run_name, dump_config, load_config
 
@@ -396,7 +398,7 @@ def _check_checkpoint(
 
 def _load_checkpoint(path: Path, device: str) -> Any:
     """The PPO model saved at ``path``, nothing in it unpickled
-    (:func:`~maglev_env.evaluation.trained.load_model`; no environment yet: its own number of envs stays
+    (:func:`~maglev_env.control.trained.load_model`; no environment yet: its own number of envs stays
     readable)."""
     try:
         return load_model(path, device=device, algorithm="PPO")
@@ -510,9 +512,6 @@ def train(
         {"started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "from_timesteps": done, "seed": seed}
     )
     write_text_atomic(meta_path, to_json(meta))
-
-    from maglev_env.baselines.lqr import task_of
-    from maglev_env.envs.maglev import REWARD_KEYS
 
     metrics = _env_metrics_callback(tuple(task_of(env).vehicle.dof_names), REWARD_KEYS)
     started = time.perf_counter()

@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 import maglev_env
+from maglev_env.evaluation.rollout import evaluate
 from maglev_env.io import git_revision, to_json, write_text_atomic
 from maglev_env.training.config import (
     BEST_SUFFIX,
@@ -36,6 +37,7 @@ from maglev_env.training.config import (
     dump_config,
     set_dotted,
 )
+from maglev_env.training.ppo import train
 
 STATE = "ray"
 """Ray Tune's experiment folder inside the tune's folder."""
@@ -74,9 +76,6 @@ def round_timesteps(total: int, rounds: int, round_: int) -> int:
 def _trial(values: dict[str, Any], *, tune_config: dict[str, Any], root: str) -> None:
     """One trial: every seed's run trained round by round, evaluated after each, the mean reported."""
     from ray import tune
-
-    from maglev_env.evaluation.rollout import evaluate
-    from maglev_env.training.ppo import train
 
     config = TuneConfig.model_validate(tune_config)
     trained = trial_config(config.train, values)

@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from maglev_env.baselines import BASELINES
+from maglev_env.control.registry import BASELINES
 
 TRAINED_ALGORITHMS = ("PPO", "SAC")
 """The stable-baselines3 algorithms whose saved models a policy path may hold."""
@@ -102,6 +102,25 @@ def load_model(path: str | Path, *, device: str = "cpu", algorithm: str | None =
         return cls.load(path, device=device, custom_objects=replacements)
     except Exception as exc:  # (a damaged zip raises anything from BadZipFile to torch errors)
         raise ValueError(f"{path}: not a loadable {name} model ({type(exc).__name__}: {exc})") from None
+
+
+RUN_CONFIG = "config.yaml"
+"""What ``maglev train`` writes beside a run's ``model.zip``: the configuration it trained with."""
+
+
+def run_env(path: str | Path) -> tuple[str, dict[str, Any]] | None:
+    """``(env id, env kwargs)`` a trained model was trained on, read from the ``config.yaml`` of its run folder
+    (``None`` for a model outside one); ``ValueError`` naming the file if it holds no ``env`` of that form."""
+    from maglev_env.safe_yaml import read_yaml  # (PyYAML: the train extra, which a trained model needs)
+
+    config = Path(path).parent / RUN_CONFIG
+    if not config.is_file():
+        return None
+    document = read_yaml(config)
+    env = document.get("env") if isinstance(document, dict) else None
+    if not (isinstance(env, dict) and isinstance(env.get("id"), str) and isinstance(env.get("kwargs", {}), dict)):
+        raise ValueError(f"{config}: no 'env' with an 'id' and 'kwargs', the environment its model was trained on")
+    return env["id"], dict(env.get("kwargs", {}))
 
 
 def trained_name(model: Any) -> str:

@@ -11,9 +11,9 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from maglev_env.baselines.base import ZeroController
-from maglev_env.baselines.damping import passive_damping_kwargs
-from maglev_env.baselines.lqr import LQRController
+from maglev_env.control.base import ZeroController
+from maglev_env.control.damping import passive_damping_kwargs
+from maglev_env.control.lqr import LQRController
 
 
 @dataclass(frozen=True)
