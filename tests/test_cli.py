@@ -10,7 +10,11 @@ from pathlib import Path
 import pytest
 
 from maglev_env.analysis.response import DRIVEN_EXCESS
-from maglev_env.cli import CliError, evaluation_text, main, parse_perturbation, parse_sweep, sweep_help
+from maglev_env.cli import main
+from maglev_env.cli.common import CliError
+from maglev_env.cli.evaluate import evaluation_text
+from maglev_env.cli.maps import parse_sweep, sweep_help
+from maglev_env.cli.simulate import parse_perturbation
 from maglev_env.state import DOF_3DOF
 from maglev_env.units import DEG, MM
 
@@ -381,7 +385,7 @@ def test_compare_report_reads_as_text():
 def test_parameter_messages_in_the_command_lines_units():
     """Range errors (every one carries value, range and SI unit) are restated in the command line's units;
     other errors keep their text, with lengths in mm and nothing else converted."""
-    from maglev_env.cli import parameter_message
+    from maglev_env.cli.common import parameter_message
     from maglev_env.params import ParameterError, Vehicle3DOFParams, Vehicle5DOFParams
 
     def error(cls, **kwargs) -> ParameterError:

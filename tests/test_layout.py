@@ -53,7 +53,8 @@ def package_modules() -> list[str]:
 
     import maglev_env
 
-    return sorted(m.name for m in pkgutil.walk_packages(maglev_env.__path__, "maglev_env."))
+    found = pkgutil.walk_packages(maglev_env.__path__, "maglev_env.")
+    return sorted(m.name for m in found if not m.name.endswith(".__main__"))  # (that one runs the command)
 
 
 @pytest.mark.parametrize("module", package_modules())

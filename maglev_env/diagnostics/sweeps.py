@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -14,18 +14,12 @@ from maglev_env.diagnostics.stability import classify, eig, mode_kinds, particip
 from maglev_env.forces.base import Array
 from maglev_env.forces.model import EDSForceModel
 from maglev_env.params import CommonParams, grid_points
-from maglev_env.physics.base import BatchedSystem
 from maglev_env.physics.equilibrium import find_equilibrium
 from maglev_env.physics.linearize import state_matrix
 from maglev_env.vehicles import vehicle_spec
 
 if TYPE_CHECKING:
     from maglev_env.scale.backend import Scale
-
-
-def builder_for(params: CommonParams) -> Callable[..., BatchedSystem]:
-    """The vehicle builder for a parameter type (:data:`maglev_env.vehicles.VEHICLES`)."""
-    return vehicle_spec(params).build
 
 
 NO_EQUILIBRIUM = "no_equilibrium"
@@ -169,7 +163,7 @@ def analyse_points(
     """Eigen-analysis of ``base`` with the fields ``names`` set to each row of ``grid`` ``(n_points, n_axes)``,
     in one batch (:func:`analyse_grid`)."""
     rows = grid_points(base, list(names), grid)
-    build = builder_for(base)
+    build = vehicle_spec(base).build
     options = {"missing_equilibrium": "nan"}
     vehicle = build(rows, **options) if force_model is None else build(rows, force_model, **options)
     n, nq, n_magnets = len(rows), vehicle.nq, vehicle.n_magnets

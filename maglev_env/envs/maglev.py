@@ -10,7 +10,7 @@ from gymnasium import spaces
 from gymnasium.error import ResetNeeded
 
 from maglev_env.envs.core import FAILURES, TaskBatch
-from maglev_env.envs.episodes import Episodes, initial_offset  # noqa: F401 (initial_offset: importable from here too)
+from maglev_env.envs.episodes import Episodes
 from maglev_env.envs.task import COST_TERMS, OBSERVATION_BOUND, REWARD_TERMS
 
 REWARD_KEYS = tuple(f"reward/{name}" for name in REWARD_TERMS)

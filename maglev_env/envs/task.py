@@ -20,11 +20,6 @@ from maglev_env._jit import kernel
 from maglev_env.forces.base import Array
 from maglev_env.params import ParameterError, _check
 from maglev_env.physics.common import vehicle_scratch
-from maglev_env.physics.guideway import (  # noqa: F401 (moved to physics/guideway.py; importable from here too)
-    IRREGULARITY_WAVELENGTHS,
-    irregularity_amplitudes,
-    irregularity_offsets,
-)
 from maglev_env.physics.stepping import NON_FINITE, StepPhysics, StepScheme, state_gaps_row, step_row, step_work
 
 ACTION_MODES = ("per_magnet", "generalized")
