@@ -422,3 +422,22 @@ def test_sb3_adapter_sets_and_calls_on_all_envs_once():
     native.set_attr("max_episode_steps", 9, [])  # (no env: nothing set, nothing called, as DummyVecEnv)
     assert native.env_method("probe", indices=[]) == dummy.env_method("close", indices=[]) == []
     assert native.venv.max_episode_steps == 7 and len(calls) == 3
+
+
+def test_a_randomised_reset_reuses_the_resolved_force_model(monkeypatch):
+    """Each episode's vehicle is built on the force model the env resolved once: its preset and table are not
+    read again (the reset's draws and numbers are those of a fresh env, as the sync comparisons check)."""
+    from maglev_env.forces import registry
+
+    env = gym.make("Maglev5DOF-v0", randomize={"z0": (0.009, 0.011)})
+    env.reset(seed=0)
+    model = env.unwrapped.task.vehicle.force_model
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("the preset was read again")
+
+    monkeypatch.setattr(registry, "read_preset", refuse)
+    monkeypatch.setattr(registry, "_spline_map_from_csv", refuse)
+    for seed in (1, 2):
+        env.reset(seed=seed)
+        assert env.unwrapped.task.vehicle.force_model is model

@@ -25,10 +25,10 @@ from maglev_env.control.trained import load_model, run_env, trained_name
 from maglev_env.diagnostics.sweeps import (
     NO_EQUILIBRIUM,
     StabilityMap,
-    _json_floats,
     analyse_points,
     concatenate,
     grid_of,
+    json_floats,
 )
 from maglev_env.envs.core import TaskBatch, split_kwargs
 from maglev_env.envs.maglev import MaglevEnv
@@ -111,8 +111,8 @@ class ClosedLoopMap:
             "design": self.design.to_dict(),
             "control_dt_s": self.design.config.control_dt,
             "open_loop_stable": self.open_loop_stable.tolist(),
-            "closed_loop_spectral_abscissa": _json_floats(self.closed_loop_abscissa),
-            "closed_loop_spectral_radius": _json_floats(self.spectral_radius),
+            "closed_loop_spectral_abscissa": json_floats(self.closed_loop_abscissa),
+            "closed_loop_spectral_radius": json_floats(self.spectral_radius),
             "closed_loop_stable": self.closed_loop_stable.tolist(),
         }
 

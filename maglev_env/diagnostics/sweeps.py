@@ -52,20 +52,20 @@ class StabilityMap:
         return {
             "parameter": self.parameter,
             "values": self.values.tolist(),
-            "spectral_abscissa": _json_floats(self.spectral_abscissa),
+            "spectral_abscissa": json_floats(self.spectral_abscissa),
             "classification": [str(c) for c in self.classification],
-            "eigenvalues": [[[_json_float(s.real), _json_float(s.imag)] for s in row] for row in self.eigenvalues],
+            "eigenvalues": [[[json_float(s.real), json_float(s.imag)] for s in row] for row in self.eigenvalues],
             "mass_kg": self.mass.tolist(),
-            "equilibrium_gap_vertical_m": _json_floats(self.equilibrium_gaps[:, 0]),
-            "equilibrium_gap_lateral_m": _json_floats(self.equilibrium_gaps[:, 1]),
+            "equilibrium_gap_vertical_m": json_floats(self.equilibrium_gaps[:, 0]),
+            "equilibrium_gap_lateral_m": json_floats(self.equilibrium_gaps[:, 1]),
         }
 
 
-def _json_float(value: float) -> float | None:
+def json_float(value: float) -> float | None:
     return float(value) if np.isfinite(value) else None
 
 
-def _json_floats(array: Array) -> list:
+def json_floats(array: Array) -> list:
     """Nested lists with ``None`` for values that are not finite (strict JSON)."""
     return np.where(np.isfinite(array), array, None).tolist()  # type: ignore[call-overload]
 

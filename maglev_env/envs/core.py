@@ -10,6 +10,7 @@ import copy
 import dataclasses
 import itertools
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -30,7 +31,7 @@ from maglev_env.envs.task import (
     task_step_data,
     task_step_kernel,
 )
-from maglev_env.forces.base import Array
+from maglev_env.forces.base import Array, ForceModel
 from maglev_env.params import CommonParams, ParameterError
 from maglev_env.physics.actuators import lag_coefficients
 from maglev_env.physics.common import ActuatedVehicle, KernelVehicle
@@ -148,13 +149,15 @@ class AgentStep(NamedTuple):
 class TaskBatch:
     """N operating points of one vehicle model with one task configuration."""
 
-    def __init__(self, vehicle: str, params: Sequence[CommonParams], config: TaskConfig, preset: str | None) -> None:
+    def __init__(
+        self, vehicle: str, params: Sequence[CommonParams], config: TaskConfig, preset: str | Path | ForceModel | None
+    ) -> None:
+        """``preset``: a force preset's name or path, a force model, or None for the vehicle's default."""
         spec = vehicle_spec(vehicle)
         self.vehicle_name = vehicle
         self.config = config
-        self.preset = preset
         self.params = tuple(params)
-        self.vehicle = spec.build(self.params, preset or spec.default_preset)
+        self.vehicle = spec.build(self.params, spec.default_preset if preset is None else preset)
         if not self.vehicle.compiled:
             name = getattr(self.vehicle.force_model, "name", type(self.vehicle.force_model).__name__)
             raise ValueError(
@@ -273,7 +276,7 @@ class TaskBatch:
         rows = np.asarray(rows, dtype=int)
         if rows.size == 0:
             return
-        fresh = TaskBatch(self.vehicle_name, params, self.config, self.preset)
+        fresh = TaskBatch(self.vehicle_name, params, self.config, self.vehicle.force_model)  # (resolved once)
         self.vehicle = self.vehicle.with_rows(rows, fresh.vehicle)
         self.params = self.vehicle.params
         self.system = ActuatedVehicle(self.vehicle) if self.config.action_mode == "per_magnet" else self.vehicle
