@@ -254,3 +254,16 @@ def test_compiled_observation_envelope_and_reward_equal_their_numpy_formulas():
     with np.errstate(invalid="ignore"):
         np.testing.assert_array_equal(outside, np.abs(expected[:, :nq]).max(axis=1) > envelope)
     assert outside[6] and not outside[5]  # just past the envelope in float32; a NaN displacement: not judged
+
+
+def test_the_failure_codes_are_one_table():
+    """info["failure"], the integrators' events and the compiled step's codes come from one IntEnum."""
+    from maglev_env.envs.core import FAILURES
+    from maglev_env.physics import failures
+    from maglev_env.physics.integrators import EVENTS
+
+    assert FAILURES == ("none", "contact", "left_force_map", "non-finite state", "envelope")
+    assert EVENTS == FAILURES[:3]
+    assert [int(f) for f in failures.Failure] == list(range(len(FAILURES)))
+    codes = (failures.CONTACT, failures.LEFT_FORCE_MAP, failures.NON_FINITE, failures.ENVELOPE)
+    assert [FAILURES[c] for c in codes] == ["contact", "left_force_map", "non-finite state", "envelope"]

@@ -36,6 +36,7 @@ from maglev_env.params import CommonParams, ParameterError
 from maglev_env.physics.actuators import lag_coefficients
 from maglev_env.physics.common import ActuatedVehicle, KernelVehicle
 from maglev_env.physics.equilibrium import find_equilibrium
+from maglev_env.physics.failures import Failure
 from maglev_env.physics.guideway import IRREGULARITY_WAVELENGTHS, irregularity_amplitudes
 from maglev_env.physics.integrators import rk4_step_problem
 from maglev_env.physics.linearize import stiffness_matrix
@@ -45,7 +46,7 @@ from maglev_env.vehicles import vehicle_spec
 RESERVED_ENV_KEYS = frozenset({"num_envs", "autoreset_mode", "vectorization_mode", "render_mode"})
 """Env arguments the commands set themselves (``num_envs`` is a training key; evaluation runs one sub-env per
 episode): a configuration may not give them."""
-FAILURES = ("none", "contact", "left_force_map", "non-finite state", "envelope")
+FAILURES = tuple(failure.label for failure in Failure)
 """``info["failure"]`` values (index 0: the episode goes on)."""
 
 
@@ -478,5 +479,5 @@ class TaskBatch:
             disturbance,
         )
         observation, outside = observe_and_judge(x, self.x_eq, self.scales, config.envelope)
-        failure[(failure == 0) & outside] = 4
+        failure[(failure == 0) & outside] = Failure.ENVELOPE
         return AgentStep(x, force, failure, done_steps, observation)

@@ -20,7 +20,8 @@ from maglev_env._jit import kernel
 from maglev_env.forces.base import Array
 from maglev_env.params import ParameterError, _check
 from maglev_env.physics.common import vehicle_scratch
-from maglev_env.physics.stepping import NON_FINITE, StepPhysics, StepScheme, state_gaps_row, step_row, step_work
+from maglev_env.physics.failures import ENVELOPE, NON_FINITE
+from maglev_env.physics.stepping import StepPhysics, StepScheme, state_gaps_row, step_row, step_work
 
 ACTION_MODES = ("per_magnet", "generalized")
 RAMP_SHAPES = ("linear", "smooth")
@@ -285,7 +286,7 @@ class StepBuffers(NamedTuple):
     costs: Array
     """``(2, N)`` constraint cost terms (:data:`COST_TERMS`)."""
     failure: Array
-    """``(N,)`` int64 failure codes (``maglev_env.envs.core.FAILURES``)."""
+    """``(N,)`` int64 failure codes (:class:`~maglev_env.physics.failures.Failure`)."""
     done: Array
     """``(N,)`` int64 physics steps completed in this agent step."""
 
@@ -367,8 +368,8 @@ def task_step_kernel(data: TaskStepData) -> int:
     is at, and the equilibrium at that step's end), step the physics
     (:func:`~maglev_env.physics.stepping.step_row`: substeps with the actuator lag
     and the guideway profile), the constraint cost (:data:`COST_TERMS`), observe (float32, clipped), judge the
-    envelope (failure 4), the reward terms (:data:`REWARD_TERMS`), then add the sensor noise and push the
-    observation through the delay line.
+    envelope (:data:`~maglev_env.physics.failures.ENVELOPE`), the reward terms (:data:`REWARD_TERMS`), then
+    add the sensor noise and push the observation through the delay line.
 
     Inactive rows are left alone (terms zero). Returns -1, or the first active row whose action is not
     finite (then nothing is stepped). ``data``: :func:`task_step_data` of the step's scheme, physics, task
@@ -441,7 +442,7 @@ def task_step_kernel(data: TaskStepData) -> int:
             else:
                 velocity += seen * seen
         if failure[n] == 0 and peak > envelope:
-            failure[n] = 4
+            failure[n] = ENVELOPE
         terms[0, n] = -task.weights[0] * displacement
         terms[1, n] = -task.weights[1] * velocity
         terms[2, n] = -task.weights[2] * effort

@@ -18,6 +18,7 @@ from maglev_env.forces.model import EDSForceModel, stack_conditions
 from maglev_env.params import PAPER_MAGNET, CommonParams, ParameterError
 from maglev_env.physics.base import BatchedSystem
 from maglev_env.physics.equilibrium import find_equilibrium
+from maglev_env.physics.failures import CONTACT, LEFT_FORCE_MAP
 from maglev_env.physics.linearize import stiffness_matrix
 from maglev_env.units import MM
 
@@ -259,14 +260,15 @@ def vehicle_scratch(n_magnets: int) -> RowScratch:
 
 @row_kernel
 def gap_event(h: Array, g: Array, limits: Array) -> int:
-    """0 in range, 1 contact (a gap below the force map's smallest), 2 a gap beyond the map, for one row's
-    gaps ``(n,)``; ``limits`` = (h_min, h_max, g_min, g_max)."""
+    """0 in range, :data:`~maglev_env.physics.failures.CONTACT` (a gap below the force map's smallest) or
+    :data:`~maglev_env.physics.failures.LEFT_FORCE_MAP` (a gap beyond the map), for one row's gaps ``(n,)``;
+    ``limits`` = (h_min, h_max, g_min, g_max)."""
     beyond = False
     for m in range(h.size):
         if h[m] < limits[0] or g[m] < limits[2]:
-            return 1
+            return CONTACT
         beyond = beyond or h[m] > limits[1] or g[m] > limits[3]
-    return 2 if beyond else 0
+    return LEFT_FORCE_MAP if beyond else 0
 
 
 @kernel
@@ -360,8 +362,8 @@ class RigidVehicle:
         return x
 
     def gap_events(self, x: Array) -> Array:
-        """Per row: 0 in range, 1 contact (a gap below the force map's smallest, 1 mm for the shipped
-        tables), 2 a gap beyond the force map (the vehicle left the guideway's field)."""
+        """Per row: 0 in range, else a :class:`~maglev_env.physics.failures.Failure` code: contact (a gap below
+        the force map's smallest, 1 mm for the shipped tables) or left_force_map (a gap beyond it)."""
         h, g, _, _ = self.gaps(x)  # type: ignore[attr-defined]
         out = np.empty(len(h), dtype=np.int64)
         _events_kernel(np.ascontiguousarray(h), np.ascontiguousarray(g), self.gap_limits, out)

@@ -9,6 +9,7 @@ import numpy as np
 
 from maglev_env.forces.base import Array
 from maglev_env.physics.base import BatchedSystem
+from maglev_env.physics.failures import Failure
 
 Dynamics = Callable[[Array, Array | None], Array]
 
@@ -47,7 +48,7 @@ MAX_STEPS = 10_000_000
 """Longest fixed-step run :func:`simulate` accepts."""
 MAX_RECORDED = 200_000_000
 """Most numbers (samples x rows x states) :func:`simulate` records (1.6 GB of float64)."""
-EVENTS = ("none", "contact", "left_force_map")
+EVENTS = tuple(Failure(code).label for code in range(Failure.NON_FINITE))
 """What can end a row's run early: a gap closing (contact) or leaving the force map's range."""
 
 

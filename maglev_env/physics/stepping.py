@@ -27,6 +27,7 @@ from maglev_env._jit import kernel, on_all_cores, row_kernel
 from maglev_env.forces.base import Array
 from maglev_env.physics.actuators import lag_coefficients, lag_stages
 from maglev_env.physics.common import KernelVehicle, gap_event, vehicle_scratch
+from maglev_env.physics.failures import NON_FINITE
 from maglev_env.physics.guideway import check_profile, irregularity_row
 
 PARALLEL_ROWS = 64
@@ -35,8 +36,6 @@ by the compiled loop with the GIL released. Measured on 2 cores (interleaved, 5-
 back gain 1.2x at 16 rows, 1.6x at 64, 1.8x at 256; with 2 ms of other work between steps, as in PPO's
 rollouts, the idle worker's wake-up eats the gain: 0.86x at 16 rows, 1.06x at 64, 1.24x at 256, and PPO on
 16 envs spent ~1 point more of its time in the env with threads."""
-NON_FINITE = 3
-"""Failure code of a row whose state stopped being finite (``maglev_env.envs.core.FAILURES``)."""
 
 
 def _vehicle_module(vehicle: Any) -> ModuleType:
@@ -191,9 +190,10 @@ def step_row(
     """One agent step of row ``n``, in place (``x``, ``force``, ``failure``, ``done``): ``substeps`` RK4 steps
     with the actuators following ``command`` through their lag (the exact lagged force at every stage time,
     :func:`~maglev_env.physics.actuators.lag_stages`) and the guideway profile at every stage time too; a
-    row stops at the step whose state is not finite (state kept, code :data:`NON_FINITE`) or closes or
-    leaves a gap (state taken, code 1 or 2). Unless the row stopped as not finite, ``scratch.gaps`` then holds
-    the gaps of the row's final state (its gap events were read off them)."""
+    row stops at the step whose state is not finite (state kept, code ``NON_FINITE``) or closes or leaves a
+    gap (state taken, code ``CONTACT`` or ``LEFT_FORCE_MAP``: :class:`~maglev_env.physics.failures.Failure`).
+    Unless the row stopped as not finite, ``scratch.gaps`` then holds the gaps of the row's final state (its
+    gap events were read off them)."""
     per_magnet, dt, substeps, lag = scheme.per_magnet, scheme.dt, scheme.substeps, scheme.lag
     vehicle, model, cond, limits = physics.vehicle, physics.model, physics.conditions, physics.limits
     disturbance = physics.disturbance
@@ -326,7 +326,7 @@ def agent_step(
     ``dt``: ``x (N, nx)``, actuator forces ``force (N, nu)`` following ``command (N, nu)`` with time constant
     ``lag`` (per-magnet actuators if ``per_magnet``, else generalised forces), ``time (N,)`` s.
 
-    Returns new arrays: state, actuator forces, failure code (0, 1 contact, 2 left the map, 3 non-finite)
+    Returns new arrays: state, actuator forces, failure code (:class:`~maglev_env.physics.failures.Failure`)
     and the substeps each row completed. Every array has one row per vehicle row (``ValueError``
     otherwise: the kernel reads row n of each)."""
     n = vehicle.n_batch
