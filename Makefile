@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed-stamp
 # torch first, pinned to the CPU wheel on this machine's disk: any other torch request downloads gigabytes.
 TORCH := torch==2.13.0
 
-.PHONY: install demo reproduce test test-fast lint docs tables calibrate clean
+.PHONY: install demo reproduce test test-fast test-boundscheck lint docs tables calibrate clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -32,6 +32,13 @@ test: install  ## the whole suite, on both cores
 
 test-fast: install
 	$(BIN)/python -m pytest -n 2 -m "not slow"
+
+# The compiled step's tests with every array access checked (an index outside its array is an IndexError, not
+# another row's memory); compiled afresh into a cache of its own (about 2 minutes).
+BOUNDSCHECK_TESTS := tests/test_stepping.py tests/test_envs.py tests/test_vector_env.py tests/test_costs.py tests/test_ramp.py tests/test_closed_loop.py
+test-boundscheck: install  ## the compiled step's tests with numba's bounds checks on
+	NUMBA_BOUNDSCHECK=1 NUMBA_CACHE_DIR=$(VENV)/boundscheck-cache MAGLEV_ENV_CACHE_DIR=$(VENV)/boundscheck-cache \
+		$(BIN)/python -m pytest -n 2 -q $(BOUNDSCHECK_TESTS)
 
 lint: install
 	$(BIN)/ruff check .

@@ -13,9 +13,9 @@ from pathlib import Path
 import gymnasium as gym
 import torch
 
+from maglev_env.configs import TrainConfig, load_config
 from maglev_env.control.closed_loop import closed_loop
 from maglev_env.evaluation.rollout import PolicyHandle, evaluate, resolve_policy
-from maglev_env.training.config import TrainConfig, load_config
 from maglev_env.training.ppo import build_model, make_training_env
 
 parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])

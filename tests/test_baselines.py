@@ -89,10 +89,10 @@ def test_one_table_names_every_policy_for_every_front_end():
     """The CLI's --policy names, the rollouts' names, the comparison's styles and the config's allowed set all
     come from (or equal) the one policy table."""
     from maglev_env.cli.common import BASELINE_NAMES
+    from maglev_env.configs import CompareConfig
     from maglev_env.control import POLICIES
     from maglev_env.evaluation.compare import COLOURS, LABELS
     from maglev_env.evaluation.rollout import POLICY_NAMES
-    from maglev_env.training.config import CompareConfig
 
     assert BASELINE_NAMES == POLICY_NAMES == tuple(BASELINES)
     assert set(LABELS) == set(COLOURS) == set(POLICIES) == {*BASELINES, "ppo"}

@@ -263,7 +263,7 @@ def test_the_failure_codes_are_one_table():
     from maglev_env.physics.integrators import EVENTS
 
     assert FAILURES == ("none", "contact", "left_force_map", "non-finite state", "envelope")
-    assert EVENTS == FAILURES[:3]
+    assert FAILURES[:3] == EVENTS
     assert [int(f) for f in failures.Failure] == list(range(len(FAILURES)))
     codes = (failures.CONTACT, failures.LEFT_FORCE_MAP, failures.NON_FINITE, failures.ENVELOPE)
     assert [FAILURES[c] for c in codes] == ["contact", "left_force_map", "non-finite state", "envelope"]

@@ -208,8 +208,8 @@ def test_compare_refuses_a_scenario_name_that_is_not_one_file_name(tmp_path, cap
 
 
 def test_compare_checks_scenario_names_of_a_config_made_in_code(tmp_path):
+    from maglev_env.configs import CompareConfig, ConfigError, ScenarioSpec
     from maglev_env.evaluation.compare import compare
-    from maglev_env.training.config import CompareConfig, ConfigError, ScenarioSpec
 
     config = CompareConfig(env={"id": "Maglev3DOF-v0"}, episodes=1, policies=["zero"])
     config = config.model_copy(update={"scenarios": {"../x": ScenarioSpec()}})  # (not validated)
@@ -219,7 +219,7 @@ def test_compare_checks_scenario_names_of_a_config_made_in_code(tmp_path):
 
 
 def test_compare_refuses_scenario_names_that_differ_only_in_case(tmp_path):
-    from maglev_env.training.config import CompareConfig, ConfigError, load_config
+    from maglev_env.configs import CompareConfig, ConfigError, load_config
 
     config = tmp_path / "compare.yaml"
     config.write_text(json.dumps({"env": {"id": "Maglev3DOF-v0"}, "scenarios": {"noise": {}, "Noise": {}}}))

@@ -26,6 +26,8 @@ ABOVE_CONTROL = ("maglev_env.evaluation", "maglev_env.training", "maglev_env.ana
         ("maglev_env.control.loop_map", (*SCALE_OUT, *ABOVE_CONTROL)),
         ("maglev_env.diagnostics.sweeps", (*SCALE_OUT, *ABOVE_CONTROL, "maglev_env.control", "maglev_env.envs")),
         ("maglev_env.envs", (*SCALE_OUT, *ABOVE_CONTROL, "maglev_env.control")),
+        ("maglev_env.configs", (*SCALE_OUT, *ABOVE_CONTROL)),
+        ("maglev_env.evaluation.compare", (*SCALE_OUT, "maglev_env.training", "maglev_env.cli")),
     ],
 )
 def test_a_layer_loads_nothing_above_it(module, not_loaded):

@@ -13,7 +13,7 @@ import yaml
 from test_training import SMOKE as TRAINING_SMOKE
 
 from maglev_env.cli import main
-from maglev_env.training.config import ConfigError, TrainConfig
+from maglev_env.configs import ConfigError, TrainConfig
 from maglev_env.training.ppo import TRAINING_RECORD, train, training_settings
 
 SMOKE = {**TRAINING_SMOKE, "tensorboard": False}
@@ -215,7 +215,7 @@ def test_a_run_without_a_record_gets_one_from_its_checkpoint(run):
 
 
 def test_load_run_config_is_strict_where_load_config_is_not(run):
-    from maglev_env.training.config import load_config
+    from maglev_env.configs import load_config
     from maglev_env.training.ppo import load_run_config
 
     (run / "config.yaml").write_text("num_envs: 4\n")

@@ -173,7 +173,7 @@ TUNE = {
 def test_a_smoke_tune_resumes_and_its_best_config_trains(tmp_path, capsys):
     """Two trials of two seeds: run folders per trial and seed, the best trial's values in best.yaml (a config
     ``maglev train`` takes as it is); run again, the finished tune is restored, nothing trained again."""
-    from maglev_env.training.config import TrainConfig, TuneConfig, load_config
+    from maglev_env.configs import TrainConfig, TuneConfig, load_config
     from maglev_env.training.tune import tune_ppo
 
     config = TuneConfig.model_validate(TUNE)

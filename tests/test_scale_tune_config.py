@@ -10,7 +10,7 @@ import pytest
 import yaml
 
 from maglev_env.cli import main
-from maglev_env.training.config import ConfigError, TrainConfig, TuneConfig, load_config
+from maglev_env.configs import ConfigError, TrainConfig, TuneConfig, load_config
 from maglev_env.training.tune import round_timesteps, trial_config
 
 REPO = Path(__file__).resolve().parent.parent
@@ -108,7 +108,7 @@ LONG_STRING_ALIASES = "env:\n  kwargs:\n    s: &s " + "x" * 200_000 + "\n    t: 
 
 BOUNDED_LOAD = """
 import resource, sys, time
-from maglev_env.training.config import ConfigError, TrainConfig, dump_config, load_config
+from maglev_env.configs import ConfigError, TrainConfig, dump_config, load_config
 with open("/proc/self/status") as status:
     used = next(int(line.split()[1]) for line in status if line.startswith("VmSize")) * 1024
 resource.setrlimit(resource.RLIMIT_AS, (used + 512 * 2**20, resource.RLIM_INFINITY))

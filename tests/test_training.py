@@ -11,7 +11,7 @@ import pytest
 import yaml
 
 from maglev_env.cli import main
-from maglev_env.training.config import CompareConfig, ConfigError, TrainConfig, TuneConfig, load_config
+from maglev_env.configs import CompareConfig, ConfigError, TrainConfig, TuneConfig, load_config
 from maglev_env.training.ppo import latest_checkpoint, summary_line, train
 
 REPO = Path(__file__).resolve().parent.parent

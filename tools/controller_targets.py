@@ -17,8 +17,8 @@ import argparse
 import json
 from pathlib import Path
 
+from maglev_env.configs import CompareConfig, load_config
 from maglev_env.evaluation.compare import compare
-from maglev_env.training.config import CompareConfig, load_config
 
 parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
 parser.add_argument("--episodes", type=int, default=50)

@@ -10,8 +10,8 @@ from maglev_env.cli.common import emit, writable_folder
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
+    from maglev_env.configs import CompareConfig, load_config
     from maglev_env.evaluation.compare import compare
-    from maglev_env.training.config import CompareConfig, load_config
 
     config = load_config(args.config, CompareConfig)
     writable_folder(Path(args.out), "--out")

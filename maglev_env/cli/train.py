@@ -11,7 +11,7 @@ from maglev_env.cli.common import CliError, non_negative_int, positive_int
 
 
 def cmd_train(args: argparse.Namespace) -> int:
-    from maglev_env.training.config import TrainConfig, load_config
+    from maglev_env.configs import TrainConfig, load_config
     from maglev_env.training.ppo import load_run_config, read_meta, summary_line, train
 
     if args.resume is not None:

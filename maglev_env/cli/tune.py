@@ -10,9 +10,9 @@ from maglev_env.cli.common import CliError, emit, writable_folder
 
 
 def cmd_tune(args: argparse.Namespace) -> int:
+    from maglev_env.configs import TuneConfig, load_config
     from maglev_env.scale import BackendError
     from maglev_env.scale.backend import ray_module
-    from maglev_env.training.config import TuneConfig, load_config
 
     config = load_config(args.config, TuneConfig)
     writable_folder(Path(args.out), "--out")

@@ -17,6 +17,7 @@ import gymnasium as gym
 import numpy as np
 
 import maglev_env
+from maglev_env.configs import CompareConfig, ConfigError, check_run_name, dump_config
 from maglev_env.control import POLICIES
 from maglev_env.control.closed_loop import ClosedLoop, closed_loop
 from maglev_env.evaluation.rollout import Evaluation, PolicyHandle, evaluate, resolve_policy
@@ -24,7 +25,6 @@ from maglev_env.evaluation.text import format_number, format_percent, gain_margi
 from maglev_env.forces.base import Array
 from maglev_env.io import git_revision, to_json, write_text_atomic
 from maglev_env.state import display_unit
-from maglev_env.training.config import CompareConfig, ConfigError, check_run_name, dump_config
 
 LABELS = {name: style.label for name, style in POLICIES.items()}
 COLOURS = {name: style.colour for name, style in POLICIES.items()}

@@ -39,12 +39,12 @@ import numpy as np
 from pydantic import ValidationError
 
 import maglev_env
+from maglev_env.configs import ConfigError, TrainConfig, check_run_name, dump_config, load_config
 from maglev_env.control.lqr import task_of
 from maglev_env.control.trained import load_model
 from maglev_env.envs.maglev import REWARD_KEYS
 from maglev_env.evaluation.text import format_percent
 from maglev_env.io import git_revision, to_json, write_text_atomic
-from maglev_env.training.config import ConfigError, TrainConfig, check_run_name, dump_config, load_config
 
 CHECKPOINTS = "checkpoints"
 LATEST = "latest.json"

@@ -24,9 +24,7 @@ from typing import Any
 import numpy as np
 
 import maglev_env
-from maglev_env.evaluation.rollout import evaluate
-from maglev_env.io import git_revision, to_json, write_text_atomic
-from maglev_env.training.config import (
+from maglev_env.configs import (
     BEST_SUFFIX,
     TUNE_METRICS,
     ConfigError,
@@ -37,6 +35,8 @@ from maglev_env.training.config import (
     dump_config,
     set_dotted,
 )
+from maglev_env.evaluation.rollout import evaluate
+from maglev_env.io import git_revision, to_json, write_text_atomic
 from maglev_env.training.ppo import train
 
 STATE = "ray"

@@ -1,8 +1,9 @@
 """Typed YAML configurations for training and comparison.
 
 YAML read by a bounded ``yaml.SafeLoader`` (nothing is eval'ed; file size, aliases, nesting and the document's
-expanded size are limited: :func:`read_yaml`) then pydantic models with ``extra="forbid"``: an unknown or
-misspelt key, a wrong type or an out-of-range value is a :class:`ConfigError` naming the key and the file.
+expanded size are limited: :func:`~maglev_env.safe_yaml.read_yaml`) then pydantic models with
+``extra="forbid"``: an unknown or misspelt key, a wrong type or an out-of-range value is a
+:class:`ConfigError` naming the key and the file.
 Every name that becomes a file or folder name under ``--out`` (run, tune and scenario names) is checked by
 :func:`check_run_name` before any path is built.
 Environment keyword arguments (``env.kwargs``, ``scenarios.*.kwargs``) are checked by the environment
