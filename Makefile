@@ -6,7 +6,7 @@ STAMP := $(VENV)/.installed-stamp
 # torch first, pinned to the CPU wheel on this machine's disk: any other torch request downloads gigabytes.
 TORCH := torch==2.13.0
 
-.PHONY: install demo reproduce test test-fast test-boundscheck lint docs tables calibrate clean
+.PHONY: install demo reproduce test test-fast test-boundscheck test-min lint docs tables calibrate clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -40,6 +40,20 @@ test-boundscheck: install  ## the compiled step's tests with numba's bounds chec
 	NUMBA_BOUNDSCHECK=1 NUMBA_CACHE_DIR=$(VENV)/boundscheck-cache MAGLEV_ENV_CACHE_DIR=$(VENV)/boundscheck-cache \
 		$(BIN)/python -m pytest -n 2 -q $(BOUNDSCHECK_TESTS)
 
+# The core (no extras) at the lowest versions pyproject.toml declares, in a venv of its own (a few minutes).
+MIN_VENV := .venv-min
+CORE_TESTS := tests/test_stepping.py tests/test_envs.py tests/test_vector_env.py tests/test_diagnostics.py \
+	tests/test_forces.py tests/test_params.py tests/test_integrators.py tests/test_vehicle_3dof.py \
+	tests/test_vehicle_5dof.py tests/test_costs.py tests/test_ramp.py tests/test_kernels.py \
+	tests/test_numba_cache.py tests/test_layout.py
+test-min:  ## the core's tests on the lowest declared numpy, scipy, gymnasium and numba
+	$(PYTHON) -m venv $(MIN_VENV)
+	$(MIN_VENV)/bin/python -m pip install --quiet --upgrade pip
+	$(MIN_VENV)/bin/python -m pip install --quiet $$($(PYTHON) tools/lowest_requirements.py) "pytest>=8" "pytest-xdist>=3"
+	$(MIN_VENV)/bin/python -m pip install --quiet --no-deps -e .
+	NUMBA_CACHE_DIR=$(MIN_VENV)/numba-cache MAGLEV_ENV_CACHE_DIR=$(MIN_VENV)/numba-cache \
+		$(MIN_VENV)/bin/python -m pytest -n 2 -q $(CORE_TESTS)
+
 lint: install
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
@@ -52,4 +66,4 @@ calibrate: install  ## re-fit maglev_env/data/presets/cai1995_3dof.json against 
 	$(BIN)/python tools/calibrate_3dof.py
 
 clean:
-	rm -rf $(VENV) results build dist site *.egg-info
+	rm -rf $(VENV) $(MIN_VENV) results build dist site *.egg-info

@@ -156,12 +156,21 @@ PACKAGE_STAMP = _package_stamp()
 """The digest of this package's sources, computed once per process (compiled and cached data are keyed by it)."""
 
 
+def standard_locators() -> list[type]:
+    """numba's user-provided, in-tree and user-wide cache locator classes, in its order of preference (public
+    names from numba 0.62; 0.61 has them with a leading underscore)."""
+    from numba.core import caching
+
+    names = ("UserProvidedCacheLocator", "InTreeCacheLocator", "UserWideCacheLocator")
+    return [getattr(caching, name, None) or getattr(caching, f"_{name}") for name in names]
+
+
 def _check_locators() -> tuple[list[type], list[type]]:
     """numba's list of cache locator classes, and the three standard ones in it, as
     :func:`_key_cache_by_package` subclasses them."""
     from numba.core import caching
 
-    standard = [caching.UserProvidedCacheLocator, caching.InTreeCacheLocator, caching.UserWideCacheLocator]
+    standard = standard_locators()
     locators = caching.CacheImpl._locator_classes
     if not isinstance(locators, list) or not all(base in locators for base in standard):
         raise TypeError("CacheImpl._locator_classes is not a list holding the standard locators")
@@ -415,7 +424,7 @@ def _key_cache_by_package() -> None:
                     return None
                 return super().from_function(py_func, py_file)
 
-        PackageLocator.__name__ = f"MaglevEnv{base.__name__}"
+        PackageLocator.__name__ = f"MaglevEnv{base.__name__.lstrip('_')}"
         return PackageLocator
 
     if not any(k.__name__.startswith("MaglevEnv") for k in locators):

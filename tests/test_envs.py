@@ -43,6 +43,7 @@ def test_gymnasium_check_env_without_warnings(env_id):
 
 
 def test_sb3_check_env(env_id):
+    pytest.importorskip("stable_baselines3")
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
     with warnings.catch_warnings():
@@ -185,6 +186,7 @@ def test_long_random_rollouts_stay_finite(env_id):
 
 
 def test_render_rgb_array(env_id):
+    pytest.importorskip("PIL")
     env = gym.make(env_id, render_mode="rgb_array")
     env.reset(seed=0)
     first = env.render()
@@ -197,6 +199,7 @@ def test_render_rgb_array(env_id):
 
 
 def test_check_env_with_rendering():
+    pytest.importorskip("PIL")
     env = gym.make("Maglev3DOF-v0", render_mode="rgb_array").unwrapped
     with warnings.catch_warnings():
         warnings.simplefilter("error")

@@ -2,16 +2,24 @@
 
 from __future__ import annotations
 
+import re
 import subprocess
 import sys
 
 import pytest
 
+EXTRAS = ("matplotlib", "PIL", "imageio", "tqdm", "yaml", "pydantic", "stable_baselines3", "torch", "ray", "optuna")
+"""Optional dependencies (the package's extras): a module that needs a missing one is skipped, not failed."""
+
 
 def loaded_after(statement: str) -> set[str]:
     """The modules a fresh interpreter has loaded after running ``statement``."""
     code = f"import sys\n{statement}\nprint('\\n'.join(sorted(sys.modules)))"
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    missing = re.search(r"ModuleNotFoundError: No module named '([\w.]+)'", proc.stderr)
+    if proc.returncode and missing and missing.group(1).split(".")[0] in EXTRAS:
+        pytest.skip(f"needs the optional {missing.group(1)}")
+    assert proc.returncode == 0, proc.stderr[-2000:]
     return set(proc.stdout.split())
 
 

@@ -300,7 +300,8 @@ from numba.core import caching
 # Each internal takes one more (optional) parameter: numba's own calls still work, the package's checks of their
 # shape do not hold.
 from_function = caching._SourceFileBackedLocatorMixin.from_function.__func__
-caching.InTreeCacheLocator.from_function = classmethod(
+in_tree = getattr(caching, "InTreeCacheLocator", None) or caching._InTreeCacheLocator
+in_tree.from_function = classmethod(
     lambda cls, py_func, py_file, extra=None: from_function(cls, py_func, py_file)
 )
 ensure_cache_path = caching._CacheLocator.ensure_cache_path
@@ -344,11 +345,12 @@ def changed(function):
 def test_probe_of_the_package_keyed_locators(tmp_path, monkeypatch):
     """A locator's ``from_function`` of another signature: the probe warns and gives None, the package's locators
     are not installed (numba's own per-file keys), and kernels compile and cache."""
-    function = caching.InTreeCacheLocator.from_function.__func__
-    monkeypatch.setattr(caching.InTreeCacheLocator, "from_function", classmethod(changed(function)))
+    in_tree = _jit.standard_locators()[1]
+    function = in_tree.from_function.__func__
+    monkeypatch.setattr(in_tree, "from_function", classmethod(changed(function)))
     with pytest.warns(_jit.NumbaInternalsWarning, match="keying the kernels' cache .*from_function takes"):
         assert _jit._probe("keying the kernels' cache", _jit._check_locators) is None
-    standard = [caching.UserProvidedCacheLocator, caching.InTreeCacheLocator, caching.UserWideCacheLocator]
+    standard = _jit.standard_locators()
     monkeypatch.setattr(caching.CacheImpl, "_locator_classes", list(standard))
     monkeypatch.setattr(_jit, "_LOCATORS", None)
     _jit._key_cache_by_package()
@@ -372,7 +374,7 @@ def test_probe_of_reading_a_read_only_cache(tmp_path, monkeypatch):
     monkeypatch.setattr(caching.tempfile, "TemporaryFile", unwritable)
     monkeypatch.setattr(_jit, "_holds_warm_index", lambda folder: True)
     for probed, taken in ((True, True), (None, False)):
-        locators = [caching.UserProvidedCacheLocator]
+        locators = _jit.standard_locators()[:1]
         monkeypatch.setattr(_jit, "_LOCATORS", (locators, list(locators)))
         monkeypatch.setattr(_jit, "_READ_ONLY_USE", probed)
         _jit._key_cache_by_package()

@@ -369,9 +369,9 @@ def _sb3_pair():
 
 @pytest.mark.parametrize("indices", [None, 0, 2, -1, -N, [0, 2], (1,), range(N), [2, 0, 1], np.array([1, 1]), []])
 def test_sb3_adapter_reads_attributes_per_index_as_dummy_vec_env(indices):
+    native, dummy = _sb3_pair()
     from stable_baselines3.common.monitor import Monitor
 
-    native, dummy = _sb3_pair()
     assert native.get_attr("render_mode", indices) == dummy.get_attr("render_mode", indices)
     assert native.env_is_wrapped(Monitor, indices) == dummy.env_is_wrapped(Monitor, indices)
     assert len(native.get_attr("config", indices)) == len(dummy.get_attr("render_mode", indices))

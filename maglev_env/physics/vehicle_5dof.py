@@ -151,7 +151,7 @@ def _direction_cosines_batch(phi: Array, theta: Array, psi: Array) -> Array:
 def direction_cosines(phi: Array, theta: Array, psi: Array) -> Array:
     """``[l]`` of Eq. (3), vehicle to guideway axes, ``(N, 3, 3)`` for angles ``(N,)`` (ZYX Euler)."""
     angles = np.broadcast_arrays(*(np.asarray(a, dtype=float) for a in (phi, theta, psi)))
-    flat = [np.ascontiguousarray(a.ravel()) for a in angles]
+    flat = [np.array(a, dtype=float).ravel() for a in angles]  # (copies: numpy 1.x warns on broadcast views)
     return _direction_cosines_batch(*flat).reshape(*angles[0].shape, 3, 3)
 
 
