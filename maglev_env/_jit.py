@@ -513,8 +513,8 @@ def kernel(function: Callable[..., Any]) -> Callable[..., Any]:
 def row_kernel(function: Callable[..., Any]) -> Callable[..., Any]:
     """:func:`kernel` for the per-point and per-row functions of the inner loops, which create no arrays:
     compiled without numba's reference counting (``_nrt=False``). With it, every array handed to such a
-    call costs an atomic increment and decrement, 2-5x the arithmetic of a magnet's force (measured: 62 vs
-    111-290 ns a point). Numba refuses to compile one of these that allocates, so the flag cannot hide a
+    call costs an atomic increment and decrement, several times the arithmetic of a magnet's force (the
+    benchmarks page gives the figures). Numba refuses to compile one of these that allocates, so the flag cannot hide a
     leak; a numba without the (private) flag (:data:`HAS_NRT_OPTION`) gets the plain :func:`kernel`."""
     return _compile(function, _nrt=False) if HAS_NRT_OPTION else _compile(function)
 
@@ -571,7 +571,7 @@ numba.core.event.register("numba:compile", _FirstCompileNotice())
 def bound_call(dispatcher: Any, *args: Any) -> Callable[[], Any]:
     """``dispatcher(*args)`` as a call of no arguments that skips numba's per-call dispatch: the compiled
     entry point for exactly these argument types (from the disk cache, or compiled once), with the arguments
-    bound. Resolving the types of nested tuples of arrays costs numba ~10-30 us a call, more than a small
+    bound. Resolving the types of nested tuples of arrays costs numba more per call than a small
     batch's arithmetic; the entry point only unboxes them. For arguments that stay the same objects (arrays
     updated in place): a changed argument needs a new bound call."""
     entry = dispatcher.compile(tuple(numba.typeof(a) for a in args))

@@ -1,7 +1,7 @@
 """Compiled evaluation of scipy's bicubic force splines: the same piecewise polynomials.
 
-scipy's ``RectBivariateSpline`` fits the force tables and stays the reference; evaluating it costs about
-17 us of Python overhead per call, far too much for the ~10^5 magnet evaluations of an agent step. A
+scipy's ``RectBivariateSpline`` fits the force tables and stays the reference; its Python overhead per call
+is far too much for the ~10^5 magnet evaluations of an agent step (the benchmarks page gives the figures). A
 bicubic spline is one bicubic polynomial on each cell of its table (a cell lies inside one knot span), so
 :class:`TensorSplines` samples scipy's splines at 4 x 4 points of every cell once, solves for the 16
 coefficients of each cell's polynomial in the cell's own coordinates ``t, u`` in [0, 1], and the compiled
@@ -19,7 +19,7 @@ import numpy as np
 from maglev_env._jit import inlined_row_kernel, kernel
 from maglev_env.forces.base import Array
 
-if TYPE_CHECKING:  # (scipy.interpolate costs ~0.5 s to import: only the fit needs it)
+if TYPE_CHECKING:  # (scipy.interpolate is slow to import: only the fit needs it)
     from scipy.interpolate import RectBivariateSpline
 
 DEGREE = 3

@@ -50,7 +50,7 @@ class _TableFile:
 def _spline_map_from_csv(path: str) -> SplineForceMap:
     """The map of the CSV at ``path`` as the file is now: a rewritten file is read again (cached by content). A
     file that is missing, not a regular file or not UTF-8 text is a short ``ValueError`` (:func:`decode_csv`)."""
-    content = read_csv(Path(path))  # (~2 ms for the 1.2 MB image table)
+    content = read_csv(Path(path))
     return _spline_map_of(_TableFile(path, hashlib.sha256(content).hexdigest(), decode_csv(content, path)))
 
 

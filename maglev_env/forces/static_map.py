@@ -28,7 +28,7 @@ from maglev_env.forces.base import Array
 from maglev_env.forces.bicubic import SplineData, TensorSplines
 from maglev_env.units import MM, MU0
 
-if TYPE_CHECKING:  # (scipy.interpolate costs ~0.5 s to import: only a fit needs it)
+if TYPE_CHECKING:  # (scipy.interpolate is slow to import: only a fit needs it)
     from scipy.interpolate import RectBivariateSpline
 
 REQUIRED_COLUMNS = ("h_m", "g_m", "lift_N", "guidance_N")
@@ -277,7 +277,7 @@ class SplineForceMap:
 
     def _cache_path(self) -> Path | None:
         """Where this table's fitted cell polynomials are kept between processes (the fit needs scipy's
-        interpolate, ~0.5 s to import, and ~0.2 s of fitting): keyed by the table's numbers, this package's
+        interpolate, slow to import, and a fit of every table): keyed by the table's numbers, this package's
         sources and the scipy and numpy versions, so any change refits. The file holds the coefficients behind
         their SHA-256 (:func:`_load_verified`): a damaged file is refitted and rewritten, with a warning."""
         directory = data_cache_directory()
@@ -370,7 +370,7 @@ class ForceMapCacheWarning(RuntimeWarning):
 
 def _digest(name: str, arrays: Sequence[Array]) -> Array:
     """SHA-256 of a cache file's name (which holds its key: a file copied under another table's name fails)
-    and of its arrays' dtypes, shapes and bytes, as the 32 bytes stored in front of them (~5 ms for 7 MB)."""
+    and of its arrays' dtypes, shapes and bytes, as the 32 bytes stored in front of them."""
     digest = hashlib.sha256(name.encode())
     for array in arrays:
         array = np.ascontiguousarray(array)
@@ -430,7 +430,7 @@ def _coefficients_of(shape: tuple[int, ...]) -> Callable[[list[Array]], tuple[Ar
 
 def _table_cache_path(text: str) -> Path | None:
     """Where the parsed table of a CSV's ``text`` is kept between processes (parsing the shipped 1.2 MB table
-    takes ~40 ms): keyed by the text, this package's sources and the numpy version."""
+    is a noticeable part of a start): keyed by the text, this package's sources and the numpy version."""
     directory = data_cache_directory()
     if directory is None:
         return None

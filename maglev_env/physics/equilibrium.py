@@ -147,7 +147,7 @@ def find_equilibrium(system: BatchedSystem, x_guess: Array | None = None, *, mis
         x[moving, :nq], residual[moving] = batched_newton(system.select(moving), x[moving, :nq])
     failed = np.zeros(n, dtype=bool)
     for i in np.flatnonzero(~(residual <= ACCEPT_TOL) | _outside_map(system, x)):
-        from scipy.optimize import root  # (the fallback only: importing scipy.optimize costs ~0.2 s at every start)
+        from scipy.optimize import root  # (the fallback only: scipy.optimize is slow to import)
 
         row = system.select([i])
         non_finite: list[Array] = []  # the first state met whose accelerations are not finite

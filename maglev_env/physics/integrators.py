@@ -143,7 +143,7 @@ def simulate_adaptive(
     def flat_rhs(_t: float, y: Array) -> Array:
         return system.rhs(y.reshape(n, nx)).ravel()
 
-    from scipy.integrate import solve_ivp  # (only here: importing scipy.integrate costs ~0.1 s at every start)
+    from scipy.integrate import solve_ivp  # (only here: scipy.integrate is slow to import)
 
     solution = solve_ivp(
         flat_rhs,

@@ -32,10 +32,9 @@ from maglev_env.physics.guideway import check_profile, irregularity_row
 
 PARALLEL_ROWS = 64
 """Batches of at least this many rows step on all cores: contiguous blocks of rows, one per core, each run
-by the compiled loop with the GIL released. Measured on 2 cores (interleaved, 5-DOF): steps called back to
-back gain 1.2x at 16 rows, 1.6x at 64, 1.8x at 256; with 2 ms of other work between steps, as in PPO's
-rollouts, the idle worker's wake-up eats the gain: 0.86x at 16 rows, 1.06x at 64, 1.24x at 256, and PPO on
-16 envs spent ~1 point more of its time in the env with threads."""
+by the compiled loop with the GIL released. Below it, waking the idle workers costs more than the blocks
+save when the steps are interleaved with other work, as in PPO's rollouts (the benchmarks page gives the
+figures)."""
 
 
 def _vehicle_module(vehicle: Any) -> ModuleType:

@@ -130,7 +130,7 @@ class Vehicle5DOF(RigidVehicle):
 @row_kernel
 def _fill_direction_cosines(phi: float, theta: float, psi: float, out: Array) -> tuple[float, float, float, float]:
     """``[l]`` of Eq. (3) for one set of ZYX Euler angles, into ``out (3, 3)``; returns sin and cos of phi and
-    theta for :func:`euler_rates_row`, so the equations of motion compute each once (~6 ns a sine here)."""
+    theta for :func:`euler_rates_row`, so the equations of motion compute each once."""
     sf, cf = np.sin(phi), np.cos(phi)
     st, ct = np.sin(theta), np.cos(theta)
     sp, cp = np.sin(psi), np.cos(psi)
