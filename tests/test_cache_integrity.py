@@ -333,3 +333,22 @@ def test_a_fifo_in_place_of_a_table_cache_is_read_again_not_waited_on(cache_dir,
         got = ForceTable.from_csv(tmp_path / "a.csv")
     assert_same_table(got, parsed_afresh(tmp_path / "a.csv", monkeypatch))
     assert stat.S_ISREG(path.stat().st_mode)
+
+
+def test_a_cache_that_cannot_be_written_warns_once_and_the_fit_is_the_same(cache_dir, table, monkeypatch):
+    """A full disk: the fit is made and used as it is (the same coefficients), nothing half-written stays, and
+    one warning per folder says each process fits again."""
+    import errno
+
+    def full(*args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(static_map.tempfile, "mkstemp", full)
+    monkeypatch.setattr(static_map, "_UNWRITABLE", set())
+    with pytest.warns(ForceMapCacheWarning, match=r"cannot be written \(No space left on device\)") as caught:
+        first = SplineForceMap(table)
+        second = SplineForceMap(table)
+    assert len(caught) == 1
+    np.testing.assert_array_equal(first._compiled.coefficients, fresh_fit(table, monkeypatch))
+    np.testing.assert_array_equal(second._compiled.coefficients, first._compiled.coefficients)
+    assert not list(cache_dir.glob("*"))

@@ -179,14 +179,17 @@ def on_a_full_disk(folder: Path) -> tuple[str, ...]:
 @pytest.mark.slow
 def test_a_full_disk_compiles_in_memory_with_one_warning(warm_5dof, tmp_path):
     """Cold caches on a disk that fills up while the kernels are written (numba's and the data caches): the env
-    is made and steps as a clean process does, with one warning naming the folder and the reason."""
+    is made and steps as a clean process does, with one warning for each cache naming its folder and the
+    reason."""
     disk = tmp_path / "disk"
     result = run(disk / "numba", FIVE, prefix=on_a_full_disk(disk))
     same_sources(result, warm_5dof[1])
     assert result["steps"] == warm_5dof[1]["steps"]
-    (warning,) = ours(result)
-    assert warning.startswith("NumbaCacheWarning") and str(disk / "numba") in warning
-    assert "No space left on device" in warning
+    (warning,) = ours(result, "NumbaCacheWarning")
+    assert str(disk / "numba") in warning and "No space left on device" in warning
+    (data,) = ours(result, "ForceMapCacheWarning")
+    assert f"the force-map cache in {disk / 'data'} cannot be written (" in data  # (numpy's short-write message)
+    assert len(ours(result)) == 2
 
 
 def truncate(path: Path) -> None:

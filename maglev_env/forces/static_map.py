@@ -365,7 +365,12 @@ TABLE_CACHE_PREFIX = "maglev_env-force-table-"
 
 class ForceMapCacheWarning(RuntimeWarning):
     """A cached force map or table failed its checks (damaged, truncated, of another shape): it is made again
-    (refitted or re-read) and rewritten."""
+    (refitted or re-read) and rewritten; or the cache cannot be written (a full disk): each process makes its
+    data again."""
+
+
+_UNWRITABLE: set[Path] = set()
+"""Cache folders that could not be written in this process (warned once each)."""
 
 
 def _digest(name: str, arrays: Sequence[Array]) -> Array:
@@ -473,7 +478,8 @@ def _table_from_arrays(arrays: list[Array]) -> tuple[dict | None, str]:
 def _save_atomically(path: Path, arrays: Sequence[Array]) -> None:
     """Write ``arrays`` to ``path`` behind their SHA-256 (:func:`_load_verified`), whole or not at all
     (processes making the same data at once race harmlessly), and remove what other versions of the package
-    left there under the same prefix (~7 MB a fit); a cache that cannot be written is skipped."""
+    left there under the same prefix (~7 MB a fit); a cache that cannot be written is skipped, with one
+    :class:`ForceMapCacheWarning` per folder and process."""
     temporary = None
     try:
         handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
@@ -488,9 +494,17 @@ def _save_atomically(path: Path, arrays: Sequence[Array]) -> None:
         for stale in path.parent.glob(f"{prefix}*.npy"):
             if not stale.name.startswith(version):
                 stale.unlink(missing_ok=True)
-    except OSError:  # (a full disk, say: no half-written file stays behind)
+    except OSError as exc:  # (a full disk, say: no half-written file stays behind)
         if temporary is not None:
             Path(temporary).unlink(missing_ok=True)
+        if path.parent not in _UNWRITABLE:
+            _UNWRITABLE.add(path.parent)
+            warnings.warn(
+                f"maglev_env: the force-map cache in {path.parent} cannot be written ({exc.strerror or exc}); "
+                "each process fits and parses its force tables again",
+                ForceMapCacheWarning,
+                stacklevel=3,
+            )
 
 
 def _lift_potential_grid(table: ForceTable) -> Array:
