@@ -225,3 +225,19 @@ def test_a_dataclass_refusing_the_values_read_is_refused():
     skeleton["fields"]["h0"] = {"float": encode(-1.0)[0]["float"]}  # (a negative gap)
     with pytest.raises(CodecError, match="refuses the values read"):
         decode(skeleton, arrays)
+
+
+def test_a_skeleton_naming_a_module_not_imported_imports_nothing(monkeypatch):
+    """A class of a package module that no job imported (here the command line's ``__main__``, which runs the
+    command when imported) is refused without importing it."""
+    import sys
+
+    import maglev_env.cli
+
+    ran = []
+    monkeypatch.setattr(maglev_env.cli, "main", lambda *args: ran.append(args) or 0)
+    name = "maglev_env.cli.__main__"
+    assert name not in sys.modules
+    with pytest.raises(CodecError, match="no such class among the modules imported"):
+        decode({"dataclass": f"{name}:Anything", "fields": {}}, [])
+    assert not ran and name not in sys.modules

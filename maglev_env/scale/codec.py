@@ -17,10 +17,10 @@ elements are scalars (encoded one by one, restored as object arrays); and datacl
 from __future__ import annotations
 
 import dataclasses
-import importlib
 import io
 import json
 import struct
+import sys
 import zipfile
 import zlib
 from typing import Any
@@ -226,19 +226,19 @@ def _decode(node: Any, arrays: list[np.ndarray]) -> Any:
 
 
 def _dataclass(name: Any) -> type:
-    """The dataclass ``"module:qualname"`` names, only of this package (imported by name, nothing run but
-    the package's own import)."""
+    """The dataclass ``"module:qualname"`` names, only of this package's modules already imported (the job
+    that reads its chunks imported the types it returns): nothing is imported or run for a file."""
     if type(name) is not str or ":" not in name:
         raise CodecError(f"not a class name: {name!r}")
     module_name, qualname = name.split(":", 1)
     if not module_name.startswith(PACKAGE_PREFIX) or "<" in qualname:
         raise CodecError(f"{name}: the codec reads only maglev_env's dataclasses")
+    target: Any = sys.modules.get(module_name)
     try:
-        target: Any = importlib.import_module(module_name)
         for part in qualname.split("."):
             target = getattr(target, part)
-    except (ImportError, AttributeError):
-        raise CodecError(f"{name}: no such class") from None
+    except AttributeError:
+        raise CodecError(f"{name}: no such class among the modules imported") from None
     if not isinstance(target, type) or not dataclasses.is_dataclass(target) or target.__module__ != module_name:
         raise CodecError(f"{name} is not a dataclass of maglev_env")
     return target
