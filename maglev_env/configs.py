@@ -52,6 +52,15 @@ def check_run_name(value: object) -> str:
     return value
 
 
+def require_run_name(key: str, value: object) -> str:
+    """:func:`check_run_name` for a name of a configuration made in code (not validated): a
+    :class:`ConfigError` naming ``key``, before any path is built from it."""
+    try:
+        return check_run_name(value)
+    except ValueError as exc:
+        raise ConfigError(f"{key}: {exc}") from None
+
+
 RunName = Annotated[str, AfterValidator(check_run_name)]
 """A config string that names a file or folder under ``--out`` (checked by :func:`check_run_name`)."""
 

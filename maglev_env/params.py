@@ -29,6 +29,11 @@ GUIDEWAY_SPAN_OFFSET = 152.4 * MM
 ``152.4 mm + S`` apart (3 S for the paper's S = 76.2 mm)."""
 
 
+def is_integer(value: object) -> bool:
+    """An integer and not a bool (``True`` is an ``int`` to Python, but no count of anything)."""
+    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
+
+
 class ParameterError(ValueError):
     """A bad parameter value. ``field`` names the parameter (the CLI maps it to its flag); for a value out of
     its range, ``value``, ``low``, ``high``, ``low_open`` and ``unit`` (SI, e.g. ``"m"``) let a front-end

@@ -98,12 +98,12 @@ VEHICLES: dict[str, VehicleSpec] = {
 
 def vehicle_spec(vehicle: str | CommonParams) -> VehicleSpec:
     """The spec of a vehicle name or of a parameter set; ``ValueError`` naming the valid ones."""
-    if isinstance(vehicle, str):
-        if vehicle not in VEHICLES:
-            raise ValueError(f"unknown vehicle {vehicle!r}; valid: {sorted(VEHICLES)}")
-        return VEHICLES[vehicle]
-    for spec in VEHICLES.values():
-        if isinstance(vehicle, spec.params):
-            return spec
-    valid = [spec.params.__name__ for spec in VEHICLES.values()]
-    raise ValueError(f"no vehicle model for parameters of type {type(vehicle).__name__}; valid: {valid}")
+    if isinstance(vehicle, CommonParams):
+        for spec in VEHICLES.values():
+            if isinstance(vehicle, spec.params):
+                return spec
+        valid = [spec.params.__name__ for spec in VEHICLES.values()]
+        raise ValueError(f"no vehicle model for parameters of type {type(vehicle).__name__}; valid: {valid}")
+    if not isinstance(vehicle, str) or vehicle not in VEHICLES:
+        raise ValueError(f"unknown vehicle {vehicle!r}; valid: {sorted(VEHICLES)}")
+    return VEHICLES[vehicle]

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 import yaml
+from test_trained_models import rewrite_record
 from test_training import SMOKE as TRAINING_SMOKE
 
 from maglev_env.cli import main
@@ -224,20 +225,6 @@ def test_load_run_config_is_strict_where_load_config_is_not(run):
         load_run_config(run)
 
 
-def rewrite_record(model_zip: Path, change) -> None:
-    """Edit the JSON ``data`` record inside a saved model (the other entries kept as they are)."""
-    import zipfile
-
-    with zipfile.ZipFile(model_zip) as archive:
-        entries = {name: archive.read(name) for name in archive.namelist()}
-    data = json.loads(entries["data"])
-    change(data)
-    entries["data"] = json.dumps(data).encode()
-    with zipfile.ZipFile(model_zip, "w") as archive:
-        for name, content in entries.items():
-            archive.writestr(name, content)
-
-
 @pytest.mark.parametrize(
     ("key", "value", "expected"),
     [
@@ -255,7 +242,7 @@ def test_a_checkpoint_edited_away_from_its_record_is_refused_naming_both(run, ca
     model_256.zip (or copied in from another run) would otherwise train on with its own while config.yaml and
     meta.json say otherwise."""
     checkpoint = run / "checkpoints" / "model_256.zip"
-    rewrite_record(checkpoint, lambda data: data.update({key: value}))
+    rewrite_record(checkpoint, checkpoint, lambda data: data.update({key: value}))
     message = refused(run, capsys, "--total-timesteps", "384")
     assert str(checkpoint) in message and expected in message
 
@@ -282,7 +269,7 @@ def test_a_resume_runs_no_code_from_its_checkpoint(run, tmp_path, capsys):
 
     payload = base64.b64encode(cloudpickle.dumps(Payload())).decode()
     checkpoint = run / "checkpoints" / "model_256.zip"
-    rewrite_record(checkpoint, lambda data: data["lr_schedule"].update({":serialized:": payload}))
+    rewrite_record(checkpoint, checkpoint, lambda data: data["lr_schedule"].update({":serialized:": payload}))
     assert main(["train", "--resume", str(run), "--no-progress", "--total-timesteps", "384"]) == 0
     assert not marker.exists()
     from stable_baselines3 import PPO
@@ -305,7 +292,9 @@ def test_a_resume_leaves_the_checkpoint_it_starts_from_as_it_was(run):
 def test_a_checkpoint_with_network_arguments_of_its_own_is_refused(run, capsys):
     """A network argument the run's settings do not give (here the optimiser's) is a setting of its own too."""
     checkpoint = run / "checkpoints" / "model_256.zip"
-    rewrite_record(checkpoint, lambda data: data["policy_kwargs"].update({"optimizer_kwargs": {"eps": 0.5}}))
+    rewrite_record(
+        checkpoint, checkpoint, lambda data: data["policy_kwargs"].update({"optimizer_kwargs": {"eps": 0.5}})
+    )
     message = refused(run, capsys, "--total-timesteps", "384")
     assert "policy_kwargs is {" in message and "'optimizer_kwargs': {'eps': 0.5}" in message
 

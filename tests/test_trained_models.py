@@ -44,7 +44,8 @@ def saved(tmp_path_factory) -> dict[str, Path]:
 
 
 def rewrite_record(source: Path, target: Path, change) -> Path:
-    """A copy of a saved model with its JSON ``data`` record edited (the weights kept)."""
+    """A copy of a saved model with its JSON ``data`` record edited (the weights kept; ``target`` may be
+    ``source``)."""
     with zipfile.ZipFile(source) as archive:
         entries = {name: archive.read(name) for name in archive.namelist()}
     data = json.loads(entries["data"])

@@ -28,7 +28,7 @@ from maglev_env.envs.task import OBSERVATION_BOUND, StepBuffers, step_buffers
 from maglev_env.forces.base import Array, ForceModel
 from maglev_env.forces.registry import preset_names
 from maglev_env.params import ParameterError
-from maglev_env.vehicles import VEHICLES
+from maglev_env.vehicles import vehicle_spec
 
 RESET_OPTIONS = ("state",)
 """Keys a reset's ``options`` may hold (besides the vector env's ``reset_mask``)."""
@@ -37,8 +37,7 @@ RESET_OPTIONS = ("state",)
 def check_vehicle_and_preset(vehicle: object, preset: object) -> None:
     """``ValueError`` unless ``vehicle`` is a vehicle name and ``preset`` is None (the vehicle's own), a force
     preset name or path, or a force model: any other value (``0``, ``""``) would silently mean the default."""
-    if not isinstance(vehicle, str) or vehicle not in VEHICLES:
-        raise ValueError(f"unknown vehicle {vehicle!r}; valid: {sorted(VEHICLES)}")
+    vehicle_spec(vehicle)
     if preset is None or isinstance(preset, ForceModel) or (isinstance(preset, (str, Path)) and str(preset)):
         return
     raise ValueError(

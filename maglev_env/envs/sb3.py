@@ -14,6 +14,7 @@ from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
 from maglev_env.envs.vector import MaglevVectorEnv
+from maglev_env.params import is_integer
 
 
 class SB3VecEnv(VecEnv):
@@ -132,13 +133,13 @@ class SB3VecEnv(VecEnv):
         n = self.num_envs
         if indices is None:
             return list(range(n))
-        items = [indices] if _is_index(indices) else None
+        items = [indices] if is_integer(indices) else None
         if items is None and not isinstance(indices, (str, bytes)):
             try:
                 items = list(indices)
             except TypeError:
                 items = None
-        if items is None or not all(_is_index(i) for i in items):
+        if items is None or not all(is_integer(i) for i in items):
             raise IndicesError(f"indices must be None, an int or a sequence of ints (env numbers), got {indices!r}")
         outside = [int(i) for i in items if not -n <= i < n]
         if outside:
@@ -159,7 +160,3 @@ class SB3VecEnv(VecEnv):
 class IndicesError(IndexError, ValueError):
     """Bad ``indices`` for :class:`SB3VecEnv`: an ``IndexError`` as ``DummyVecEnv`` raises for one out of
     range, and a ``ValueError`` as every bad argument here."""
-
-
-def _is_index(value: object) -> bool:
-    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)

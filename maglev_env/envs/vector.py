@@ -20,14 +20,10 @@ from maglev_env.envs.core import FAILURES
 from maglev_env.envs.episodes import Episodes
 from maglev_env.envs.maglev import validated_action
 from maglev_env.envs.task import COST_TERMS, OBSERVATION_BOUND, REWARD_TERMS
+from maglev_env.params import is_integer
 
 FAILURE_NAMES = np.array([None, *FAILURES[1:]], dtype=object)
 """``info["failure"]`` by failure code (None: the episode goes on)."""
-
-
-def _is_integer(value: object) -> bool:
-    """An integer and not a bool (``True`` is an ``int`` to Python, but no count of anything)."""
-    return isinstance(value, (int, np.integer)) and not isinstance(value, bool)
 
 
 class MaglevVectorEnv(VectorEnv):
@@ -46,9 +42,9 @@ class MaglevVectorEnv(VectorEnv):
         render_mode: str | None = None,
         **kwargs: Any,
     ) -> None:
-        if not _is_integer(num_envs) or num_envs < 1:
+        if not is_integer(num_envs) or num_envs < 1:
             raise ValueError(f"num_envs must be a positive integer, got {num_envs!r}")
-        if max_episode_steps is not None and (not _is_integer(max_episode_steps) or max_episode_steps < 1):
+        if max_episode_steps is not None and (not is_integer(max_episode_steps) or max_episode_steps < 1):
             raise ValueError(f"max_episode_steps must be a positive integer or None, got {max_episode_steps!r}")
         if render_mode is not None:
             raise ValueError(f"render_mode {render_mode!r} is not supported yet; valid: None")

@@ -17,7 +17,7 @@ import gymnasium as gym
 import numpy as np
 
 import maglev_env
-from maglev_env.configs import CompareConfig, ConfigError, check_run_name, dump_config
+from maglev_env.configs import CompareConfig, ConfigError, dump_config, require_run_name
 from maglev_env.control import POLICIES
 from maglev_env.control.closed_loop import ClosedLoop, closed_loop
 from maglev_env.evaluation.rollout import Evaluation, PolicyHandle, evaluate, resolve_policy
@@ -86,10 +86,7 @@ def targets(results: dict[str, dict[str, Any]], evaluations: dict[str, Evaluatio
 def compare(config: CompareConfig, out: str | Path, *, progress: bool = True) -> dict[str, Any]:
     """Run every policy on every scenario and write the report into ``out``; returns ``results.json``'s content."""
     for scenario in config.scenarios:  # (names become file names: checked even for a config made in code)
-        try:
-            check_run_name(scenario)
-        except ValueError as exc:
-            raise ConfigError(f"scenarios: {exc}") from None
+        require_run_name("scenarios", scenario)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     document: dict[str, Any] = {

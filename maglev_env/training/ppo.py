@@ -27,6 +27,7 @@ Everything is checked before anything in the folder is written. Checkpoints are 
 
 from __future__ import annotations
 
+import inspect
 import json
 import os
 import shutil
@@ -39,7 +40,7 @@ import numpy as np
 from pydantic import ValidationError
 
 import maglev_env
-from maglev_env.configs import ConfigError, TrainConfig, check_run_name, dump_config, load_config
+from maglev_env.configs import ConfigError, TrainConfig, dump_config, load_config, require_run_name
 from maglev_env.control.lqr import task_of
 from maglev_env.control.trained import load_model
 from maglev_env.envs.maglev import REWARD_KEYS
@@ -139,8 +140,6 @@ checkpoint against its run's settings."""
 def _constructor_settings(model: Any) -> dict[str, Any]:
     """Every setting of a PPO model that its constructor takes (but :data:`UNCHECKED_ARGUMENTS`), comparable:
     schedules by their value, the default rollout buffer by its class."""
-    import inspect
-
     from stable_baselines3 import PPO
     from stable_baselines3.common.buffers import RolloutBuffer
 
@@ -344,6 +343,11 @@ def _flat(document: Any, prefix: str = "") -> dict[str, Any]:
     return {key: value for name, item in document.items() for key, value in _flat(item, f"{prefix}{name}.").items()}
 
 
+def _changed(now: dict[str, Any], then: dict[str, Any]) -> list[str]:
+    """The keys, sorted, that one of two flat settings lacks or that they give different values."""
+    return sorted(key for key in now.keys() | then.keys() if key not in now or key not in then or now[key] != then[key])
+
+
 def _shown(values: dict[str, Any], key: str) -> str:
     return repr(values[key]) if key in values else "unset"
 
@@ -351,9 +355,7 @@ def _shown(values: dict[str, Any], key: str) -> str:
 def _check_resumable(config: TrainConfig, source: str, trained: dict[str, Any]) -> None:
     """A ``ValueError`` naming every training key in which ``config`` differs from what the run was trained with."""
     now, then = _flat(training_settings(config)), _flat(trained)
-    changed = sorted(
-        key for key in now.keys() | then.keys() if key not in now or key not in then or now[key] != then[key]
-    )
+    changed = _changed(now, then)
     if changed:
         details = "; ".join(f"{key} is {_shown(now, key)}, trained with {_shown(then, key)}" for key in changed)
         raise ValueError(
@@ -378,10 +380,9 @@ def _check_checkpoint(
 
     now = _flat({key: held[key] for key in CHECKPOINT_KEYS})
     then = _flat({key: trained[key] for key in CHECKPOINT_KEYS})
-    changed = sorted(
-        key for key in now.keys() | then.keys() if key not in now or key not in then or now[key] != then[key]
-    )
-    details = [f"{key} is {_shown(now, key)} in it, {_shown(then, key)} in {source.name}" for key in changed]
+    details = [
+        f"{key} is {_shown(now, key)} in it, {_shown(then, key)} in {source.name}" for key in _changed(now, then)
+    ]
     built = PPO("MlpPolicy", None, **model_arguments(TrainConfig.model_validate(trained)), _init_setup_model=False)
     have, want = _constructor_settings(model), _constructor_settings(built)
     details += [
@@ -451,10 +452,7 @@ def train(
     """
     import torch
 
-    try:  # (the name is a folder under out: checked even for a config made in code, before any path is built)
-        check_run_name(config.name)
-    except ValueError as exc:
-        raise ConfigError(f"name: {exc}") from None
+    require_run_name("name", config.name)  # (a folder under out: checked even for a config made in code)
     torch.set_num_threads(config.torch_threads)
     if resume is not None:
         run_dir = Path(resume)

@@ -27,12 +27,11 @@ import maglev_env
 from maglev_env.configs import (
     BEST_SUFFIX,
     TUNE_METRICS,
-    ConfigError,
     SearchDimension,
     TrainConfig,
     TuneConfig,
-    check_run_name,
     dump_config,
+    require_run_name,
     set_dotted,
 )
 from maglev_env.evaluation.rollout import evaluate
@@ -107,10 +106,7 @@ def tune_ppo(
     config: TuneConfig, out: str | Path = "runs/tune", *, address: str | None = None, verbose: int = 1
 ) -> dict[str, Any]:
     """Run (or resume) the tune ``config`` into ``<out>/<name>``; returns ``best.json``'s content."""
-    try:  # (the name is a folder under out: checked even for a config made in code, before any path is built)
-        check_run_name(config.name)
-    except ValueError as exc:
-        raise ConfigError(f"name: {exc}") from None
+    require_run_name("name", config.name)  # (a folder under out: checked even for a config made in code)
     from ray import tune
     from ray.tune.schedulers import ASHAScheduler
     from ray.tune.search import ConcurrencyLimiter
